@@ -1,0 +1,43 @@
+# Two commands on a fresh machine: `make demo` and `make test` (each does its own set-up).
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# Every ROS process started from here stays on this host (see README, "Network rule").
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+SOURCES := $(shell find src -type f ! -path '*/__pycache__/*')
+SCENARIO ?= config/scenarios/default.yaml
+OUT ?= results/default
+PYTEST_ARGS ?=
+
+.PHONY: setup test demo lint bench clean
+
+setup: $(VENV)/.installed install/.built
+
+$(VENV)/.installed: requirements.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --disable-pip-version-check -q -r requirements.txt
+	touch $@
+
+install/.built: $(VENV)/.installed $(SOURCES) colcon.meta
+	source $(BIN)/activate && colcon --log-base log build --base-paths src \
+	  --build-base build --install-base install --metas colcon.meta 2>&1 | tail -1
+	touch $@
+
+test: setup
+	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
+	  $(BIN)/python -m pytest tests $(PYTEST_ARGS)
+
+demo: setup
+	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
+	  install/swarm_bringup/lib/swarm_bringup/experiment $(SCENARIO) --out $(OUT)
+
+lint: setup
+	$(BIN)/python -m flake8 --max-line-length 99 src tests bench
+
+bench: setup
+	source install/setup.bash && $(BIN)/python bench/run_all.py
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>swarm_bringup</name>
+  <version>0.1.0</version>
+  <description>Experiment runner: multi-process runs, MCAP recording, metrics, plots and baselines.</description>
+  <maintainer email="swarm-teleop@example.org">Swarm teleoperation maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>swarm_teleop_core</exec_depend>
+  <exec_depend>world_sim_node</exec_depend>
+  <exec_depend>swarm_slave_node</exec_depend>
+  <exec_depend>master_bridge_node</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,203 @@
+"""``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h.
+
+Theorem 1 holds for any admissible heuristic pick, but a sampled controller does not (see
+shared/notes/gain_stiffness.md). The search:
+
+1. draws candidate picks (rho, sigma, eta, gamma, zeta, Gamma, B, Q fraction) from a scrambled
+   Sobol sequence in log space (seeded, so every process gets the same design), plus a known
+   stiffness-aware pick;
+2. keeps those for which Theorem 1 is feasible (steps 2-5);
+3. ranks them by how fast the swarm would follow a steady push: the common drift speed under a
+   force f is |f| / sum_i (K_i(0) + D_i);
+4. walking down that ranking, keeps candidates whose zero-order-hold linearisation at x(0) has
+   spectral radius below exp(-h / settle_time) (stable, and every mode settles in time);
+5. confirms each kept candidate by a sampled nonlinear run of the scenario with every push
+   raised to f_bar, and returns the one whose swarm moved furthest along the push with every
+   link kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.stats import qmc
+
+from .analysis import sampled_spectral_radius
+from .controllers import swarm_controller
+from .design import Design, HeuristicParameters, theorem1_design
+from .metrics import displacement_along, link_report, potential_series, push_direction
+from .robot import RobotModel
+from .scenario import Scenario
+from .simulate import simulate
+
+# log10 ranges of the searched parameters; the Q fraction is searched linearly.
+SEARCH_SPACE = {'rho': (-3.0, 0.0), 'sigma': (-2.0, 1.0), 'eta': (-2.0, 1.0),
+                'gamma': (-2.0, 1.0), 'zeta': (-2.0, 1.0), 'Gamma': (0.0, 4.0),
+                'B': (-1.0, 3.0)}
+Q_FRACTION_RANGE = (0.05, 0.95)
+SEED_PICK = {'rho': 0.03, 'sigma': 1.0, 'eta': 0.3, 'gamma': 0.3, 'zeta': 0.3, 'Gamma': 1000.0,
+             'B': 30.0, 'q_fraction': 0.3}
+MAX_VALIDATION_TIME = 60.0
+
+
+@dataclass(frozen=True)
+class AutoOptions:
+    """Knobs of the search (defaults are what ``design: auto`` uses)."""
+
+    candidates: int = 256
+    seed: int = 0
+    confirm: int = 4
+    settle_time: float | None = None
+    link_margin: float = 0.01
+
+
+def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
+    """The heuristic picks tried, in a fixed order."""
+    names = list(SEARCH_SPACE)
+    sampler = qmc.Sobol(d=len(names) + 1, scramble=True, seed=options.seed)
+    count = 2 ** max(1, math.ceil(math.log2(max(2, options.candidates))))
+    unit = sampler.random(count)[:options.candidates]
+    picks = [dict(SEED_PICK)]
+    for row in unit:
+        pick = {name: 10.0 ** (lo + (hi - lo) * u)
+                for (name, (lo, hi)), u in zip(SEARCH_SPACE.items(), row)}
+        lo, hi = Q_FRACTION_RANGE
+        pick['q_fraction'] = lo + (hi - lo) * row[-1]
+        picks.append(pick)
+    return picks
+
+
+def default_settle_time(scenario: Scenario) -> float:
+    """A quarter of the time left after the last push (at least 2 s): slow modes must settle."""
+    last_push = 0.0
+    for segment in scenario.profile:
+        if np.linalg.norm(segment.force) > 0:
+            last_push = segment.until
+    return max(2.0, (scenario.duration - min(last_push, scenario.duration)) / 4.0)
+
+
+def validation_profile(scenario: Scenario):
+    """The scenario's profile with every non-zero push raised to f_bar (same direction)."""
+    def force(t: float) -> np.ndarray:
+        f = scenario.operator_force(t)
+        norm = float(np.linalg.norm(f))
+        return f * (scenario.f_bar / norm) if norm > 0 else f
+    return force
+
+
+def validate(scenario: Scenario, design: Design, period: float,
+             controller_name: str = 'tree_connectivity', margin: float = 0.0
+             ) -> dict[str, Any]:
+    """Sampled nonlinear run of the scenario (pushes at f_bar): links, margins, following."""
+    controller = swarm_controller(controller_name, design, scenario.tree, scenario.positions)
+    duration = min(scenario.duration, MAX_VALIDATION_TIME)
+    run = simulate(scenario, controller, period=period, duration=duration,
+                   profile=validation_profile(scenario), stop_distance=scenario.radius)
+    report = link_report(run.x, scenario.tree, scenario.radius)
+    complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
+    vp = potential_series(run.x, scenario.tree, design.P, design.Q, design.r)
+    kept = complete and report['connectivity_preserved'] and \
+        report['min_margin'] > margin * scenario.radius
+    return {'period': period, 'duration': duration, 'links_kept': bool(kept),
+            'max_link_distance': report['max_link_distance'], 'min_margin': report['min_margin'],
+            'sync_error_final': report['sync_error_final'],
+            'centroid_displacement_along_f': displacement_along(run.x, push_direction(run.f)),
+            'Vp_max': float(np.max(vp)), 'Vp_bound': design.Vp0 + design.Delta,
+            'profile': 'scenario profile with every push raised to f_bar'}
+
+
+def follow_speed(design: Design, f_bar: float) -> float:
+    """Common drift speed of the swarm under a steady push of f_bar: f_bar / sum(K_i(0) + D_i)."""
+    return f_bar / float(np.sum(design.K0 + design.D))
+
+
+def auto_design(scenario: Scenario, period: float | None = None,
+                options: AutoOptions | None = None,
+                models: Sequence[RobotModel] | None = None) -> Design:
+    """Search the heuristic parameters; returns the chosen (validated) design or an infeasible
+    design whose ``failure`` says which stage eliminated every candidate."""
+    opts = options or AutoOptions()
+    h = scenario.period if period is None else period
+    settle = opts.settle_time or default_settle_time(scenario)
+    radius_limit = math.exp(-h / settle)
+    n = scenario.n_slaves
+    feasible: list[tuple[float, dict[str, float], Design]] = []
+    first_failure = None
+    picks = candidate_picks(opts)
+    for pick in picks:
+        design = theorem1_design(scenario, HeuristicParameters.from_mapping(pick, n), models,
+                                 method='auto')
+        if design.feasible:
+            feasible.append((follow_speed(design, scenario.f_bar), pick, design))
+        elif first_failure is None:
+            first_failure = design
+    stats = {'candidates': len(picks), 'theorem1_feasible': len(feasible),
+             'spectral_radius_limit': radius_limit, 'settle_time': settle, 'period': h}
+    if not feasible:
+        failed = first_failure
+        failed.search = stats
+        failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
+                          f'Theorem 1; first failure: {failed.failure}')
+        return failed
+    feasible.sort(key=lambda item: -item[0])
+    confirmed: list[tuple[float, Design]] = []
+    best_radius, stable, tried = math.inf, 0, 0
+    for speed, pick, design in feasible:
+        controller = swarm_controller('tree_connectivity', design, scenario.tree,
+                                      scenario.positions)
+        radius = sampled_spectral_radius(controller, scenario.positions, scenario.velocities,
+                                         scenario.masses, h)
+        best_radius = min(best_radius, radius)
+        if not radius < radius_limit:
+            continue
+        stable += 1
+        tried += 1
+        check = validate(scenario, design, h, margin=opts.link_margin)
+        check['spectral_radius'] = radius
+        check['follow_speed'] = speed
+        design.validation = check
+        if check['links_kept']:
+            confirmed.append((check['centroid_displacement_along_f'], design))
+        if len(confirmed) >= opts.confirm:
+            break
+    stats.update({'stable_tried': tried, 'confirmed': len(confirmed),
+                  'best_spectral_radius': best_radius})
+    if not confirmed:
+        worst = feasible[0][2]
+        worst.feasible = False
+        worst.failed_condition = 'sampled stability'
+        worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
+                         f'every link when sampled at h = {h:g} s (best spectral radius '
+                         f'{best_radius:.6g}, limit {radius_limit:.6g}, {tried} run)')
+        worst.search = stats
+        return worst
+    confirmed.sort(key=lambda item: -item[0])
+    chosen = confirmed[0][1]
+    chosen.period = h
+    chosen.search = stats
+    return chosen
+
+
+def make_design(scenario: Scenario, period: float | None = None,
+                models: Sequence[RobotModel] | None = None,
+                options: AutoOptions | None = None) -> Design:
+    """The scenario's design: ``auto`` search, or its explicit parameters (then validated at
+    the period so the report says whether the sampled loop keeps the links)."""
+    h = scenario.period if period is None else period
+    if scenario.design == 'auto':
+        return auto_design(scenario, h, options, models)
+    params = HeuristicParameters.from_mapping(scenario.design, scenario.n_slaves)
+    design = theorem1_design(scenario, params, models, method='explicit')
+    if design.feasible:
+        controller = swarm_controller('tree_connectivity', design, scenario.tree,
+                                      scenario.positions)
+        check = validate(scenario, design, h)
+        check['spectral_radius'] = sampled_spectral_radius(
+            controller, scenario.positions, scenario.velocities, scenario.masses, h)
+        check['follow_speed'] = follow_speed(design, scenario.f_bar)
+        design.validation = check
+        design.period = h if check['links_kept'] else None
+    return design

@@ -1,0 +1,77 @@
+"""``design SCENARIO.yaml [--period H] [--json]``: Theorem 1 design of a scenario."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from ..autodesign import make_design
+from ..design import Design
+from ..scenario import load_scenario
+from .common import EXIT_USAGE, friendly_errors
+
+
+def _fmt(values: np.ndarray) -> str:
+    return '[' + ', '.join(f'{v:.4g}' for v in np.asarray(values)) + ']'
+
+
+def describe(design: Design) -> str:
+    """Readable multi-line summary of a design."""
+    lines = [f'design ({design.method}): {"FEASIBLE" if design.feasible else "INFEASIBLE"}']
+    if design.failure:
+        lines.append(f'  reason: {design.failure}')
+    lines += [
+        f'  heuristic  rho={design.rho:.4g} sigma={design.sigma:.4g} Gamma={design.Gamma:.4g}',
+        f'             eta={_fmt(design.eta)} gamma={_fmt(design.gamma)} zeta={_fmt(design.zeta)}',
+        f'             B={_fmt(design.B)}',
+        f'  step 2     D={_fmt(design.D)}   (Dbar_i >= 0, eq. 22)',
+        f'  step 3     Q={design.Q:.6g}   (condition 4)',
+        f'  step 4     P={design.P:.6g}   (conditions 23 and 4)',
+        f'  graph      lambda_L={design.lambda_L:.6g}',
+        f'  energy     V_p(0)={design.Vp0:.6g}  Delta={design.Delta:.6g}  '
+        f'psi_max={design.psi_max:.6g}',
+    ]
+    if design.K0.size:
+        lines.append(f'  step 5     K_i(0)={_fmt(design.K0)}   (eqs. 22/24)')
+    v = design.validation
+    if v:
+        lines.append(f'  sampled    h={v["period"]:g} s: spectral radius '
+                     f'{v.get("spectral_radius", math.nan):.6g}, links kept: {v["links_kept"]}, '
+                     f'max link {v["max_link_distance"]:.4g} (margin {v["min_margin"]:.4g}), '
+                     f'swarm moved {v["centroid_displacement_along_f"]:.4g} along f')
+    lines.append(f'  validated for period: '
+                 f'{design.period if design.period is not None else "none"}')
+    return '\n'.join(lines)
+
+
+@friendly_errors
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='design', description=__doc__)
+    parser.add_argument('scenario', help='scenario YAML file')
+    parser.add_argument('--period', type=float, default=None,
+                        help='control period h [s] to design for (default: the scenario\'s)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    args = parser.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    if args.period is not None:
+        scenario = scenario.with_period(args.period)
+    design = make_design(scenario)
+    if args.json:
+        print(json.dumps(design.to_dict()))
+    else:
+        print(f'scenario {scenario.name} ({scenario.source}): N={scenario.n_slaves}, '
+              f'n={scenario.dim}, r={scenario.radius:g}, epsilon={scenario.epsilon:g}, '
+              f'f_bar={scenario.f_bar:g}, period={scenario.period:g} s')
+        print(describe(design))
+    if not design.feasible:
+        print(f'design: infeasible: {design.failure}', file=sys.stderr)
+        return EXIT_USAGE
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

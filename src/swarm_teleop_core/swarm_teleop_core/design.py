@@ -1,0 +1,316 @@
+"""Theorem 1 gain design: D_i (step 2), Q (step 3), P (step 4) and the K_i(t) data (step 5)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .errors import DesignError
+from .graph import Tree
+from .law import SwarmGains, link_weight, potential_energy, psi_max, swarm_coupling_gain, \
+    swarm_theta
+from .robot import RobotModel, model_bounds, point_masses
+from .scenario import Scenario, per_slave
+
+DEFAULT_Q_FRACTION = 0.3
+P_LOWER_MARGIN = 1.01  # P sits 1 % above the strict lower bound of (4)
+
+
+@dataclass(frozen=True)
+class HeuristicParameters:
+    """Step 1 of Theorem 1: the parameters picked heuristically (per-slave arrays)."""
+
+    rho: float
+    sigma: float
+    eta: np.ndarray
+    gamma: np.ndarray
+    zeta: np.ndarray
+    Gamma: float
+    B: np.ndarray
+    Q: float | None = None
+    P: float | None = None
+    K_margin: np.ndarray | None = None
+    D_extra: np.ndarray | None = None
+    q_fraction: float = DEFAULT_Q_FRACTION
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], n_slaves: int) -> 'HeuristicParameters':
+        """From the scenario's ``control.design`` mapping (scalars or per-slave lists)."""
+        zeros = np.zeros(n_slaves)
+        return cls(rho=float(values['rho']), sigma=float(values['sigma']),
+                   eta=per_slave(values['eta'], n_slaves),
+                   gamma=per_slave(values['gamma'], n_slaves),
+                   zeta=per_slave(values['zeta'], n_slaves),
+                   Gamma=float(values['Gamma']), B=per_slave(values['B'], n_slaves),
+                   Q=_optional(values.get('Q')), P=_optional(values.get('P')),
+                   K_margin=per_slave(values.get('K_margin', 0.0), n_slaves) + zeros,
+                   D_extra=per_slave(values.get('D_extra', 0.0), n_slaves) + zeros,
+                   q_fraction=float(values.get('q_fraction', DEFAULT_Q_FRACTION)))
+
+
+def _optional(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+@dataclass
+class Design:
+    """A complete design; ``feasible`` is False with ``failure`` naming the condition."""
+
+    feasible: bool
+    method: str
+    rho: float
+    sigma: float
+    Gamma: float
+    eta: np.ndarray
+    gamma: np.ndarray
+    zeta: np.ndarray
+    B: np.ndarray
+    D: np.ndarray
+    K_margin: np.ndarray
+    lambda1: np.ndarray
+    lambda2: np.ndarray
+    c: np.ndarray
+    lambda_L: float
+    r: float
+    epsilon: float
+    Q: float = math.nan
+    P: float = math.nan
+    psi_max: float = math.nan
+    Vp0: float = math.nan
+    Delta: float = math.nan
+    K0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    conditions: dict[str, Any] = field(default_factory=dict)
+    failure: str | None = None
+    failed_condition: str | None = None
+    period: float | None = None
+    validation: dict[str, Any] | None = None
+    search: dict[str, Any] | None = None
+
+    def gains(self) -> SwarmGains:
+        """The per-slave gains (13) and (22)/(24) need, as arrays."""
+        if not self.feasible:
+            raise DesignError(self.failed_condition or '?', self.failure or 'infeasible design')
+        gamma_i = np.zeros_like(self.B)
+        gamma_i[0] = self.Gamma
+        return SwarmGains(P=self.P, Q=self.Q, r=self.r, sigma=self.sigma, rho=self.rho,
+                          lambda2=self.lambda2, c=self.c, eta=self.eta, gamma=self.gamma,
+                          zeta=self.zeta, B=self.B, D=self.D, Gamma_i=gamma_i,
+                          b_1=float(self.B[0] + self.sigma * self.D[0]),
+                          K_margin=self.K_margin)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (what ``design --json`` prints)."""
+        out: dict[str, Any] = {}
+        for key, value in self.__dict__.items():
+            out[key] = _jsonable(value)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> 'Design':
+        """Inverse of :meth:`to_dict` (design files handed to nodes)."""
+        arrays = ('eta', 'gamma', 'zeta', 'B', 'D', 'K_margin', 'lambda1', 'lambda2', 'c', 'K0')
+        kwargs = {k: (np.array(v, dtype=float) if k in arrays else v) for k, v in data.items()
+                  if k in cls.__dataclass_fields__}
+        for key in ('Q', 'P', 'psi_max', 'Vp0', 'Delta'):
+            if kwargs.get(key) is None:
+                kwargs[key] = math.nan
+        return cls(**kwargs)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return [_jsonable(v) for v in value.tolist()]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def damping_gains(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
+                  zeta: np.ndarray, D_extra: np.ndarray | None = None) -> np.ndarray:
+    """Step 2: D_i = 2 sigma sum_{j in N_i(0)} (eta_i + gamma_i + zeta_i + eta_j + gamma_j)
+    + Dbar_i, so that Dbar_i of (22) equals ``D_extra`` >= 0."""
+    e = tree.edge_array
+    n = tree.n_nodes
+    own = eta + gamma + zeta
+    other = eta + gamma
+    total = (np.bincount(e[:, 0], weights=own[e[:, 0]] + other[e[:, 1]], minlength=n)
+             + np.bincount(e[:, 1], weights=own[e[:, 1]] + other[e[:, 0]], minlength=n))
+    extra = np.zeros(n) if D_extra is None else np.asarray(D_extra, dtype=float)
+    return 2.0 * sigma * total + extra
+
+
+def damping_margin(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
+                   zeta: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Dbar_i of (22) for given D_i."""
+    return np.asarray(D, dtype=float) - damping_gains(tree, sigma, eta, gamma, zeta)
+
+
+def q_upper_bound(n_slaves: int, r: float, epsilon: float) -> float:
+    """Largest Q allowed by the first inequality of (4); ``inf`` when every Q > 0 works.
+
+    [r^2 - (N-1)(r-eps)^2] Q + [r^2 - (r-eps)^2] r^2 > 0.
+    """
+    slope = r * r - (n_slaves - 1) * (r - epsilon) ** 2
+    offset = (r * r - (r - epsilon) ** 2) * r * r
+    return math.inf if slope >= 0.0 else offset / -slope
+
+
+def condition4_q(Q: float, n_slaves: int, r: float, epsilon: float) -> float:
+    """Left side of the first inequality of (4) (must be > 0)."""
+    return ((r * r - (n_slaves - 1) * (r - epsilon) ** 2) * Q
+            + (r * r - (r - epsilon) ** 2) * r * r)
+
+
+def condition4_ratio(Q: float, n_slaves: int, r: float, epsilon: float) -> float:
+    """k(Q) with the second inequality of (4) written P > k(Q) Delta."""
+    a = r * r - (r - epsilon) ** 2
+    return (a + Q) * Q / ((a + Q) * r * r - (n_slaves - 1) * Q * (r - epsilon) ** 2)
+
+
+def delta_coefficients(velocities: np.ndarray, theta_per_P: np.ndarray, lambda2: np.ndarray,
+                       b: np.ndarray, sigma: float, f_bar: float, rho: float, Gamma: float
+                       ) -> tuple[float, float, float]:
+    """Delta of Theorem 1 step 4 as alpha P^2 + beta P + gamma0.
+
+    Delta = 1/2 sum_i lambda_i2 / (B_i + sigma D_i) ||s_i(0)||^2 + f_bar^2 / (4 rho Gamma) with
+    s_i(0) = xdot_i(0) + sigma theta_i(0) (6) and theta_i(0) = P g_i ((7), (8)).
+    """
+    w = lambda2 / b
+    g = theta_per_P
+    alpha = 0.5 * sigma ** 2 * float(np.sum(w * np.einsum('ij,ij->i', g, g)))
+    beta = sigma * float(np.sum(w * np.einsum('ij,ij->i', velocities, g)))
+    gamma0 = (0.5 * float(np.sum(w * np.einsum('ij,ij->i', velocities, velocities)))
+              + f_bar ** 2 / (4.0 * rho * Gamma))
+    return alpha, beta, gamma0
+
+
+def condition4_p_interval(k: float, alpha: float, beta: float, gamma0: float
+                          ) -> tuple[float, float]:
+    """Open interval of P with P > k (alpha P^2 + beta P + gamma0); (nan, nan) if empty."""
+    qa, qb, qc = k * alpha, k * beta - 1.0, k * gamma0
+    if qa <= 0.0:
+        return (qc / -qb, math.inf) if qb < 0.0 else (math.nan, math.nan)
+    disc = qb * qb - 4.0 * qa * qc
+    if disc <= 0.0:
+        return (math.nan, math.nan)
+    root = math.sqrt(disc)
+    hi = (-qb + root) / (2.0 * qa)
+    lo = 2.0 * qc / (-qb + root) if -qb + root > 0.0 else (-qb - root) / (2.0 * qa)
+    if hi <= 0.0:
+        return (math.nan, math.nan)
+    return (max(lo, 0.0), hi)
+
+
+def condition23_p(rho: float, r: float, Q: float, lambda_L: float, B: np.ndarray,
+                  D: np.ndarray, sigma: float) -> float:
+    """Lower bound on P of (23)."""
+    return rho * (r * r + Q) / (4.0 * lambda_L) * float(np.max((B + sigma * D) / (sigma * B)))
+
+
+def theorem1_design(scenario: Scenario, params: HeuristicParameters,
+                    models: Sequence[RobotModel] | None = None, method: str = 'explicit'
+                    ) -> Design:
+    """Run steps 2-5 of Theorem 1 for the given heuristic parameters."""
+    tree, r, eps, n = scenario.tree, scenario.radius, scenario.epsilon, scenario.n_slaves
+    lam1, lam2, c = model_bounds(models or point_masses(scenario.masses))
+    p = params
+    D = damping_gains(tree, p.sigma, p.eta, p.gamma, p.zeta, p.D_extra)
+    design = Design(feasible=False, method=method, rho=p.rho, sigma=p.sigma, Gamma=p.Gamma,
+                    eta=p.eta, gamma=p.gamma, zeta=p.zeta, B=p.B, D=D,
+                    K_margin=np.zeros(n) if p.K_margin is None else p.K_margin,
+                    lambda1=lam1, lambda2=lam2, c=c,
+                    lambda_L=tree.algebraic_connectivity, r=r, epsilon=eps)
+    dbar = damping_margin(tree, p.sigma, p.eta, p.gamma, p.zeta, D)
+    design.conditions['(22) Dbar_i >= 0'] = {'Dbar': dbar, 'ok': bool(np.all(dbar >= 0))}
+
+    q_max = q_upper_bound(n, r, eps)
+    Q = p.Q if p.Q is not None else p.q_fraction * (q_max if math.isfinite(q_max) else r * r)
+    lhs_q = condition4_q(Q, n, r, eps)
+    design.Q = Q
+    design.conditions['(4) Q'] = {'lhs': lhs_q, 'Q_max': q_max, 'ok': lhs_q > 0.0}
+    if not lhs_q > 0.0:
+        return _fail(design, '(4)', f'Q = {Q:.6g} makes the first inequality '
+                     f'{lhs_q:.6g} <= 0; Q must be below {q_max:.6g}')
+
+    k = condition4_ratio(Q, n, r, eps)
+    b = p.B + p.sigma * D
+    theta_per_P = swarm_theta(scenario.positions, tree, 1.0, Q, r)
+    alpha, beta, gamma0 = delta_coefficients(scenario.velocities, theta_per_P, lam2, b,
+                                             p.sigma, scenario.f_bar, p.rho, p.Gamma)
+    p_lo, p_hi = condition4_p_interval(k, alpha, beta, gamma0)
+    p_23 = condition23_p(p.rho, r, Q, design.lambda_L, p.B, D, p.sigma)
+    design.conditions['(4) P'] = {'P_min_exclusive': p_lo, 'P_max_exclusive': p_hi,
+                                  'k': k, 'Delta_coefficients': [alpha, beta, gamma0]}
+    design.conditions['(23)'] = {'P_min': p_23}
+    if math.isnan(p_lo):
+        return _fail(design, '(4)', f'no P satisfies P > k Delta(P) with Q = {Q:.6g}: '
+                     f'the initial sliding energy grows as {k * alpha:.4g} P^2, too fast for '
+                     f'the barrier; lower Q, sigma or raise B')
+    if p.P is not None:
+        P = p.P
+        if P < p_23:
+            return _fail(design, '(23)', f'P = {P:.6g} is below the bound {p_23:.6g} '
+                         f'(short by {p_23 - P:.4g})')
+        if not p_lo < P < p_hi:
+            return _fail(design, '(4)', f'P = {P:.6g} is outside the admissible interval '
+                         f'({p_lo:.6g}, {p_hi:.6g}) of condition (4)')
+    else:
+        P = max(p_23, p_lo * P_LOWER_MARGIN)
+        if not P < p_hi:
+            return _fail(design, '(23)' if p_23 >= p_hi else '(4)',
+                         f'(23) needs P >= {p_23:.6g} and (4) needs {p_lo:.6g} < P < '
+                         f'{p_hi:.6g}: no P satisfies both (over by {P - p_hi:.4g})')
+    design.P = P
+    design.psi_max = psi_max(P, Q, r)
+    design.Vp0 = potential_energy(tree.link_vectors(scenario.positions), P, Q, r)
+    design.Delta = alpha * P * P + beta * P + gamma0
+    design.conditions['(4) P']['ok'] = bool(p_lo < P < p_hi)
+    design.conditions['(23)']['ok'] = bool(P >= p_23)
+    bound_ok = design.Vp0 + design.Delta < design.psi_max
+    design.conditions['Vp0 + Delta < psi_max'] = {
+        'lhs': design.Vp0 + design.Delta, 'psi_max': design.psi_max, 'ok': bound_ok}
+    if not bound_ok:
+        return _fail(design, 'Proposition 1', f'V_p(0) + Delta = {design.Vp0 + design.Delta:.6g}'
+                     f' is not below psi_max = {design.psi_max:.6g}')
+    design.feasible = True
+    gains = design.gains()
+    design.K0 = swarm_coupling_gain(scenario.positions, tree, gains)
+    excess = kbar(design, scenario.positions, tree, design.K0) - 0.5 * p.rho * lam2
+    design.conditions['(24) at t=0'] = {'Kbar_minus_bound': excess,
+                                        'ok': bool(np.all(excess >= -1e-12))}
+    return design
+
+
+def _fail(design: Design, condition: str, reason: str) -> Design:
+    design.feasible = False
+    design.failed_condition = condition
+    design.failure = f'condition {condition}: {reason}'
+    return design
+
+
+def kbar(design: Design, positions: np.ndarray, tree: Tree, K: np.ndarray) -> np.ndarray:
+    """Kbar_i(t) of (22) for given gains K_i at positions (used to check (24))."""
+    gains = design.gains()
+    k_min = swarm_coupling_gain(positions, tree, gains) - gains.K_margin
+    return np.asarray(K) - (k_min - 0.5 * design.rho * design.lambda2)
+
+
+def initial_link_stiffness(design: Design, scenario: Scenario) -> np.ndarray:
+    """(sigma K_i(0) + B_i) a_ij(0) per edge endpoint: the coupling spring of Remark 1."""
+    e = scenario.tree.edge_array
+    a = link_weight(scenario.tree.link_vectors(scenario.positions), design.P, design.Q,
+                    design.r)
+    coupling = design.sigma * design.K0 + design.B
+    return np.concatenate([coupling[e[:, 0]] * a, coupling[e[:, 1]] * a])

@@ -1,0 +1,202 @@
+"""The paper's distributed law, one vectorised function per quantity.
+
+Notation follows the paper: x_ij = x_i - x_j, r the communication radius, P and Q the barrier
+constants of (2). Arrays of link vectors have shape (..., n).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .graph import Tree
+
+
+def _squared_norm(x_ij: np.ndarray) -> np.ndarray:
+    return np.einsum('...k,...k->...', x_ij, x_ij)
+
+
+def psi(x_ij: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
+    """Link potential psi(||x_ij||) = P ||x_ij||^2 / (r^2 - ||x_ij||^2 + Q), eq. (2)."""
+    d2 = _squared_norm(np.asarray(x_ij, dtype=float))
+    return P * d2 / (r * r - d2 + Q)
+
+
+def psi_max(P: float, Q: float, r: float) -> float:
+    """psi at ||x_ij|| = r: P r^2 / Q (Proposition 1)."""
+    return P * r * r / Q
+
+
+def potential_energy(link_vectors: np.ndarray, P: float, Q: float, r: float) -> float:
+    """V_p = 1/2 sum_i sum_{j in N_i(0)} psi = sum over tree edges of psi, eq. (3)."""
+    return float(np.sum(psi(link_vectors, P, Q, r)))
+
+
+def link_weight(x_ij: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
+    """a_ij = 2 P (r^2 + Q) / (r^2 - ||x_ij||^2 + Q)^2, the scalar factor of (8) (Lemma 1)."""
+    d2 = _squared_norm(np.asarray(x_ij, dtype=float))
+    return 2.0 * P * (r * r + Q) / (r * r - d2 + Q) ** 2
+
+
+def grad_psi(x_ij: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
+    """Gradient of psi(||x_ij||) with respect to x_i, eq. (8)."""
+    x_ij = np.asarray(x_ij, dtype=float)
+    return link_weight(x_ij, P, Q, r)[..., None] * x_ij
+
+
+def theta(x_i: np.ndarray, x_neighbours: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
+    """theta_i = sum over j in N_i(0) of grad_i psi(||x_ij||), eq. (7).
+
+    ``x_neighbours`` has shape (k, n), one row per (available) initial neighbour.
+    """
+    x_ij = np.asarray(x_i, dtype=float)[None, :] - np.asarray(x_neighbours, dtype=float)
+    return grad_psi(x_ij, P, Q, r).sum(axis=0)
+
+
+def sliding_surface(xdot_i: np.ndarray, theta_i: np.ndarray, sigma: float) -> np.ndarray:
+    """s_i = xdot_i + sigma theta_i, eq. (6)."""
+    return np.asarray(xdot_i, dtype=float) + sigma * np.asarray(theta_i, dtype=float)
+
+
+def mismatch_gain(x_ij: np.ndarray, lambda2_i: float, c_i: float, eta_i: float,
+                  gamma_i: float, zeta_i: float, P: float, Q: float, r: float) -> np.ndarray:
+    """Lambda_ij(t) of (19), one value per link vector (the bound on s_i^T Delta_i)."""
+    d2 = _squared_norm(np.asarray(x_ij, dtype=float))
+    den = r * r - d2 + Q
+    scale = (P * (r * r + Q)) ** 2
+    return (16.0 * lambda2_i ** 2 * scale * d2 ** 2 / (eta_i * den ** 6)
+            + lambda2_i ** 2 * scale / (gamma_i * den ** 4)
+            + c_i ** 2 * scale * d2 / (2.0 * zeta_i * den ** 4))
+
+
+def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: np.ndarray,
+                  Gamma_i: np.ndarray, b_1: float, K_margin: np.ndarray | float = 0.0
+                  ) -> np.ndarray:
+    """Smallest K_i(t) meeting (24) through (22), plus a non-negative margin.
+
+    Kbar_i = K_i - sigma sum_j Lambda_ij - Gamma_i / (B_1 + sigma D_1)^2 >= rho lambda_i2 / 2,
+    so K_i = sigma sum_j Lambda_ij + Gamma_i / b_1^2 + rho lambda_i2 / 2 + K_margin,
+    with b_1 = B_1 + sigma D_1 and Gamma_i = Gamma for slave 1, 0 otherwise.
+    """
+    return sigma * lambda_sum + Gamma_i / b_1 ** 2 + 0.5 * rho * lambda2_i + K_margin
+
+
+def control(K_i: np.ndarray, s_i: np.ndarray, xdot_i: np.ndarray, theta_i: np.ndarray,
+            D_i: np.ndarray, B_i: np.ndarray) -> np.ndarray:
+    """u_i = -K_i(t) s_i - D_i xdot_i - B_i theta_i, eq. (13) (K, D, B broadcast per slave)."""
+    K_i, D_i, B_i = (np.asarray(v, dtype=float)[..., None] for v in (K_i, D_i, B_i))
+    return -K_i * s_i - D_i * np.asarray(xdot_i) - B_i * theta_i
+
+
+@dataclass(frozen=True)
+class SlaveGains:
+    """Everything slave i needs to run (13) with its own K_i(t) update; nothing global."""
+
+    P: float
+    Q: float
+    r: float
+    sigma: float
+    rho: float
+    lambda2: float
+    c: float
+    eta: float
+    gamma: float
+    zeta: float
+    B: float
+    D: float
+    Gamma_i: float
+    b_1: float
+    K_margin: float = 0.0
+
+
+@dataclass(frozen=True)
+class SlaveCommand:
+    """Output of one slave's law step."""
+
+    force: np.ndarray
+    K: float
+    s: np.ndarray
+    theta: np.ndarray
+
+
+def slave_law(own_position: np.ndarray, own_velocity: np.ndarray,
+              neighbour_positions: np.ndarray, gains: SlaveGains) -> SlaveCommand:
+    """One slave's control step from ONLY its own state and its initial neighbours' positions.
+
+    ``neighbour_positions`` (k, n) holds the neighbours currently available (k may be 0).
+    """
+    x_i = np.asarray(own_position, dtype=float)
+    xdot_i = np.asarray(own_velocity, dtype=float)
+    x_nb = np.asarray(neighbour_positions, dtype=float).reshape(-1, x_i.shape[0])
+    x_ij = x_i[None, :] - x_nb
+    g = gains
+    theta_i = grad_psi(x_ij, g.P, g.Q, g.r).sum(axis=0)
+    s_i = sliding_surface(xdot_i, theta_i, g.sigma)
+    lam = mismatch_gain(x_ij, g.lambda2, g.c, g.eta, g.gamma, g.zeta, g.P, g.Q, g.r).sum()
+    K_i = float(coupling_gain(lam, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin))
+    u_i = control(K_i, s_i, xdot_i, theta_i, g.D, g.B)
+    return SlaveCommand(force=u_i, K=K_i, s=s_i, theta=theta_i)
+
+
+@dataclass(frozen=True)
+class SwarmGains:
+    """Per-slave arrays of the gains, for vectorised whole-swarm evaluation (simulation)."""
+
+    P: float
+    Q: float
+    r: float
+    sigma: float
+    rho: float
+    lambda2: np.ndarray
+    c: np.ndarray
+    eta: np.ndarray
+    gamma: np.ndarray
+    zeta: np.ndarray
+    B: np.ndarray
+    D: np.ndarray
+    Gamma_i: np.ndarray
+    b_1: float
+    K_margin: np.ndarray
+
+    def slave(self, i: int) -> SlaveGains:
+        """Gains of slave i (0-based)."""
+        return SlaveGains(P=self.P, Q=self.Q, r=self.r, sigma=self.sigma, rho=self.rho,
+                          lambda2=float(self.lambda2[i]), c=float(self.c[i]),
+                          eta=float(self.eta[i]), gamma=float(self.gamma[i]),
+                          zeta=float(self.zeta[i]), B=float(self.B[i]), D=float(self.D[i]),
+                          Gamma_i=float(self.Gamma_i[i]), b_1=self.b_1,
+                          K_margin=float(self.K_margin[i]))
+
+
+def swarm_theta(positions: np.ndarray, tree: Tree, P: float, Q: float, r: float) -> np.ndarray:
+    """theta_i (7) for every slave at once, shape (N, n)."""
+    e = tree.edge_array
+    g = grad_psi(positions[e[:, 0]] - positions[e[:, 1]], P, Q, r)
+    out = np.zeros_like(positions, dtype=float)
+    np.add.at(out, e[:, 0], g)
+    np.add.at(out, e[:, 1], -g)
+    return out
+
+
+def swarm_coupling_gain(positions: np.ndarray, tree: Tree, gains: SwarmGains) -> np.ndarray:
+    """K_i(t) of (22)/(24) for every slave at once."""
+    e = tree.edge_array
+    x_e = positions[e[:, 0]] - positions[e[:, 1]]
+    g = gains
+    lam_sum = np.zeros(positions.shape[0])
+    for end in (0, 1):
+        k = e[:, end]
+        lam = mismatch_gain(x_e, g.lambda2[k], g.c[k], g.eta[k], g.gamma[k], g.zeta[k],
+                            g.P, g.Q, g.r)
+        lam_sum += np.bincount(k, weights=lam, minlength=positions.shape[0])
+    return coupling_gain(lam_sum, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin)
+
+
+def swarm_law(positions: np.ndarray, velocities: np.ndarray, tree: Tree, gains: SwarmGains
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(u, K): the law (13) evaluated for every slave with full tree information."""
+    th = swarm_theta(positions, tree, gains.P, gains.Q, gains.r)
+    K = swarm_coupling_gain(positions, tree, gains)
+    s = sliding_surface(velocities, th, gains.sigma)
+    return control(K, s, velocities, th, gains.D, gains.B), K

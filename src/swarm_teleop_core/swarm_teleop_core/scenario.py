@@ -1,0 +1,302 @@
+"""Scenario files: loading and validation (Assumptions 1 and 2 of the paper).
+
+A scenario is the one source of truth shared by the design tool, every node and every test.
+Every problem is reported as a :class:`ScenarioError` naming the file, the field and the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from .errors import ScenarioError
+from .graph import Tree, TreeError
+
+DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B', 'Q', 'P',
+               'K_margin', 'D_extra', 'q_fraction')
+PER_SLAVE_KEYS = ('eta', 'gamma', 'zeta', 'B', 'D_extra')
+REQUIRED_DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B')
+
+TOP_KEYS = {'name': False, 'dim': True, 'radius': True, 'epsilon': True, 'slaves': True,
+            'tree': True, 'operator': True, 'control': True, 'sim': True, 'description': False}
+SLAVE_KEYS = {'mass': True, 'position': True, 'velocity': False}
+OPERATOR_KEYS = {'f_bar': True, 'profile': True}
+SEGMENT_KEYS = {'until': True, 'force': True}
+CONTROL_KEYS = {'period': True, 'design': True}
+SIM_KEYS = {'duration': True, 'timestep': True}
+
+
+@dataclass(frozen=True)
+class ForceSegment:
+    """Constant operator force on slave 1 until sim time ``until``."""
+
+    until: float
+    force: np.ndarray
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; slave ids are 1-based in files and 0-based in arrays."""
+
+    name: str
+    dim: int
+    radius: float
+    epsilon: float
+    masses: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    tree: Tree
+    f_bar: float
+    profile: tuple[ForceSegment, ...]
+    period: float
+    design: str | dict[str, Any]
+    duration: float
+    timestep: float
+    source: str = '<memory>'
+    raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def n_slaves(self) -> int:
+        return int(self.masses.shape[0])
+
+    def operator_force(self, t: float) -> np.ndarray:
+        """Piecewise-constant profile force at sim time t (zero after the last segment)."""
+        for segment in self.profile:
+            if t < segment.until:
+                return segment.force.copy()
+        return np.zeros(self.dim)
+
+    def with_period(self, period: float) -> 'Scenario':
+        """The same scenario with another control period."""
+        if not (math.isfinite(period) and period > 0.0):
+            raise ScenarioError(self.source, 'control.period',
+                                f'must be a positive finite number, got {period!r}')
+        raw = dict(self.raw)
+        raw['control'] = dict(raw.get('control', {}), period=period)
+        return Scenario(**{**self.__dict__, 'period': float(period), 'raw': raw})
+
+    def with_design(self, design: str | dict[str, Any]) -> 'Scenario':
+        """The same scenario with another design entry (validated)."""
+        checked = _design(self.source, design, self.n_slaves)
+        raw = dict(self.raw)
+        raw['control'] = dict(raw.get('control', {}), design=design)
+        return Scenario(**{**self.__dict__, 'design': checked, 'raw': raw})
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ScenarioError(source, '', f'cannot read file ({exc.strerror})') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or 'syntax error'
+        raise ScenarioError(source, '', f'invalid YAML{where}: {problem}') from None
+    return parse_scenario(data, source)
+
+
+def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
+    """Validate an already-parsed scenario mapping."""
+    top = _mapping(source, '', data, TOP_KEYS)
+    dim = _integer(source, 'dim', top['dim'])
+    if dim not in (2, 3):
+        raise ScenarioError(source, 'dim', f'must be 2 or 3, got {dim}')
+    radius = _positive(source, 'radius', top['radius'])
+    epsilon = _positive(source, 'epsilon', top['epsilon'])
+    if epsilon >= radius:
+        raise ScenarioError(source, 'epsilon',
+                            f'must be smaller than radius {radius:g}, got {epsilon:g}')
+    name = top.get('name', Path(source).stem)
+    if not isinstance(name, str):
+        raise ScenarioError(source, 'name', f'must be a string, got {_type(name)}')
+
+    slaves = top['slaves']
+    if not isinstance(slaves, list) or len(slaves) < 2:
+        raise ScenarioError(source, 'slaves', 'must be a list of at least 2 slaves')
+    masses, positions, velocities = [], [], []
+    for k, entry in enumerate(slaves):
+        where = f'slaves[{k}]'
+        slave = _mapping(source, where, entry, SLAVE_KEYS)
+        masses.append(_positive(source, f'{where}.mass', slave['mass']))
+        positions.append(_vector(source, f'{where}.position', slave['position'], dim))
+        velocities.append(_vector(source, f'{where}.velocity', slave.get('velocity', [0.0] * dim),
+                                  dim))
+    n_slaves = len(slaves)
+
+    tree = _tree(source, top['tree'], n_slaves)
+    positions_arr = np.array(positions)
+    max_link = radius - epsilon
+    for (i, j), length in zip(tree.edges, tree.link_lengths(positions_arr)):
+        if not length < max_link:
+            raise ScenarioError(
+                source, 'tree',
+                f'initial link {i + 1}-{j + 1} has length {length:.6g}, which is not strictly '
+                f'shorter than radius - epsilon = {max_link:.6g} (Assumption 1)')
+
+    operator = _mapping(source, 'operator', top['operator'], OPERATOR_KEYS)
+    f_bar = _positive(source, 'operator.f_bar', operator['f_bar'])
+    profile = _profile(source, operator['profile'], dim, f_bar)
+
+    control = _mapping(source, 'control', top['control'], CONTROL_KEYS)
+    period = _positive(source, 'control.period', control['period'])
+    design = _design(source, control['design'], n_slaves)
+
+    sim = _mapping(source, 'sim', top['sim'], SIM_KEYS)
+    duration = _positive(source, 'sim.duration', sim['duration'])
+    timestep = _positive(source, 'sim.timestep', sim['timestep'])
+    if timestep > period:
+        raise ScenarioError(source, 'sim.timestep',
+                            f'{timestep:g} s is longer than the control period {period:g} s')
+    ratio = period / timestep
+    if abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise ScenarioError(source, 'sim.timestep',
+                            f'the control period {period:g} s must be a whole number of '
+                            f'physics steps of {timestep:g} s')
+
+    return Scenario(name=name, dim=dim, radius=radius, epsilon=epsilon,
+                    masses=np.array(masses), positions=positions_arr,
+                    velocities=np.array(velocities), tree=tree, f_bar=f_bar,
+                    profile=profile, period=period, design=design, duration=duration,
+                    timestep=timestep, source=source, raw=top)
+
+
+def _type(value: Any) -> str:
+    return type(value).__name__
+
+
+def _mapping(source: str, where: str, value: Any, keys: Mapping[str, bool]) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        what = 'must be a mapping' if where else 'the top level must be a mapping'
+        raise ScenarioError(source, where, f'{what}, got {_type(value)}')
+    unknown = sorted(str(k) for k in value if k not in keys)
+    if unknown:
+        raise ScenarioError(source, _join(where, unknown[0]),
+                            f'unknown key (allowed: {", ".join(keys)})')
+    for key, required in keys.items():
+        if required and key not in value:
+            raise ScenarioError(source, _join(where, key), 'required key is missing')
+    return value
+
+
+def _join(where: str, key: str) -> str:
+    return f'{where}.{key}' if where else key
+
+
+def _number(source: str, where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(source, where, f'must be a number, got {_type(value)} {value!r}')
+    number = float(value)
+    if not math.isfinite(number):
+        raise ScenarioError(source, where, f'must be finite, got {value!r}')
+    return number
+
+
+def _positive(source: str, where: str, value: Any) -> float:
+    number = _number(source, where, value)
+    if number <= 0.0:
+        raise ScenarioError(source, where, f'must be positive, got {number:g}')
+    return number
+
+
+def _non_negative(source: str, where: str, value: Any) -> float:
+    number = _number(source, where, value)
+    if number < 0.0:
+        raise ScenarioError(source, where, f'must be non-negative, got {number:g}')
+    return number
+
+
+def _integer(source: str, where: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(source, where, f'must be an integer, got {_type(value)} {value!r}')
+    return value
+
+
+def _vector(source: str, where: str, value: Any, dim: int) -> list[float]:
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(source, where, f'must be a list of {dim} numbers, got {_type(value)}')
+    if len(value) != dim:
+        raise ScenarioError(source, where,
+                            f'expected {dim} numbers (dim: {dim}), got {len(value)}')
+    return [_number(source, f'{where}[{k}]', v) for k, v in enumerate(value)]
+
+
+def _tree(source: str, value: Any, n_slaves: int) -> Tree:
+    if not isinstance(value, list):
+        raise ScenarioError(source, 'tree', f'must be a list of [i, j] pairs, got {_type(value)}')
+    edges = []
+    for k, pair in enumerate(value):
+        where = f'tree[{k}]'
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ScenarioError(source, where, f'must be a pair [i, j], got {pair!r}')
+        i, j = (_integer(source, f'{where}[{m}]', v) for m, v in enumerate(pair))
+        for slave_id in (i, j):
+            if not 1 <= slave_id <= n_slaves:
+                raise ScenarioError(source, where,
+                                    f'unknown slave id {slave_id} (ids are 1..{n_slaves})')
+        edges.append((i - 1, j - 1))
+    try:
+        return Tree(n_slaves, edges)
+    except TreeError as exc:
+        raise ScenarioError(source, 'tree', str(exc)) from None
+
+
+def _profile(source: str, value: Any, dim: int, f_bar: float) -> tuple[ForceSegment, ...]:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(source, 'operator.profile', 'must be a non-empty list of segments')
+    segments, previous = [], 0.0
+    for k, entry in enumerate(value):
+        where = f'operator.profile[{k}]'
+        segment = _mapping(source, where, entry, SEGMENT_KEYS)
+        until = _positive(source, f'{where}.until', segment['until'])
+        if until <= previous:
+            raise ScenarioError(source, f'{where}.until',
+                                f'must be later than the previous segment end {previous:g}')
+        force = np.array(_vector(source, f'{where}.force', segment['force'], dim))
+        magnitude = float(np.linalg.norm(force))
+        if magnitude > f_bar * (1.0 + 1e-12):
+            raise ScenarioError(source, f'{where}.force',
+                                f'|f| = {magnitude:g} exceeds f_bar = {f_bar:g} (Assumption 2)')
+        segments.append(ForceSegment(until, force))
+        previous = until
+    return tuple(segments)
+
+
+def _design(source: str, value: Any, n_slaves: int) -> str | dict[str, Any]:
+    where = 'control.design'
+    if value == 'auto':
+        return 'auto'
+    if isinstance(value, str):
+        raise ScenarioError(source, where, f'must be "auto" or a mapping, got {value!r}')
+    params = _mapping(source, where, value, {k: k in REQUIRED_DESIGN_KEYS for k in DESIGN_KEYS})
+    checked: dict[str, Any] = {}
+    for key, raw in params.items():
+        field_name = f'{where}.{key}'
+        non_negative = key in ('K_margin', 'D_extra')
+        check = _non_negative if non_negative else _positive
+        if key in PER_SLAVE_KEYS and isinstance(raw, (list, tuple)):
+            if len(raw) != n_slaves:
+                raise ScenarioError(source, field_name,
+                                    f'expected a scalar or {n_slaves} values (one per slave), '
+                                    f'got {len(raw)}')
+            checked[key] = [check(source, f'{field_name}[{k}]', v) for k, v in enumerate(raw)]
+        else:
+            checked[key] = check(source, field_name, raw)
+    if 'q_fraction' in checked and not checked['q_fraction'] < 1.0:
+        raise ScenarioError(source, f'{where}.q_fraction',
+                            f'must be in (0, 1), got {checked["q_fraction"]:g}')
+    return checked
+
+
+def per_slave(value: float | Sequence[float], n_slaves: int) -> np.ndarray:
+    """Broadcast a scalar-or-list design parameter to one value per slave."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n_slaves,)).copy()

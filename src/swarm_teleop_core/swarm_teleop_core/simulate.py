@@ -1,0 +1,77 @@
+"""Offline sampled-data simulation: the controller runs every period, the force is held (ZOH)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .controllers import SwarmController
+from .physics import PhysicsBackend, PointMassBackend, substeps
+from .scenario import Scenario
+
+ForceProfile = Callable[[float], np.ndarray]
+
+
+@dataclass
+class Trajectory:
+    """Samples at the control instants t_k = k h (k = 0..steps)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    K: np.ndarray
+    f: np.ndarray
+    diverged: bool = False
+
+
+def clip_force(force: np.ndarray, f_bar: float) -> np.ndarray:
+    """Saturate |f| at f_bar keeping its direction (Assumption 2)."""
+    force = np.asarray(force, dtype=float)
+    magnitude = float(np.linalg.norm(force))
+    return force * (f_bar / magnitude) if magnitude > f_bar else force
+
+
+def simulate(scenario: Scenario, controller: SwarmController, period: float | None = None,
+             duration: float | None = None, profile: ForceProfile | None = None,
+             backend: PhysicsBackend | None = None, stop_distance: float | None = None
+             ) -> Trajectory:
+    """Run the sampled closed loop; stops early if the state diverges or a link exceeds
+    ``stop_distance`` (to keep design searches cheap)."""
+    h = scenario.period if period is None else period
+    total = scenario.duration if duration is None else duration
+    force_at = scenario.operator_force if profile is None else profile
+    if backend is None:
+        backend = PointMassBackend(scenario.masses, scenario.dim, h)
+    substeps(h, backend.timestep)
+    backend.reset(scenario.positions, scenario.velocities)
+    steps = int(round(total / h))
+    n, d = scenario.n_slaves, scenario.dim
+    t = np.arange(steps + 1) * h
+    xs, vs = np.full((steps + 1, n, d), np.nan), np.full((steps + 1, n, d), np.nan)
+    us, Ks, fs = np.full((steps + 1, n, d), np.nan), np.full((steps + 1, n), np.nan), \
+        np.zeros((steps + 1, d))
+    diverged = False
+    edges = scenario.tree.edge_array
+    for k in range(steps + 1):
+        x, v = backend.positions, backend.velocities
+        xs[k], vs[k] = x, v
+        u, K = controller(x, v)
+        f = clip_force(force_at(k * h), scenario.f_bar)
+        us[k], Ks[k], fs[k] = u, K, f
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x))):
+            diverged = True
+            break
+        if stop_distance is not None:
+            lengths = np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1)
+            if np.any(lengths >= stop_distance):
+                break
+        if k == steps:
+            break
+        forces = u.copy()
+        forces[0] += f
+        backend.step(forces, h)
+    last = k + 1
+    return Trajectory(t[:last], xs[:last], vs[:last], us[:last], Ks[:last], fs[:last], diverged)
