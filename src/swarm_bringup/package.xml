@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>swarm_teleop_core</exec_depend>
+  <exec_depend>swarm_ros_common</exec_depend>
   <exec_depend>world_sim_node</exec_depend>
   <exec_depend>swarm_slave_node</exec_depend>
   <exec_depend>master_bridge_node</exec_depend>

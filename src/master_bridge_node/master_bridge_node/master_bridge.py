@@ -1,0 +1,149 @@
+"""Master bridge: operator input -> bounded force f on the informed slave (slave 1).
+
+Modes:
+- ``profile``: the scenario's piecewise-constant force segments, evaluated at sim time;
+- ``topic``: geometry_msgs/WrenchStamped on ``/master/wrench_input`` (joystick, haptic driver);
+- ``spring``: f = k_s (p_handle - x_1) - b_s xdot_1, a virtual spring-damper between the master
+  handle pose (``/master/handle_pose``, scaled and offset into the slave workspace) and slave 1.
+
+|f| <= f_bar always (saturated, direction kept); non-finite input is ignored with a warning;
+input older than ``input_timeout`` wall seconds gives f = 0. The force is published once per
+tick of /clock (so it is stamped with the step it belongs to) and fed back as -f.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_scenario_param, \
+    MONITOR_QOS, run_node, stamp, stamp_ns, vector
+from swarm_teleop_core import topics
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.simulate import clip_force
+
+MODES = ('profile', 'topic', 'spring')
+
+
+class MasterBridge(Node):
+    """Bounded operator force for slave 1."""
+
+    def __init__(self) -> None:
+        super().__init__('master_bridge')
+        self.scenario = s = load_scenario_param(self)
+        self.mode = declare(self, 'mode', 'profile', 'profile | topic | spring')
+        self.input_timeout = declare(self, 'input_timeout', 0.5,
+                                     'Wall seconds after which operator input is stale (f = 0)')
+        self.spring_stiffness = declare(self, 'spring_stiffness', 10.0,
+                                        'spring mode: k_s [N/m]')
+        self.spring_damping = declare(self, 'spring_damping', 2.0,
+                                      'spring mode: b_s [N s/m] on slave 1 velocity')
+        self.handle_scale = declare(self, 'handle_scale', 1.0,
+                                    'spring mode: slave-workspace metres per handle metre')
+        offset = declare(self, 'handle_offset', [0.0, 0.0, 0.0],
+                         'spring mode: handle origin in the slave workspace')
+        self.tick_source = declare(self, 'tick_source', 'clock',
+                                   'clock: one force per /clock tick; timer: own wall timer')
+        if self.mode not in MODES:
+            raise SwarmTeleopError(f'parameter mode: must be one of {", ".join(MODES)}, '
+                                   f'got {self.mode!r}')
+        if self.tick_source not in ('clock', 'timer'):
+            raise SwarmTeleopError(f'parameter tick_source: must be clock or timer, got '
+                                   f'{self.tick_source!r}')
+        if len(offset) != 3:
+            raise SwarmTeleopError('parameter handle_offset: must have 3 numbers')
+        self.handle_offset = np.array(offset[:s.dim], dtype=float)
+        self.input: tuple[float, np.ndarray] | None = None  # (wall receipt time, vector)
+        self.slave1: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_tick = -1
+
+        self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
+        self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
+                                                  MONITOR_QOS)
+        if self.mode == 'topic':
+            self.create_subscription(WrenchStamped, topics.MASTER_WRENCH_INPUT, self._on_wrench,
+                                     CONTROL_QOS)
+        elif self.mode == 'spring':
+            self.create_subscription(PoseStamped, topics.MASTER_HANDLE_POSE, self._on_handle,
+                                     CONTROL_QOS)
+            self.create_subscription(Odometry, topics.odom(1), self._on_slave1, CONTROL_QOS)
+        if self.tick_source == 'clock':
+            self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CONTROL_QOS)
+        else:
+            self.create_timer(s.period, self._on_timer)
+        self.get_logger().info(f'{self.mode} mode, f_bar = {s.f_bar:g}')
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self._store_input(vector(msg.wrench.force, self.scenario.dim), 'wrench input')
+
+    def _on_handle(self, msg: PoseStamped) -> None:
+        self._store_input(vector(msg.pose.position, self.scenario.dim), 'handle pose')
+
+    def _store_input(self, value: np.ndarray, what: str) -> None:
+        if not np.all(np.isfinite(value)):
+            self.get_logger().warning(f'{what}: ignored a non-finite value',
+                                      throttle_duration_sec=5.0)
+            return
+        self.input = (time.monotonic(), value)
+
+    def _on_slave1(self, msg: Odometry) -> None:
+        d = self.scenario.dim
+        self.slave1 = (vector(msg.pose.pose.position, d), vector(msg.twist.twist.linear, d))
+
+    def _fresh_input(self) -> np.ndarray | None:
+        if self.input is None or time.monotonic() - self.input[0] > self.input_timeout:
+            return None
+        return self.input[1]
+
+    def operator_force(self, t: float) -> np.ndarray:
+        """Unclipped force requested by the operator at sim time t."""
+        zero = np.zeros(self.scenario.dim)
+        if self.mode == 'profile':
+            return self.scenario.operator_force(t)
+        value = self._fresh_input()
+        if value is None:
+            return zero
+        if self.mode == 'topic':
+            return value
+        if self.slave1 is None:
+            return zero
+        x1, v1 = self.slave1
+        target = self.handle_scale * value + self.handle_offset
+        return self.spring_stiffness * (target - x1) - self.spring_damping * v1
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        t_ns = stamp_ns(msg.clock)
+        if t_ns == self.last_tick:
+            return
+        self.last_tick = t_ns
+        self._publish(t_ns)
+
+    def _on_timer(self) -> None:
+        self._publish(self.get_clock().now().nanoseconds)
+
+    def _publish(self, t_ns: int) -> None:
+        requested = self.operator_force(t_ns / 1e9)
+        force = clip_force(requested, self.scenario.f_bar)
+        if np.linalg.norm(requested) > self.scenario.f_bar:
+            self.get_logger().warning(
+                f'|f| = {np.linalg.norm(requested):.4g} saturated at f_bar = '
+                f'{self.scenario.f_bar:g}', throttle_duration_sec=5.0)
+        for pub, value in ((self.force_pub, force), (self.feedback_pub, -force)):
+            out = WrenchStamped()
+            out.header.stamp = stamp(t_ns)
+            out.header.frame_id = topics.slave_name(1)
+            fill_xyz(out.wrench.force, value)
+            pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(MasterBridge, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

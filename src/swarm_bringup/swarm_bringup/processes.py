@@ -1,0 +1,111 @@
+"""Starting the installed executables as separate processes, as ``ros2 run`` would."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+from typing import Any, IO
+
+from swarm_teleop_core.errors import SwarmTeleopError
+
+
+def executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>`` from AMENT_PREFIX_PATH (what ``ros2 run`` runs)."""
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        candidate = Path(prefix) / 'lib' / package / name
+        if prefix and candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    here = Path(__file__).resolve()
+    for parent in here.parents:  # running from a workspace without sourcing install/
+        candidate = parent / 'install' / package / 'lib' / package / name
+        if candidate.is_file():
+            return candidate
+    raise SwarmTeleopError(f'executable {package}/{name} not found: source install/setup.bash '
+                           '(or run make setup) first')
+
+
+def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of every ROS process we start: discovery stays on this host."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def param_args(params: dict[str, Any]) -> list[str]:
+    """``--ros-args -p k:=v ...`` for a parameter mapping."""
+    args = ['--ros-args']
+    for key, value in params.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            text = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+        else:
+            text = str(value)
+        args += ['-p', f'{key}:={text}']
+    return args
+
+
+@dataclass
+class NodeProcess:
+    """A started node."""
+
+    name: str
+    popen: subprocess.Popen
+    log: IO[bytes]
+    log_path: Path
+
+
+class ProcessGroup:
+    """The processes of one run; stopped together (also when one dies)."""
+
+    def __init__(self, env: dict[str, str], log_dir: Path) -> None:
+        self.env = env
+        self.log_dir = log_dir
+        self.nodes: list[NodeProcess] = []
+
+    def start(self, name: str, package: str, exe: str, params: dict[str, Any]) -> NodeProcess:
+        log_path = self.log_dir / f'{name}.log'
+        log = open(log_path, 'wb')
+        popen = subprocess.Popen([str(executable(package, exe)), *param_args(params)],
+                                 env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL, start_new_session=True)
+        node = NodeProcess(name, popen, log, log_path)
+        self.nodes.append(node)
+        return node
+
+    def exited(self) -> list[tuple[str, int]]:
+        """(name, exit code) of every process that has ended."""
+        return [(n.name, n.popen.returncode) for n in self.nodes if n.popen.poll() is not None]
+
+    def stop(self, grace: float = 5.0) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL, to whatever is still running."""
+        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            running = [n for n in self.nodes if n.popen.poll() is None]
+            if not running:
+                break
+            for n in running:
+                try:
+                    os.killpg(n.popen.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and any(n.popen.poll() is None for n in running):
+                time.sleep(0.02)
+        for n in self.nodes:
+            n.log.close()
+
+    def tail(self, name: str, lines: int = 5) -> str:
+        """Last lines of a node's log (for error messages)."""
+        for n in self.nodes:
+            if n.name == name:
+                n.log.flush()
+                text = n.log_path.read_text(errors='replace').strip().splitlines()
+                return '\n'.join(text[-lines:])
+        return ''

@@ -1,0 +1,106 @@
+"""What a run produced, gathered from messages (live, or read back from the MCAP)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from swarm_ros_common import stamp_ns
+from swarm_teleop_core import topics
+from swarm_teleop_core.design import Design
+from swarm_teleop_core.metrics import displacement_along, link_report, potential_series, \
+    push_direction
+from swarm_teleop_core.scenario import Scenario
+
+from .bag import read_messages
+
+
+@dataclass
+class RunData:
+    """Samples keyed by sim-time stamp [ns]."""
+
+    scenario: Scenario
+    positions: dict[int, np.ndarray] = field(default_factory=dict)
+    velocities: dict[int, np.ndarray] = field(default_factory=dict)
+    gains: dict[int, np.ndarray] = field(default_factory=dict)
+    operator: dict[int, np.ndarray] = field(default_factory=dict)
+    last_links: np.ndarray | None = None
+    last_status: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
+        self._state = {topics.controller_state(i + 1): i for i in range(self.scenario.n_slaves)}
+
+    def _row(self, table: dict[int, np.ndarray], t: int, width: tuple[int, ...]) -> np.ndarray:
+        if t not in table:
+            table[t] = np.full(width, np.nan)
+        return table[t]
+
+    def add(self, topic: str, msg: Any) -> None:
+        """Take one deserialized message (any topic; unknown ones are ignored)."""
+        s = self.scenario
+        if topic in self._odom:
+            i, t = self._odom[topic], stamp_ns(msg.header.stamp)
+            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            self._row(self.positions, t, (s.n_slaves, s.dim))[i] = [p.x, p.y, p.z][:s.dim]
+            self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = [v.x, v.y, v.z][:s.dim]
+        elif topic in self._state:
+            t = int(round(msg.data[0] * 1e9))
+            self._row(self.gains, t, (s.n_slaves,))[self._state[topic]] = msg.data[1]
+        elif topic == topics.OPERATOR_FORCE:
+            f = msg.wrench.force
+            self.operator[stamp_ns(msg.header.stamp)] = np.array([f.x, f.y, f.z][:s.dim])
+        elif topic == topics.WORLD_LINKS:
+            self.last_links = np.array(msg.data).reshape(-1, 3)
+        elif topic == topics.WORLD_STATUS:
+            labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+            self.last_status = dict(zip(labels, msg.data))
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Aligned arrays over the steps at which every slave's state was recorded."""
+        times = sorted(t for t, x in self.positions.items() if np.all(np.isfinite(x)))
+        t = np.array(times, dtype=np.int64)
+        n, d = self.scenario.n_slaves, self.scenario.dim
+        x = np.array([self.positions[k] for k in times]).reshape(-1, n, d)
+        v = np.array([self.velocities[k] for k in times]).reshape(-1, n, d)
+        gains = np.array([self.gains.get(k, np.full(n, np.nan)) for k in times]).reshape(-1, n)
+        f = np.array([self.operator.get(k, np.zeros(d)) for k in times]).reshape(-1, d)
+        return {'t': t / 1e9, 'x': x, 'v': v, 'K': gains, 'f': f}
+
+
+def metrics(data: RunData, design: Design) -> dict[str, Any]:
+    """The figures of ``metrics.json`` (see README)."""
+    s = data.scenario
+    series = data.series()
+    x = series['x']
+    if len(x) == 0:
+        return {'complete': False, 'samples': 0}
+    report = link_report(x, s.tree, s.radius)
+    vp = potential_series(x, s.tree, design.P, design.Q, design.r)
+    direction = push_direction(series['f'])
+    return {
+        **report,
+        'samples': int(len(x)),
+        'final_positions': x[-1].tolist(),
+        'centroid_displacement': (x[-1].mean(axis=0) - x[0].mean(axis=0)).tolist(),
+        'centroid_displacement_along_f': displacement_along(x, direction),
+        'push_direction': direction.tolist(),
+        'Vp_max': float(np.max(vp)),
+        'Vp_bound': float(design.Vp0 + design.Delta),
+        'Vp_bound_held': bool(np.max(vp) <= design.Vp0 + design.Delta),
+        'psi_max': float(design.psi_max),
+        'K_max': float(np.nanmax(series['K'])) if np.any(np.isfinite(series['K'])) else None,
+        'speed_final_max': float(np.linalg.norm(series['v'][-1], axis=-1).max()),
+        'missed_steps': int(data.last_status.get('missed_steps', 0)),
+        'sim_time': float(series['t'][-1]),
+    }
+
+
+def load_bag(path: str | Path, scenario: Scenario) -> RunData:
+    """RunData read back from a recorded MCAP."""
+    data = RunData(scenario)
+    for topic, _type, _log_time, msg in read_messages(path):
+        data.add(topic, msg)
+    return data

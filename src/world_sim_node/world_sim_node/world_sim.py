@@ -1,0 +1,348 @@
+"""MuJoCo world simulator: physics of the slaves, range-gated pose relays, /clock.
+
+Clock modes:
+- ``lockstep``: publishes /clock and step k's states, then waits until every slave's force (and
+  the operator's) stamped t_k has arrived, or ``step_timeout`` wall seconds (missed steps are
+  counted and logged); results do not depend on CPU load.
+- ``realtime``: steps at wall-clock rate and applies the latest fresh forces.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_scenario_param, \
+    MONITOR_QOS, NodeExit, run_node, stamp, stamp_ns, to_ns, vector
+from swarm_teleop_core import topics
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.physics import PointMassBackend
+from swarm_teleop_core.physics_mujoco import MujocoBackend
+from swarm_teleop_core.simulate import clip_force
+from visualization_msgs.msg import Marker, MarkerArray
+
+CLOCK_MODES = ('lockstep', 'realtime')
+PHYSICS = ('mujoco', 'point_mass')
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class WorldSim(Node):
+    """The simulated world of the swarm; the only node that knows every position."""
+
+    def __init__(self) -> None:
+        super().__init__('world_sim')
+        self.scenario = s = load_scenario_param(self)
+        self.mode = declare(self, 'clock_mode', 'lockstep', 'lockstep | realtime')
+        physics = declare(self, 'physics', 'mujoco', 'Physics backend: mujoco | point_mass')
+        self.step_timeout = declare(self, 'step_timeout', 2.0,
+                                    'lockstep: wall seconds to wait for all forces of a step')
+        self.absent_after = declare(self, 'absent_after_missed', 5,
+                                    'lockstep: consecutive missed steps after which a sender '
+                                    'is not waited for until it publishes again')
+        self.force_timeout = declare(self, 'force_timeout', 0.1,
+                                     'realtime: forces older than this many sim seconds are '
+                                     'not applied')
+        self.expect_operator = declare(self, 'expect_operator', True,
+                                       'lockstep: also wait for the operator force of a step')
+        self.max_control_force = declare(self, 'max_control_force', 1.0e4,
+                                         'Bound on |u_i| where slave forces enter the world [N]')
+        self.duration = declare(self, 'duration', float(s.duration),
+                                'Sim time at which stepping stops (<= 0: never)')
+        self.exit_at_end = declare(self, 'exit_at_end', False,
+                                   'Exit with code 0 once duration is reached')
+        self.marker_every = declare(self, 'marker_every', 5, 'Steps between marker updates')
+        self.republish_period = declare(self, 'republish_period', 0.2,
+                                        'lockstep: wall seconds between re-sends of the current '
+                                        'step while waiting (late joiners)')
+        self.real_time_factor = declare(self, 'real_time_factor', 1.0,
+                                        'realtime: sim seconds per wall second')
+        if self.mode not in CLOCK_MODES:
+            raise SwarmTeleopError(f'parameter clock_mode: must be one of '
+                                   f'{", ".join(CLOCK_MODES)}, got {self.mode!r}')
+        if physics not in PHYSICS:
+            raise SwarmTeleopError(f'parameter physics: must be one of {", ".join(PHYSICS)}, '
+                                   f'got {physics!r}')
+        backend_cls = MujocoBackend if physics == 'mujoco' else PointMassBackend
+        self.backend = backend_cls(s.masses, s.dim, s.timestep)
+        self.backend.reset(s.positions, s.velocities)
+        self._check_inertia()
+
+        self.n = s.n_slaves
+        self.h_ns = to_ns(s.period)
+        self.k = 0
+        self.end_step = int(round(self.duration / s.period)) if self.duration > 0 else None
+        self.finished = False
+        self.forces = np.zeros((self.n, s.dim))
+        self.force_stamp = np.full(self.n, -1, dtype=np.int64)
+        self.operator_force = np.zeros(s.dim)
+        self.operator_stamp = -1
+        self.missed_steps = 0
+        self.missed_by_slave = np.zeros(self.n, dtype=int)
+        self.consecutive_missed = np.zeros(self.n + 1, dtype=int)  # last entry: operator
+        self.absent = np.zeros(self.n + 1, dtype=bool)
+        self.step_started = time.monotonic()
+        self.last_publish = 0.0
+        self.step_wall_time = 0.0
+
+        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
+        self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
+                          for i in range(self.n)]
+        self.relay_pubs = {}
+        for i, j in s.tree.edges:
+            self.relay_pubs[(i, j)] = self.create_publisher(
+                PoseStamped, topics.relay(i + 1, j + 1), CONTROL_QOS)
+            self.relay_pubs[(j, i)] = self.create_publisher(
+                PoseStamped, topics.relay(j + 1, i + 1), CONTROL_QOS)
+        self.links_pub = self.create_publisher(Float64MultiArray, topics.WORLD_LINKS, MONITOR_QOS)
+        self.status_pub = self.create_publisher(Float64MultiArray, topics.WORLD_STATUS,
+                                                MONITOR_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
+        for i in range(self.n):
+            self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
+                                     lambda msg, i=i: self._on_force(i, msg), CONTROL_QOS)
+        self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
+                                 CONTROL_QOS)
+        if self.mode == 'lockstep':
+            self.create_timer(0.005, self._lockstep_watchdog, clock=STEADY)
+        else:
+            self.create_timer(s.period / self.real_time_factor, self._realtime_step,
+                              clock=STEADY)
+        self.get_logger().info(
+            f'{s.name}: {self.n} slaves, {physics} physics, {self.mode} at h = {s.period:g} s, '
+            f'r = {s.radius:g}, f_bar = {s.f_bar:g}')
+        self._publish_step()
+
+    # --- inputs -----------------------------------------------------------------------------
+    def _check_inertia(self) -> None:
+        lam1, lam2 = self.backend.inertia_bounds()
+        m = self.scenario.masses
+        if not (np.allclose(lam1, m, rtol=1e-9) and np.allclose(lam2, m, rtol=1e-9)):
+            raise SwarmTeleopError(f'physics inertia bounds {lam1}..{lam2} differ from the '
+                                   f'masses {m} the design assumes (P.1)')
+
+    def _on_force(self, i: int, msg: WrenchStamped) -> None:
+        claimed = topics.parse_slave_frame(msg.header.frame_id)
+        if claimed != i + 1:
+            self.get_logger().warning(
+                f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
+                f'{msg.header.frame_id!r} is not {topics.slave_name(i + 1)!r}',
+                throttle_duration_sec=5.0)
+            return
+        force = vector(msg.wrench.force, self.scenario.dim)
+        if not np.all(np.isfinite(force)):
+            self.get_logger().warning(f'{topics.cmd_force(i + 1)}: ignored a non-finite force',
+                                      throttle_duration_sec=5.0)
+            return
+        if np.linalg.norm(force) > self.max_control_force:
+            self.get_logger().warning(
+                f'{topics.cmd_force(i + 1)}: |u| = {np.linalg.norm(force):.4g} clipped to '
+                f'max_control_force = {self.max_control_force:g}', throttle_duration_sec=5.0)
+            force = clip_force(force, self.max_control_force)
+        t = stamp_ns(msg.header.stamp)
+        if t < self.force_stamp[i]:
+            return  # older than what we hold
+        self.forces[i] = force
+        self.force_stamp[i] = t
+        if self.absent[i]:
+            self.get_logger().info(f'{topics.slave_name(i + 1)} is publishing again')
+            self.absent[i] = False
+        self.consecutive_missed[i] = 0
+        if self.mode == 'lockstep':
+            self._try_advance()
+
+    def _on_operator(self, msg: WrenchStamped) -> None:
+        force = vector(msg.wrench.force, self.scenario.dim)
+        if not np.all(np.isfinite(force)):
+            self.get_logger().warning('operator force: ignored a non-finite force',
+                                      throttle_duration_sec=5.0)
+            return
+        f_bar = self.scenario.f_bar
+        if np.linalg.norm(force) > f_bar * (1 + 1e-9):
+            self.get_logger().warning(f'operator force |f| = {np.linalg.norm(force):.4g} '
+                                      f'clipped to f_bar = {f_bar:g}', throttle_duration_sec=5.0)
+            force = clip_force(force, f_bar)
+        t = stamp_ns(msg.header.stamp)
+        if t < self.operator_stamp:
+            return
+        self.operator_force, self.operator_stamp = force, t
+        self.absent[self.n] = False
+        self.consecutive_missed[self.n] = 0
+        if self.mode == 'lockstep':
+            self._try_advance()
+
+    # --- stepping ---------------------------------------------------------------------------
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.h_ns
+
+    def _waiting_for(self) -> list[int]:
+        """Senders (slave indices, n = operator) whose input for the current step is missing."""
+        t = self.t_ns
+        missing = [i for i in range(self.n) if self.force_stamp[i] != t and not self.absent[i]]
+        if self.expect_operator and self.operator_stamp != t and not self.absent[self.n]:
+            missing.append(self.n)
+        return missing
+
+    def _try_advance(self) -> None:
+        if not self.finished and not self._waiting_for():
+            self._advance()
+
+    def _lockstep_watchdog(self) -> None:
+        if self.finished:
+            return
+        now = time.monotonic()
+        if now - self.step_started > self.step_timeout:
+            for sender in self._waiting_for():
+                self.consecutive_missed[sender] += 1
+                name = 'operator' if sender == self.n else topics.slave_name(sender + 1)
+                if sender < self.n:
+                    self.missed_by_slave[sender] += 1
+                self.get_logger().warning(
+                    f'step {self.k} (t = {self.t_ns / 1e9:.3f} s): no input from {name} '
+                    f'within {self.step_timeout:g} s; stepping without it')
+                if self.consecutive_missed[sender] >= self.absent_after:
+                    self.absent[sender] = True
+                    self.get_logger().error(f'{name}: silent for {self.absent_after} steps; '
+                                            'no longer waiting for it (its force is zero)')
+            self.missed_steps += 1
+            self._advance()
+        elif now - self.last_publish > self.republish_period:
+            self._publish_step()
+
+    def _realtime_step(self) -> None:
+        if not self.finished:
+            self._advance()
+
+    def _applied_forces(self) -> np.ndarray:
+        t = self.t_ns
+        if self.mode == 'lockstep':
+            fresh = self.force_stamp == t
+            operator_fresh = self.operator_stamp == t
+        else:
+            horizon = t - to_ns(self.force_timeout)
+            fresh = self.force_stamp >= horizon
+            operator_fresh = self.operator_stamp >= horizon
+        forces = np.where(fresh[:, None], self.forces, 0.0)
+        if operator_fresh:
+            forces[0] += self.operator_force  # the operator acts on slave 1 only
+        return forces
+
+    def _advance(self) -> None:
+        started = time.monotonic()
+        self.backend.step(self._applied_forces(), self.scenario.period)
+        self.k += 1
+        if self.end_step is not None and self.k >= self.end_step:
+            self.finished = True
+        self._publish_step()
+        self.step_wall_time = time.monotonic() - started
+        if self.finished:
+            self.get_logger().info(f'finished at t = {self.t_ns / 1e9:.3f} s '
+                                   f'({self.missed_steps} missed steps)')
+            if self.exit_at_end:
+                raise NodeExit(0, 'finished')
+
+    # --- outputs ----------------------------------------------------------------------------
+    def _publish_step(self) -> None:
+        s = self.scenario
+        x, v = self.backend.positions, self.backend.velocities
+        now = stamp(self.t_ns)
+        lengths = s.tree.link_lengths(x)
+        for (i, j), length in zip(s.tree.edges, lengths):
+            if length < s.radius:  # range gating: out of range nothing is delivered
+                self.relay_pubs[(i, j)].publish(self._pose(now, x[j]))
+                self.relay_pubs[(j, i)].publish(self._pose(now, x[i]))
+        for i in range(self.n):
+            msg = Odometry()
+            msg.header.stamp = now
+            msg.header.frame_id = topics.WORLD_FRAME
+            msg.child_frame_id = topics.slave_name(i + 1)
+            fill_xyz(msg.pose.pose.position, x[i])
+            msg.pose.pose.orientation.w = 1.0
+            fill_xyz(msg.twist.twist.linear, v[i])
+            self.odom_pubs[i].publish(msg)
+        self.clock_pub.publish(ClockMsg(clock=now))
+        self.links_pub.publish(self._links(lengths))
+        self.status_pub.publish(_array(
+            'step,sim_time,missed_steps,step_wall_time,absent_slaves',
+            [self.k, self.t_ns / 1e9, self.missed_steps, self.step_wall_time,
+             int(self.absent[:self.n].sum())]))
+        if self.k % max(1, self.marker_every) == 0 or self.finished:
+            self.marker_pub.publish(self._markers(now, x, lengths))
+        self.step_started = self.last_publish = time.monotonic()
+
+    def _pose(self, now, position: np.ndarray) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp = now
+        msg.header.frame_id = topics.WORLD_FRAME
+        fill_xyz(msg.pose.position, position)
+        msg.pose.orientation.w = 1.0
+        return msg
+
+    def _links(self, lengths: np.ndarray) -> Float64MultiArray:
+        r = self.scenario.radius
+        rows = np.column_stack([lengths, r - lengths, (lengths < r).astype(float)])
+        edges = ','.join(f'{i + 1}-{j + 1}' for i, j in self.scenario.tree.edges)
+        msg = Float64MultiArray()
+        msg.layout.dim = [
+            MultiArrayDimension(label=f'links:{edges}', size=len(lengths), stride=rows.size),
+            MultiArrayDimension(label='length,margin,in_range', size=3, stride=3)]
+        msg.data = rows.ravel().tolist()
+        return msg
+
+    def _markers(self, now, x: np.ndarray, lengths: np.ndarray) -> MarkerArray:
+        s = self.scenario
+        markers = []
+        for i in range(self.n):
+            m = Marker()
+            m.header.stamp, m.header.frame_id = now, topics.WORLD_FRAME
+            m.ns, m.id, m.type, m.action = 'slaves', i, Marker.SPHERE, Marker.ADD
+            fill_xyz(m.pose.position, x[i])
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = 0.1
+            m.color = ColorRGBA(r=1.0, g=0.8, b=0.1, a=1.0) if i == 0 else \
+                ColorRGBA(r=0.2, g=0.4, b=1.0, a=1.0)
+            markers.append(m)
+        links = Marker()
+        links.header.stamp, links.header.frame_id = now, topics.WORLD_FRAME
+        links.ns, links.id, links.type, links.action = 'links', 0, Marker.LINE_LIST, Marker.ADD
+        links.pose.orientation.w = 1.0
+        links.scale.x = 0.02
+        for (i, j), length in zip(s.tree.edges, lengths):
+            colour = _margin_colour((s.radius - length) / s.radius)
+            for k in (i, j):
+                p = Point()
+                fill_xyz(p, x[k])
+                links.points.append(p)
+                links.colors.append(colour)
+        markers.append(links)
+        return MarkerArray(markers=markers)
+
+
+def _margin_colour(fraction: float) -> ColorRGBA:
+    """Green with a wide margin, red near r, grey once out of range."""
+    if fraction <= 0:
+        return ColorRGBA(r=0.5, g=0.5, b=0.5, a=1.0)
+    c = float(np.clip(fraction / 0.5, 0.0, 1.0))
+    return ColorRGBA(r=1.0 - c, g=c, b=0.0, a=1.0)
+
+
+def _array(label: str, values: list[float]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(WorldSim, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
