@@ -1,6 +1,6 @@
 # Two commands on a fresh machine: `make demo` and `make test` (each does its own set-up).
 SHELL := /bin/bash
-.SHELLFLAGS := -eu -o pipefail -c
+.SHELLFLAGS := -e -o pipefail -c
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin

@@ -61,6 +61,7 @@ class MasterBridge(Node):
         self.input: tuple[float, np.ndarray] | None = None  # (wall receipt time, vector)
         self.slave1: tuple[np.ndarray, np.ndarray] | None = None
         self.last_tick = -1
+        self.last_force: np.ndarray | None = None
 
         self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
         self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
@@ -118,7 +119,10 @@ class MasterBridge(Node):
 
     def _on_clock(self, msg: ClockMsg) -> None:
         t_ns = stamp_ns(msg.clock)
-        if t_ns == self.last_tick:
+        if t_ns < self.last_tick:
+            return
+        if t_ns == self.last_tick and self.last_force is not None:
+            self._send(t_ns, self.last_force)  # the world re-sent this step: answer again
             return
         self.last_tick = t_ns
         self._publish(t_ns)
@@ -133,6 +137,10 @@ class MasterBridge(Node):
             self.get_logger().warning(
                 f'|f| = {np.linalg.norm(requested):.4g} saturated at f_bar = '
                 f'{self.scenario.f_bar:g}', throttle_duration_sec=5.0)
+        self.last_force = force
+        self._send(t_ns, force)
+
+    def _send(self, t_ns: int, force: np.ndarray) -> None:
         for pub, value in ((self.force_pub, force), (self.feedback_pub, -force)):
             out = WrenchStamped()
             out.header.stamp = stamp(t_ns)

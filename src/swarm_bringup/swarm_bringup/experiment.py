@@ -22,7 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
-from swarm_teleop_core.cli.common import EXIT_USAGE, friendly_errors
+from swarm_teleop_core.cli.common import friendly_errors
 from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.design import Design
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -95,6 +95,24 @@ def prepare_design(scenario: Scenario, force: bool) -> Design:
     return design
 
 
+def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet: float) -> None:
+    """Handle every pending message; with ``quiet`` > 0, until none came for that long."""
+    last_count, last_change = -1, time.monotonic()
+    while True:
+        for _ in range(500):
+            before = recorder.received
+            executor.spin_once(timeout_sec=0.0 if quiet == 0.0 else 0.01)
+            if recorder.received == before:
+                break
+        if quiet == 0.0:
+            executor.spin_once(timeout_sec=0.01)
+            return
+        if recorder.received != last_count:
+            last_count, last_change = recorder.received, time.monotonic()
+        elif time.monotonic() - last_change > quiet:
+            return
+
+
 class Progress:
     """One status line: sim time, links in range, smallest margin, missed steps."""
 
@@ -137,7 +155,8 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
     """The world, the N slaves and the master bridge, as separate processes."""
     common = {'scenario_file': str(scenario_file)}
     group.start('world_sim', 'world_sim_node', 'world_sim',
-                {**common, 'clock_mode': mode, 'duration': duration, 'exit_at_end': True})
+                {**common, 'clock_mode': mode, 'duration': duration, 'exit_at_end': True,
+                 'min_subscribers': 2})
     for i in range(1, scenario.n_slaves + 1):
         group.start(f'slave_{i}', 'swarm_slave_node', 'slave',
                     {**common, 'slave_id': i, 'design_file': str(design_file),
@@ -188,13 +207,12 @@ def run(args: argparse.Namespace) -> int:
                     args.mode, scenario.duration)
         limit = args.timeout if args.timeout else 60.0 + 30.0 * scenario.duration
         while True:
-            executor.spin_once(timeout_sec=0.02)
+            drain(executor, recorder, 0.0)
             wall = time.monotonic() - started
             progress.show(data, wall)
             ended = group.exited()
             if any(name == 'world_sim' and rc == 0 for name, rc in ended):
-                for _ in range(50):  # drain what the last step sent
-                    executor.spin_once(timeout_sec=0.01)
+                drain(executor, recorder, 0.3)  # what the last steps sent
                 dead = [(n, rc) for n, rc in ended if n != 'world_sim']
                 if not dead:
                     break
@@ -208,8 +226,8 @@ def run(args: argparse.Namespace) -> int:
                 reason = f'node {name} died (exit code {rc}) at t = {sim:.2f} s'
                 tail = group.tail(name)
                 progress.done()
-                print(f'experiment: error: {reason}' + (f'; its log ends:\n{tail}' if tail else ''),
-                      file=sys.stderr)
+                suffix = f'; its log ends:\n{tail}' if tail else ''
+                print(f'experiment: error: {reason}{suffix}', file=sys.stderr)
                 break
             if wall > limit:
                 code, reason = EXIT_NODE_DIED, f'timed out after {limit:g} s wall time'

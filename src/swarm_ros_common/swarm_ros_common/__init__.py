@@ -19,12 +19,13 @@ from swarm_teleop_core.design import Design
 from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 
-# Control-loop data (states, relays, forces, clock): nothing may be dropped in lockstep.
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# Control-loop data (states, relays, forces, clock): nothing may be dropped in lockstep; the
+# depth lets a slow subscriber (the recorder) lag by many steps without losing samples.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 # Monitoring data (link status, controller state, markers, feedback).
-MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 
@@ -81,7 +82,7 @@ def load_scenario_param(node: Node) -> Scenario:
 
 
 def load_design_param(node: Node, scenario: Scenario) -> Design:
-    """The design from ``design_file`` (JSON of ``design --json``) or computed from the scenario."""
+    """The design from ``design_file`` (``design --json`` output), else from the scenario."""
     path = declare(node, 'design_file', '',
                    'Design JSON written by `design --json`; empty: design from the scenario')
     if path:

@@ -55,7 +55,7 @@ class SwarmSlave(Node):
                              'Law: ' + ' | '.join(CONTROLLERS))
         self.mode = declare(self, 'clock_mode', 'lockstep',
                             'lockstep: compute on each new own state; realtime: own timer')
-        self.lockstep_wait = declare(self, 'lockstep_wait', 0.5,
+        self.lockstep_wait = declare(self, 'lockstep_wait', 1.0,
                                      'lockstep: wall seconds to wait for the relays of a step')
         self.stale_after = declare(self, 'stale_after', 2.0 * s.period,
                                    'realtime: sim seconds after which a relay is not fresh')

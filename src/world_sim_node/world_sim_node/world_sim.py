@@ -43,6 +43,12 @@ class WorldSim(Node):
         physics = declare(self, 'physics', 'mujoco', 'Physics backend: mujoco | point_mass')
         self.step_timeout = declare(self, 'step_timeout', 2.0,
                                     'lockstep: wall seconds to wait for all forces of a step')
+        self.startup_timeout = declare(self, 'startup_timeout', 60.0,
+                                       'lockstep: wall seconds to wait at step 0 for every '
+                                       'participant (slow start-ups are not missed steps)')
+        self.min_subscribers = declare(self, 'min_subscribers', 1,
+                                       'lockstep: step 0 waits until every state topic has '
+                                       'this many subscribers (2 with a recorder)')
         self.absent_after = declare(self, 'absent_after_missed', 5,
                                     'lockstep: consecutive missed steps after which a sender '
                                     'is not waited for until it publishes again')
@@ -57,6 +63,8 @@ class WorldSim(Node):
                                 'Sim time at which stepping stops (<= 0: never)')
         self.exit_at_end = declare(self, 'exit_at_end', False,
                                    'Exit with code 0 once duration is reached')
+        self.linger = declare(self, 'linger', 0.5,
+                              'Wall seconds to keep running after the end before exiting')
         self.marker_every = declare(self, 'marker_every', 5, 'Steps between marker updates')
         self.republish_period = declare(self, 'republish_period', 0.2,
                                         'lockstep: wall seconds between re-sends of the current '
@@ -117,7 +125,10 @@ class WorldSim(Node):
         self.get_logger().info(
             f'{s.name}: {self.n} slaves, {physics} physics, {self.mode} at h = {s.period:g} s, '
             f'r = {s.radius:g}, f_bar = {s.f_bar:g}')
-        self._publish_step()
+        self.started = False  # lockstep: step 0 goes out once the subscribers are there
+        if self.mode == 'realtime':
+            self._publish_step()
+            self.started = True
 
     # --- inputs -----------------------------------------------------------------------------
     def _check_inertia(self) -> None:
@@ -190,15 +201,29 @@ class WorldSim(Node):
             missing.append(self.n)
         return missing
 
+    def _subscribers_ready(self) -> bool:
+        return all(p.get_subscription_count() >= self.min_subscribers for p in self.odom_pubs)
+
     def _try_advance(self) -> None:
-        if not self.finished and not self._waiting_for():
+        if self.started and not self.finished and not self._waiting_for():
             self._advance()
 
     def _lockstep_watchdog(self) -> None:
         if self.finished:
             return
         now = time.monotonic()
-        if now - self.step_started > self.step_timeout:
+        if not self.started:
+            waited = now - self.step_started
+            if self._subscribers_ready() or waited > self.startup_timeout:
+                if waited > self.startup_timeout:
+                    self.get_logger().warning(f'starting without {self.min_subscribers} '
+                                              'subscribers on every state topic')
+                self.started = True
+                self._publish_step()
+                self.step_started = time.monotonic()
+            return
+        timeout = self.startup_timeout if self.k == 0 else self.step_timeout
+        if now - self.step_started > timeout:
             for sender in self._waiting_for():
                 self.consecutive_missed[sender] += 1
                 name = 'operator' if sender == self.n else topics.slave_name(sender + 1)
@@ -206,7 +231,7 @@ class WorldSim(Node):
                     self.missed_by_slave[sender] += 1
                 self.get_logger().warning(
                     f'step {self.k} (t = {self.t_ns / 1e9:.3f} s): no input from {name} '
-                    f'within {self.step_timeout:g} s; stepping without it')
+                    f'within {timeout:g} s; stepping without it')
                 if self.consecutive_missed[sender] >= self.absent_after:
                     self.absent[sender] = True
                     self.get_logger().error(f'{name}: silent for {self.absent_after} steps; '
@@ -241,12 +266,16 @@ class WorldSim(Node):
         if self.end_step is not None and self.k >= self.end_step:
             self.finished = True
         self._publish_step()
+        self.step_started = time.monotonic()
         self.step_wall_time = time.monotonic() - started
         if self.finished:
             self.get_logger().info(f'finished at t = {self.t_ns / 1e9:.3f} s '
                                    f'({self.missed_steps} missed steps)')
-            if self.exit_at_end:
-                raise NodeExit(0, 'finished')
+            if self.exit_at_end:  # linger so the last step reaches every subscriber
+                self.create_timer(self.linger, self._exit, clock=STEADY)
+
+    def _exit(self) -> None:
+        raise NodeExit(0, 'finished')
 
     # --- outputs ----------------------------------------------------------------------------
     def _publish_step(self) -> None:
@@ -275,7 +304,7 @@ class WorldSim(Node):
              int(self.absent[:self.n].sum())]))
         if self.k % max(1, self.marker_every) == 0 or self.finished:
             self.marker_pub.publish(self._markers(now, x, lengths))
-        self.step_started = self.last_publish = time.monotonic()
+        self.last_publish = time.monotonic()
 
     def _pose(self, now, position: np.ndarray) -> PoseStamped:
         msg = PoseStamped()

@@ -1,0 +1,109 @@
+"""master_bridge as a real process: profile, clipping, non-finite input, timeout, spring."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rosgraph_msgs.msg import Clock
+from swarm_ros_common import stamp, stamp_ns
+from swarm_teleop_core import topics
+
+from .harness import DEFAULT_SCENARIO
+
+
+def _force(msg: WrenchStamped) -> np.ndarray:
+    return np.array([msg.wrench.force.x, msg.wrench.force.y])
+
+
+class Ticker:
+    """Plays the world's /clock and collects the bridge's answers per tick."""
+
+    def __init__(self, system) -> None:
+        self.probe = system.probe
+        self.group = system.group
+        self.clock = self.probe.publisher(topics.CLOCK, Clock)
+        self.forces = self.probe.subscribe(topics.OPERATOR_FORCE, WrenchStamped)
+        self.feedback = self.probe.subscribe(topics.OPERATOR_FEEDBACK, WrenchStamped)
+        self.t_ns = 0
+
+    def tick(self, before=None) -> np.ndarray:
+        """Advance the clock by 20 ms; return the force stamped with the new time."""
+        self.t_ns += 20_000_000
+        if before is not None:
+            before()
+        mine = [m for m in self.forces if stamp_ns(m.header.stamp) == self.t_ns]
+
+        def answered() -> bool:
+            mine[:] = [m for m in self.forces if stamp_ns(m.header.stamp) == self.t_ns]
+            if not mine:
+                self.clock.publish(Clock(clock=stamp(self.t_ns)))  # repeated until heard
+            return bool(mine)
+        self.probe.spin_until(answered, 30, f'the bridge to answer t = {self.t_ns}', self.group)
+        return _force(mine[-1])
+
+
+def test_profile_mode_follows_the_scenario(system) -> None:
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(DEFAULT_SCENARIO), mode='profile')
+    ticker = Ticker(system)
+    np.testing.assert_allclose(ticker.tick(), [5.0, 0.0])
+    ticker.t_ns = 12_000_000_000
+    np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
+    system.probe.spin_until(lambda: any(stamp_ns(m.header.stamp) == 20_000_000
+                                        for m in ticker.feedback), 10, 'feedback')
+    feedback = [m for m in ticker.feedback if stamp_ns(m.header.stamp) == 20_000_000]
+    np.testing.assert_allclose(_force(feedback[0]), [-5.0, 0.0])
+
+
+def test_topic_mode_clips_ignores_nan_and_times_out(system) -> None:
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(DEFAULT_SCENARIO), mode='topic', input_timeout=0.3)
+    ticker = Ticker(system)
+    device = system.probe.publisher(topics.MASTER_WRENCH_INPUT, WrenchStamped)
+
+    def send(fx: float, fy: float):
+        def publish() -> None:
+            msg = WrenchStamped()
+            msg.wrench.force.x, msg.wrench.force.y = fx, fy
+            device.publish(msg)
+        return publish
+
+    # no input yet: f = 0
+    np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
+    # 30 x 40 N requested: saturated at f_bar = 5 keeping the direction
+    ticker.tick(send(30.0, 40.0))
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(), [3.0, 4.0]), 10, 'clipped force')
+    # a NaN input is ignored: the last valid input still holds
+    ticker.tick(send(float('nan'), 1.0))
+    np.testing.assert_allclose(ticker.tick(), [3.0, 4.0])
+    # silence longer than input_timeout: f = 0
+    holder = {'f': None}
+
+    def zero() -> bool:
+        holder['f'] = ticker.tick()
+        return np.allclose(holder['f'], 0.0)
+    system.probe.spin_until(zero, 10, 'the input to time out')
+
+
+def test_spring_mode_couples_handle_and_slave1(system) -> None:
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(DEFAULT_SCENARIO), mode='spring', spring_stiffness=2.0,
+                 spring_damping=1.0, handle_scale=2.0, input_timeout=5.0)
+    ticker = Ticker(system)
+    handle = system.probe.publisher(topics.MASTER_HANDLE_POSE, PoseStamped)
+    slave1 = system.probe.publisher(topics.odom(1), Odometry)
+
+    def inputs() -> None:
+        pose = PoseStamped()
+        pose.pose.position.x = 0.5  # -> 1.0 m in the slave workspace
+        handle.publish(pose)
+        odom = Odometry()
+        odom.child_frame_id = 'slave_1'
+        odom.pose.pose.position.x = 0.25
+        odom.twist.twist.linear.y = 0.5
+        slave1.publish(odom)
+
+    expected = 2.0 * np.array([0.75, 0.0]) - 1.0 * np.array([0.0, 0.5])
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(inputs), expected), 10,
+                            'the spring force')

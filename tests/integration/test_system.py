@@ -1,0 +1,89 @@
+"""The whole distributed system: graph introspection, determinism, the default closed loop."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+
+import numpy as np
+from swarm_bringup.processes import executable, ros_environment
+from swarm_teleop_core import topics
+from swarm_teleop_core.scenario import load_scenario
+
+from .harness import DEFAULT_SCENARIO, fresh_domain_id
+
+INFRASTRUCTURE = {'/parameter_events', '/clock'}
+
+
+def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, tmp_path):
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    design = tmp_path / 'design.json'
+    out = subprocess.run([str(executable('swarm_teleop_core', 'design')), str(DEFAULT_SCENARIO),
+                          '--json'], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    design.write_text(out.stdout)
+    for i in range(1, scenario.n_slaves + 1):
+        system.start(f'slave_{i}', 'swarm_slave_node', 'slave', slave_id=i,
+                     scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
+                     use_sim_time=True)
+    node = system.probe.node
+    expected = {}
+    for i in range(scenario.n_slaves):
+        wanted = {topics.odom(i + 1)} | {topics.relay(i + 1, j + 1)
+                                         for j in scenario.tree.neighbours[i]}
+        expected[topics.slave_name(i + 1)] = wanted
+    seen: dict[str, set[str]] = {}
+
+    def graph_settled() -> bool:
+        names = set(node.get_node_names())
+        for name in expected:
+            if name not in names:
+                return False
+            subs = node.get_subscriber_names_and_types_by_node(name, '/')
+            seen[name] = {topic for topic, _ in subs} - INFRASTRUCTURE
+            pubs = {topic for topic, _ in node.get_publisher_names_and_types_by_node(name, '/')}
+            if not {topics.cmd_force(int(name.split('_')[1]))} <= pubs:
+                return False
+        return all(seen.get(n) == expected[n] for n in expected)
+
+    try:
+        system.probe.spin_until(graph_settled, 60, 'every slave to subscribe to its topics',
+                                system.group)
+    except AssertionError:
+        raise AssertionError(f'subscriptions seen {seen}, expected {expected}') from None
+
+
+def _experiment(out: Path, *extra: str, duration: float | None = None) -> dict:
+    args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO),
+            '--out', str(out), '--domain-id', str(fresh_domain_id()), *extra]
+    if duration is not None:
+        args += ['--duration', str(duration)]
+    env = ros_environment(fresh_domain_id(), dict(os.environ))
+    done = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    return json.loads((out / 'metrics.json').read_text())
+
+
+def test_lockstep_runs_are_deterministic(tmp_path) -> None:
+    first = _experiment(tmp_path / 'a', '--no-plots', duration=3.0)
+    second = _experiment(tmp_path / 'b', '--no-plots', duration=3.0)
+    assert first['samples'] == second['samples'] == 151
+    assert first['final_positions'] == second['final_positions']  # bit for bit
+    assert first['missed_steps'] == second['missed_steps'] == 0
+
+
+def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> None:
+    m = _experiment(tmp_path / 'run')
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    assert m['connectivity_preserved'] and m['max_link_distance'] < scenario.radius
+    assert all(not link['broken'] for link in m['links']) and len(m['links']) == 5
+    assert m['centroid_displacement_along_f'] > 1.0  # the swarm followed the push along +x
+    assert m['centroid_displacement'][0] > 1.0
+    assert m['sync_error_final'] < 1e-3 and m['speed_final_max'] < 1e-3  # after f = 0
+    assert m['Vp_max'] <= m['Vp_bound'] < m['psi_max']
+    assert m['sim_time'] == 30.0 and m['missed_steps'] == 0
+    for name in ('links', 'energy', 'gains', 'speeds', 'trajectories'):
+        assert (tmp_path / 'run' / f'{name}.png').stat().st_size > 10_000
+    assert np.isfinite(m['K_max'])

@@ -1,0 +1,135 @@
+"""world_sim as a real process: range gating, operator force only on slave 1, bad forces."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+from swarm_ros_common import stamp_ns
+from swarm_teleop_core import topics
+
+from .harness import write_scenario
+
+TWO_SLAVES = {
+    'name': 'two', 'dim': 2, 'radius': 1.0, 'epsilon': 0.2,
+    'slaves': [{'mass': 1.0, 'position': [0.0, 0.0]}, {'mass': 2.0, 'position': [0.5, 0.0]}],
+    'tree': [[1, 2]],
+    'operator': {'f_bar': 2.0, 'profile': [{'until': 1.0, 'force': [0.0, 0.0]}]},
+    'control': {'period': 0.02, 'design': 'auto'},
+    'sim': {'duration': 100.0, 'timestep': 0.001},
+}
+
+
+def _wrench(t_ns: int, frame: str, force) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    msg.header.frame_id = frame
+    msg.wrench.force.x, msg.wrench.force.y = (float(v) for v in force)
+    return msg
+
+
+def _state(msg: Odometry) -> tuple[int, np.ndarray, np.ndarray]:
+    p, v = msg.pose.pose.position, msg.twist.twist.linear
+    return stamp_ns(msg.header.stamp), np.array([p.x, p.y]), np.array([v.x, v.y])
+
+
+def _start_world(system, scenario, **params) -> None:
+    # slave 1 never answers: after one missed step the world stops waiting for it
+    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
+                 clock_mode='lockstep', step_timeout=0.05, startup_timeout=0.05,
+                 absent_after_missed=1,
+                 physics='point_mass', **params)
+
+
+def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    target = {'x': 1.6}
+    force_pub = probe.publisher(topics.cmd_force(2), WrenchStamped)
+
+    def drive_slave2(msg: Odometry) -> None:  # the probe plays slave 2's controller
+        t, x, v = _state(msg)
+        f = 20.0 * (np.array([target['x'], 0.0]) - x) - 12.0 * v
+        force_pub.publish(_wrench(t, topics.slave_name(2), f))
+
+    odom2 = probe.subscribe(topics.odom(2), Odometry, drive_slave2)
+    to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
+    to_2 = probe.subscribe(topics.relay(2, 1), PoseStamped)
+    links = probe.subscribe(topics.WORLD_LINKS, Float64MultiArray)
+    _start_world(system, scenario, expect_operator=False)
+
+    def link(k: int = -1) -> tuple[int, float, bool]:
+        return len(links), links[k].data[0], links[k].data[2] > 0.5
+
+    probe.spin_until(lambda: len(links) > 0 and not link()[2], 30, 'the link to go out of range',
+                     system.group)
+    out_count = (len(to_1), len(to_2))
+    t_out = _state(odom2[-1])[0]
+    # stay out of range for a while: nothing may be delivered
+    probe.spin_until(lambda: _state(odom2[-1])[0] > t_out + 1_000_000_000, 30,
+                     'one more second of sim time', system.group)
+    assert link()[1] >= 1.0
+    late = [stamp_ns(m.header.stamp) for m in to_1[out_count[0]:] + to_2[out_count[1]:]]
+    assert all(t < t_out for t in late), 'a relay was delivered while out of range'
+    assert all(stamp_ns(m.header.stamp) < t_out for m in to_1[-3:])
+    # bring slave 2 back within r: both directions resume
+    target['x'] = 0.5
+    probe.spin_until(lambda: link()[2], 30, 'the link to come back', system.group)
+    probe.spin_until(lambda: len(to_1) > out_count[0] + 3 and len(to_2) > out_count[1] + 3, 30,
+                     'relays to resume', system.group)
+    p = to_1[-1].pose.position
+    assert np.hypot(p.x, p.y) < 1.0
+
+
+def test_operator_force_moves_only_slave1_and_is_clipped(system, tmp_path) -> None:
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    operator = probe.publisher(topics.OPERATOR_FORCE, WrenchStamped)
+    impostor = probe.publisher(topics.cmd_force(2), WrenchStamped)
+    bad = probe.publisher(topics.cmd_force(1), WrenchStamped)
+
+    def act(msg: Odometry) -> None:
+        t = _state(msg)[0]
+        impostor.publish(_wrench(t, 'operator', [500.0, 500.0]))  # claims to be the operator
+        bad.publish(_wrench(t, topics.slave_name(1), [float('nan'), 0.0]))
+        operator.publish(_wrench(t, topics.slave_name(2), [30.0, 40.0]))  # |f| = 50 > f_bar
+
+    odom1 = probe.subscribe(topics.odom(1), Odometry, act)
+    odom2 = probe.subscribe(topics.odom(2), Odometry)
+    _start_world(system, scenario, expect_operator=True)
+    probe.spin_until(lambda: len(odom1) > 0 and _state(odom1[-1])[0] >= 2_000_000_000, 60,
+                     '2 s of sim time', system.group)
+    ta, _, va = next(_state(m) for m in odom1 if _state(m)[0] >= 500_000_000)
+    tb, _, vb = _state(odom1[-1])
+    t2, x2, v2 = _state(odom2[-1])
+    # slave 1: f clipped to f_bar = 2 along (0.6, 0.8), m_1 = 1 (start-up steps may miss f)
+    np.testing.assert_allclose(vb - va, 2.0 * np.array([0.6, 0.8]) * (tb - ta) / 1e9,
+                               rtol=1e-9)
+    # slave 2: neither the impostor's force nor the operator's reached it
+    np.testing.assert_allclose(v2, 0.0, atol=1e-12)
+    np.testing.assert_allclose(x2, [0.5, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('clock_mode', 'sometimes', 'clock_mode: must be one of lockstep, realtime'),
+    ('physics', 'bullet', 'physics: must be one of mujoco, point_mass'),
+])
+def test_bad_parameters_exit_2_with_reason(system, tmp_path, field, value, message) -> None:
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    system.start('world_sim', 'world_sim_node', 'world_sim',
+                 scenario_file=str(scenario), **{field: value})
+    node = system.group.nodes[0]
+    assert node.popen.wait(timeout=30) == 2
+    log = system.group.tail('world_sim', 5)
+    assert message in log and 'Traceback' not in log
+
+
+def test_bad_scenario_exits_2(system, tmp_path) -> None:
+    data = dict(TWO_SLAVES, radius=-1.0)
+    scenario = write_scenario(tmp_path, data)
+    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario))
+    assert system.group.nodes[0].popen.wait(timeout=30) == 2
+    log = system.group.tail('world_sim', 5)
+    assert 'radius: must be positive' in log and 'Traceback' not in log
