@@ -1,0 +1,159 @@
+"""The experiment runner: MCAP contents, metrics from the bag, node death, Ctrl-C, refusal."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+import pytest
+from swarm_bringup.bag import read_messages, read_metadata
+from swarm_bringup.processes import executable, ros_environment
+from swarm_bringup.rundata import load_bag, metrics
+from swarm_teleop_core import topics
+from swarm_teleop_core.design import Design
+from swarm_teleop_core.scenario import load_scenario
+
+from .harness import DEFAULT_SCENARIO, default_scenario_data, fresh_domain_id, write_scenario
+
+
+def _runner(out: Path, scenario: Path = DEFAULT_SCENARIO, *extra: str) -> subprocess.Popen:
+    args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
+            '--domain-id', str(fresh_domain_id()), '--no-plots', *extra]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=ros_environment(fresh_domain_id(), dict(os.environ)))
+
+
+def _wait_for_progress(out: Path, sim_time: float, proc: subprocess.Popen,
+                       timeout: float = 120) -> None:
+    """Wait until the world log shows the run is past ``sim_time`` (via the bag's size)."""
+    deadline = time.monotonic() + timeout
+    bag = out / 'run.mcap'
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        if bag.exists() and bag.stat().st_size > 200_000 * sim_time:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f'no progress to t = {sim_time} s within {timeout} s')
+
+
+@pytest.fixture(scope='module')
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('short')
+    proc = _runner(out, DEFAULT_SCENARIO, '--duration', '2.0')
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stdout + stderr
+    return out, stdout
+
+
+def test_metrics_recomputed_from_the_mcap_match(short_run) -> None:
+    out, stdout = short_run
+    recorded = json.loads((out / 'metrics.json').read_text())
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    design = Design.from_dict(json.loads((out / 'design.json').read_text()))
+    again = metrics(load_bag(out / 'run.mcap', scenario), design)
+    for key in ('samples', 'final_positions', 'max_link_distance', 'sync_error_final',
+                'centroid_displacement', 'Vp_max', 'connectivity_preserved', 'links'):
+        assert again[key] == recorded[key], key
+    assert recorded['samples'] == 101 and recorded['sim_time'] == 2.0
+    assert 'every link kept' in stdout and f'results in {out}' in stdout
+
+
+def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
+    out, _ = short_run
+    from mcap.reader import make_reader
+    with open(out / 'run.mcap', 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        header = reader.get_header()
+    assert header.profile == 'ros2'
+    channels = {c.topic: c for c in summary.channels.values()}
+    schemas = {s.id: s for s in summary.schemas.values()}
+    for topic in (topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
+                  topics.controller_state(6), topics.OPERATOR_FORCE, topics.WORLD_LINKS,
+                  topics.WORLD_MARKERS):
+        assert topic in channels, topic
+        assert channels[topic].message_encoding == 'cdr'
+        assert schemas[channels[topic].schema_id].encoding == 'ros2msg'
+    odom_schema = schemas[channels[topics.odom(1)].schema_id]
+    assert odom_schema.name == 'nav_msgs/msg/Odometry'
+    assert b'MSG: geometry_msgs/PoseWithCovariance' in odom_schema.data
+    counts = summary.statistics.channel_message_counts
+    assert counts[channels[topics.odom(1)].id] >= 101
+    meta = read_metadata(out / 'run.mcap')
+    assert json.loads(meta['design']['json'])['feasible'] is True
+    assert 'default_six_planar' in meta['scenario']['text']
+
+
+def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:
+    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    try:
+        _wait_for_progress(tmp_path, 1.0, proc)
+        victim = _child_pid(proc.pid, 'slave_id:=3')
+        os.kill(victim, signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert 'node slave_3 died' in stderr and 'Traceback' not in stderr
+    m = json.loads((tmp_path / 'metrics.json').read_text())
+    assert m['complete'] is False
+    assert m['events'][0]['event'] == 'node_died' and m['events'][0]['node'] == 'slave_3'
+    assert sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(1)})) > 10
+
+
+def test_ctrl_c_leaves_a_readable_bag_and_partial_metrics(tmp_path) -> None:
+    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    try:
+        _wait_for_progress(tmp_path, 1.0, proc)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert 'Traceback' not in stderr
+    m = json.loads((tmp_path / 'metrics.json').read_text())
+    assert m['complete'] is False and m['end_reason'] == 'interrupted (Ctrl-C)'
+    assert 0 < m['sim_time'] < 30
+    n_odom = sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(2)}))
+    assert n_odom == m['samples']
+
+
+def test_infeasible_scenario_is_refused_with_exit_2(tmp_path) -> None:
+    data = default_scenario_data()
+    data['control']['design'] = {'rho': 0.03, 'sigma': 1, 'eta': 0.3, 'gamma': 0.3,
+                                 'zeta': 0.3, 'Gamma': 1000, 'B': 30, 'Q': 0.09, 'P': 0.001}
+    proc = _runner(tmp_path / 'out', write_scenario(tmp_path, data), '--force')
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    assert 'condition (23)' in stderr and 'Traceback' not in stderr
+
+
+def test_unvalidated_design_needs_force(tmp_path) -> None:
+    data = default_scenario_data()  # the naive pick of the gain note: diverges at 20 ms
+    data['control']['design'] = {'rho': 1, 'sigma': 0.1, 'eta': 1, 'gamma': 1, 'zeta': 1,
+                                 'Gamma': 10, 'B': 10, 'q_fraction': 0.1}
+    proc = _runner(tmp_path / 'out', write_scenario(tmp_path, data))
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    assert 'refused (use --force' in stderr and 'does not keep every link' in stderr
+
+
+def _child_pid(parent: int, needle: str) -> int:
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(')', 1)[1].split()[1])
+        if ppid == parent and needle in cmdline:
+            return int(entry.name)
+    raise AssertionError(f'no child of {parent} runs {needle}')
