@@ -9,7 +9,7 @@ from rosgraph_msgs.msg import Clock
 from swarm_ros_common import stamp, stamp_ns
 from swarm_teleop_core import topics
 
-from .harness import DEFAULT_SCENARIO
+from .harness import DEFAULT_SCENARIO, ROOT
 
 
 def _force(msg: WrenchStamped) -> np.ndarray:
@@ -45,7 +45,8 @@ class Ticker:
 
 def test_profile_mode_follows_the_scenario(system) -> None:
     system.start('bridge', 'master_bridge_node', 'master_bridge',
-                 scenario_file=str(DEFAULT_SCENARIO), mode='profile')
+                 params_file=str(ROOT / 'config' / 'params' / 'master_bridge.yaml'),
+                 scenario_file=str(DEFAULT_SCENARIO))
     ticker = Ticker(system)
     np.testing.assert_allclose(ticker.tick(), [5.0, 0.0])
     ticker.t_ns = 12_000_000_000

@@ -87,3 +87,11 @@ def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> N
     for name in ('links', 'energy', 'gains', 'speeds', 'trajectories'):
         assert (tmp_path / 'run' / f'{name}.png').stat().st_size > 10_000
     assert np.isfinite(m['K_max'])
+
+
+def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
+    m = _experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
+    assert m['mode'] == 'realtime' and m['connectivity_preserved']
+    assert m['centroid_displacement_along_f'] > 0.5
+    assert 0 < m['latency_median_ms'] <= m['latency_p99_ms']
+    assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer

@@ -95,10 +95,13 @@ def prepare_design(scenario: Scenario, force: bool) -> Design:
     return design
 
 
-def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet: float) -> None:
-    """Handle every pending message; with ``quiet`` > 0, until none came for that long."""
+def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet: float,
+          limit: float = 3.0) -> None:
+    """Handle every pending message; with ``quiet`` > 0, until none came for that long (at
+    most ``limit`` seconds)."""
     last_count, last_change = -1, time.monotonic()
-    while True:
+    deadline = last_change + limit
+    while time.monotonic() < deadline:
         for _ in range(500):
             before = recorder.received
             executor.spin_once(timeout_sec=0.0 if quiet == 0.0 else 0.01)

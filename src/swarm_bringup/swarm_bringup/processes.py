@@ -38,10 +38,18 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
     return env
 
 
+PARAMS_FILE = 'params_file'
+
+
 def param_args(params: dict[str, Any]) -> list[str]:
-    """``--ros-args -p k:=v ...`` for a parameter mapping."""
+    """``--ros-args [--params-file F] -p k:=v ...`` for a parameter mapping (the key
+    ``params_file`` names a ROS 2 parameter file; -p values override it)."""
     args = ['--ros-args']
+    if PARAMS_FILE in params:
+        args += ['--params-file', str(params[PARAMS_FILE])]
     for key, value in params.items():
+        if key == PARAMS_FILE:
+            continue
         if isinstance(value, bool):
             text = 'true' if value else 'false'
         elif isinstance(value, (list, tuple)):

@@ -94,6 +94,8 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'K_max': float(np.nanmax(series['K'])) if np.any(np.isfinite(series['K'])) else None,
         'speed_final_max': float(np.linalg.norm(series['v'][-1], axis=-1).max()),
         'missed_steps': int(data.last_status.get('missed_steps', 0)),
+        'latency_median_ms': data.last_status.get('latency_median_ms'),
+        'latency_p99_ms': data.last_status.get('latency_p99_ms'),
         'sim_time': float(series['t'][-1]),
     }
 

@@ -149,7 +149,7 @@ class SwarmSlave(Node):
             self._compute()
 
     def _realtime_tick(self) -> None:
-        if self.own is not None:
+        if self.own is not None and self.own[0] != self.last_computed:  # only on new data
             self._compute()
 
     def _update_status(self, t: int) -> None:

@@ -9,6 +9,7 @@ Clock modes:
 
 from __future__ import annotations
 
+from collections import deque
 import sys
 import time
 
@@ -98,6 +99,11 @@ class WorldSim(Node):
         self.step_started = time.monotonic()
         self.last_publish = 0.0
         self.step_wall_time = 0.0
+        # pose -> force latency: wall time from publishing state t to the first force for t
+        self.published_at: dict[int, int] = {}
+        self.answered: set[tuple[int, int]] = set()
+        self.latencies: deque[float] = deque(maxlen=5000)
+        self.latency_summary = [float('nan'), float('nan')]
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
         self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
@@ -157,6 +163,7 @@ class WorldSim(Node):
                 f'max_control_force = {self.max_control_force:g}', throttle_duration_sec=5.0)
             force = clip_force(force, self.max_control_force)
         t = stamp_ns(msg.header.stamp)
+        self._note_latency(i, t)
         if t < self.force_stamp[i]:
             return  # older than what we hold
         self.forces[i] = force
@@ -167,6 +174,12 @@ class WorldSim(Node):
         self.consecutive_missed[i] = 0
         if self.mode == 'lockstep':
             self._try_advance()
+
+    def _note_latency(self, i: int, t: int) -> None:
+        sent = self.published_at.get(t)
+        if sent is not None and (i, t) not in self.answered:
+            self.answered.add((i, t))
+            self.latencies.append((time.monotonic_ns() - sent) / 1e6)
 
     def _on_operator(self, msg: WrenchStamped) -> None:
         force = vector(msg.wrench.force, self.scenario.dim)
@@ -282,6 +295,12 @@ class WorldSim(Node):
         s = self.scenario
         x, v = self.backend.positions, self.backend.velocities
         now = stamp(self.t_ns)
+        if self.t_ns not in self.published_at:
+            self.published_at[self.t_ns] = time.monotonic_ns()
+            old = self.t_ns - 200 * self.h_ns
+            self.published_at.pop(old, None)
+            if self.k % 50 == 0:
+                self.answered = {key for key in self.answered if key[1] > old}
         lengths = s.tree.link_lengths(x)
         for (i, j), length in zip(s.tree.edges, lengths):
             if length < s.radius:  # range gating: out of range nothing is delivered
@@ -298,10 +317,13 @@ class WorldSim(Node):
             self.odom_pubs[i].publish(msg)
         self.clock_pub.publish(ClockMsg(clock=now))
         self.links_pub.publish(self._links(lengths))
+        if self.k % 25 == 0 and self.latencies:
+            self.latency_summary = np.percentile(np.array(self.latencies), [50, 99]).tolist()
         self.status_pub.publish(_array(
-            'step,sim_time,missed_steps,step_wall_time,absent_slaves',
+            'step,sim_time,missed_steps,step_wall_time,absent_slaves,latency_median_ms,'
+            'latency_p99_ms',
             [self.k, self.t_ns / 1e9, self.missed_steps, self.step_wall_time,
-             int(self.absent[:self.n].sum())]))
+             int(self.absent[:self.n].sum()), *self.latency_summary]))
         if self.k % max(1, self.marker_every) == 0 or self.finished:
             self.marker_pub.publish(self._markers(now, x, lengths))
         self.last_publish = time.monotonic()

@@ -1,0 +1,10 @@
+# Parameters of one slave (ros2 run swarm_slave_node slave --ros-args -p slave_id:=K ...).
+/**:
+  ros__parameters:
+    use_sim_time: true
+    controller: tree_connectivity # tree_connectivity | fixed_gain | linear_consensus
+    clock_mode: lockstep          # lockstep: compute per world step; realtime: own timer
+    design_file: ''               # JSON from `design --json`; empty: design from the scenario
+    lockstep_wait: 1.0            # wall s to wait for the relays of a step
+    stale_after: 0.04             # realtime: a relay older than this (sim s) is not fresh
+    hold_time: 0.5                # sim s a silent neighbour's last position is held

@@ -1,0 +1,19 @@
+# Parameters of world_sim (ros2 run world_sim_node world_sim --ros-args --params-file ...).
+# scenario_file is usually given on the command line: -p scenario_file:=config/scenarios/X.yaml
+/**:
+  ros__parameters:
+    clock_mode: lockstep          # lockstep | realtime
+    physics: mujoco               # mujoco | point_mass
+    step_timeout: 2.0             # lockstep: wall s to wait for every force of a step
+    startup_timeout: 60.0         # lockstep: wall s to wait at step 0
+    min_subscribers: 1            # lockstep: subscribers per state topic before step 0
+    absent_after_missed: 5        # lockstep: stop waiting for a silent sender after N misses
+    expect_operator: true         # lockstep: wait for the master bridge too
+    force_timeout: 0.1            # realtime: forces older than this (sim s) are not applied
+    max_control_force: 10000.0    # |u_i| bound where slave forces enter the world [N]
+    real_time_factor: 1.0         # realtime: sim s per wall s
+    marker_every: 5               # steps between RViz marker updates
+    republish_period: 0.2         # lockstep: re-send the current step while waiting
+    duration: 30.0                # stop stepping at this sim time (<= 0: never)
+    exit_at_end: false
+    linger: 0.5
