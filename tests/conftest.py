@@ -1,13 +1,34 @@
-"""Shared fixtures: paths, and the core package importable without sourcing install/."""
+"""Test session set-up: the workspace's packages importable and its executables runnable.
+
+Mirrors ``source install/setup.bash`` for the child processes the tests start, so plain
+``pytest`` works too, and keeps every ROS process on this host (ROS_AUTOMATIC_DISCOVERY_RANGE)
+in a domain of the run's own (ROS_DOMAIN_ID, chosen from the pid when unset).
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import sys
 
 ROOT = Path(__file__).resolve().parents[1]
-for package in ('swarm_teleop_core', 'world_sim_node', 'swarm_slave_node', 'master_bridge_node',
-                'swarm_bringup'):
+PACKAGES = ('swarm_teleop_core', 'swarm_ros_common', 'world_sim_node', 'swarm_slave_node',
+            'master_bridge_node', 'swarm_bringup')
+
+for package in PACKAGES:
     path = str(ROOT / 'src' / package)
     if path not in sys.path:
         sys.path.insert(0, path)
+
+
+def _prepend(variable: str, entries: list[str]) -> None:
+    current = [p for p in os.environ.get(variable, '').split(os.pathsep) if p]
+    os.environ[variable] = os.pathsep.join([e for e in entries if e not in current] + current)
+
+
+_install = ROOT / 'install'
+_prepend('AMENT_PREFIX_PATH', [str(_install / p) for p in PACKAGES if (_install / p).is_dir()])
+_prepend('PYTHONPATH', [str(site) for p in PACKAGES
+                        for site in (_install / p / 'lib').glob('python3*/site-packages')])
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 60))

@@ -6,38 +6,18 @@ from typing import Any
 
 from hypothesis import strategies as st
 import numpy as np
+from swarm_teleop_core.generate import random_tree_scenario
 
 
 @st.composite
-def tree_scenarios(draw: Any, min_n: int = 2, max_n: int = 10, dims: tuple[int, ...] = (2, 3),
-                   max_link_fraction: float = 1.0) -> dict[str, Any]:
+def tree_scenarios(draw: Any, min_n: int = 2, max_n: int = 10, dims: tuple[int, ...] = (2, 3)
+                   ) -> dict[str, Any]:
     """A scenario mapping with a random spanning tree whose links are < r - epsilon."""
-    n = draw(st.integers(min_n, max_n))
-    dim = draw(st.sampled_from(dims))
-    radius = draw(st.floats(0.5, 3.0))
-    epsilon = draw(st.floats(0.1, 0.4)) * radius
-    parents = [draw(st.integers(0, k - 1)) for k in range(1, n)]
-    seed = draw(st.integers(0, 2 ** 31 - 1))
-    rng = np.random.default_rng(seed)
-    positions = np.zeros((n, dim))
-    for k, parent in enumerate(parents, start=1):
-        direction = rng.normal(size=dim)
-        direction /= np.linalg.norm(direction)
-        length = rng.uniform(0.05, 0.98 * max_link_fraction) * (radius - epsilon)
-        positions[k] = positions[parent] + length * direction
-    masses = rng.uniform(0.3, 3.0, size=n)
-    f_bar = draw(st.floats(0.5, 10.0))
-    return {
-        'name': 'random', 'dim': dim, 'radius': radius, 'epsilon': epsilon,
-        'slaves': [{'mass': float(m), 'position': [float(v) for v in p]}
-                   for m, p in zip(masses, positions)],
-        'tree': [[parent + 1, k + 1] for k, parent in enumerate(parents, start=1)],
-        'operator': {'f_bar': f_bar,
-                     'profile': [{'until': 4.0, 'force': [f_bar] + [0.0] * (dim - 1)},
-                                 {'until': 8.0, 'force': [0.0] * dim}]},
-        'control': {'period': 0.02, 'design': 'auto'},
-        'sim': {'duration': 8.0, 'timestep': 0.0005},
-    }
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 31 - 1)))
+    return random_tree_scenario(
+        rng, n_slaves=draw(st.integers(min_n, max_n)), dim=draw(st.sampled_from(dims)),
+        radius=draw(st.floats(0.5, 3.0)), epsilon_fraction=draw(st.floats(0.1, 0.4)),
+        f_bar=draw(st.floats(0.5, 10.0)), push_time=4.0, duration=8.0)
 
 
 heuristic_picks = st.fixed_dictionaries({

@@ -35,6 +35,7 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     env['PYTHONUNBUFFERED'] = '1'
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')  # many small processes share two cores
     return env
 
 

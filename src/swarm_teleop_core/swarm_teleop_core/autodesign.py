@@ -9,11 +9,12 @@ shared/notes/gain_stiffness.md). The search:
 2. keeps those for which Theorem 1 is feasible (steps 2-5);
 3. ranks them by how fast the swarm would follow a steady push: the common drift speed under a
    force f is |f| / sum_i (K_i(0) + D_i);
-4. walking down that ranking, keeps candidates whose zero-order-hold linearisation at x(0) has
-   spectral radius below exp(-h / settle_time) (stable, and every mode settles in time);
-5. confirms each kept candidate by a sampled nonlinear run of the scenario with every push
-   raised to f_bar, and returns the one whose swarm moved furthest along the push with every
-   link kept.
+4. keeps candidates whose zero-order-hold linearisation at x(0) has spectral radius below
+   exp(-h / settle_time) (stable, and every mode settles in time), in that ranking; when none
+   settles in time (large, slowly mixing trees), the stable ones, fastest-settling first;
+5. confirms kept candidates by a sampled nonlinear run of the scenario with every push raised
+   to f_bar, and returns the one whose swarm moved furthest along the push with every link
+   kept.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from .analysis import sampled_spectral_radius
+from .analysis import law_spectral_radius, sampled_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .metrics import displacement_along, link_report, potential_series, push_direction
@@ -50,6 +51,7 @@ class AutoOptions:
     candidates: int = 256
     seed: int = 0
     confirm: int = 4
+    max_runs: int = 24
     settle_time: float | None = None
     link_margin: float = 0.01
 
@@ -142,18 +144,20 @@ def auto_design(scenario: Scenario, period: float | None = None,
         failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
                           f'Theorem 1; first failure: {failed.failure}')
         return failed
-    feasible.sort(key=lambda item: -item[0])
-    confirmed: list[tuple[float, Design]] = []
-    best_radius, stable, tried = math.inf, 0, 0
+    ranked = []
     for speed, pick, design in feasible:
-        controller = swarm_controller('tree_connectivity', design, scenario.tree,
-                                      scenario.positions)
-        radius = sampled_spectral_radius(controller, scenario.positions, scenario.velocities,
-                                         scenario.masses, h)
-        best_radius = min(best_radius, radius)
-        if not radius < radius_limit:
-            continue
-        stable += 1
+        radius = law_spectral_radius(scenario.positions, scenario.velocities, scenario.tree,
+                                     design.gains(), scenario.masses, h)
+        ranked.append((speed, radius, design))
+    best_radius = min(radius for _, radius, _ in ranked)
+    settles = sorted((item for item in ranked if item[1] < radius_limit), key=lambda i: -i[0])
+    stable = sorted((item for item in ranked if item[1] < 1.0), key=lambda i: i[1])
+    order = settles or stable
+    stats.update({'stable': len(stable), 'settle_requirement_met': bool(settles),
+                  'best_spectral_radius': best_radius})
+    confirmed: list[tuple[float, Design]] = []
+    tried = 0
+    for speed, radius, design in order:
         tried += 1
         check = validate(scenario, design, h, margin=opts.link_margin)
         check['spectral_radius'] = radius
@@ -161,17 +165,16 @@ def auto_design(scenario: Scenario, period: float | None = None,
         design.validation = check
         if check['links_kept']:
             confirmed.append((check['centroid_displacement_along_f'], design))
-        if len(confirmed) >= opts.confirm:
+        if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
             break
-    stats.update({'stable_tried': tried, 'confirmed': len(confirmed),
-                  'best_spectral_radius': best_radius})
+    stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
     if not confirmed:
         worst = feasible[0][2]
         worst.feasible = False
         worst.failed_condition = 'sampled stability'
         worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
                          f'every link when sampled at h = {h:g} s (best spectral radius '
-                         f'{best_radius:.6g}, limit {radius_limit:.6g}, {tried} run)')
+                         f'{best_radius:.6g}, {len(stable)} below 1, {tried} nonlinear runs)')
         worst.search = stats
         return worst
     confirmed.sort(key=lambda item: -item[0])
