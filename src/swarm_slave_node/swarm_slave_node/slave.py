@@ -93,7 +93,10 @@ class SwarmSlave(Node):
             self.create_subscription(PoseStamped, topics.relay(self.slave_id, j + 1),
                                      lambda msg, j=j: self._on_relay(j, msg), CONTROL_QOS)
         if self.mode == 'lockstep':
-            self.create_timer(0.005, self._lockstep_watchdog, clock=STEADY)
+            # computing is event-driven; the watchdog only catches relays that never come, so
+            # it wakes rarely (idle wake-ups of many processes would eat the two cores)
+            self.create_timer(max(0.02, self.lockstep_wait / 10), self._lockstep_watchdog,
+                              clock=STEADY)
         else:
             self.create_timer(s.period, self._realtime_tick, clock=STEADY)
         nb = ', '.join(topics.slave_name(j + 1) for j in self.neighbours)

@@ -124,7 +124,9 @@ class WorldSim(Node):
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                  CONTROL_QOS)
         if self.mode == 'lockstep':
-            self.create_timer(0.005, self._lockstep_watchdog, clock=STEADY)
+            # stepping is event-driven (force callbacks); the watchdog handles time-outs only
+            self.create_timer(max(0.005, min(0.05, self.step_timeout / 10)),
+                              self._lockstep_watchdog, clock=STEADY)
         else:
             self.create_timer(s.period / self.real_time_factor, self._realtime_step,
                               clock=STEADY)
