@@ -1,0 +1,13 @@
+"""Run every benchmark in turn (``make bench``); results land in bench/results/."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import subprocess
+import sys
+
+HERE = Path(__file__).resolve().parent
+for script in ('bench_core.py', 'bench_suite.py', 'bench_period.py', 'bench_lockstep.py',
+               'bench_latency.py'):
+    print(f'== {script}', flush=True)
+    subprocess.run([sys.executable, str(HERE / script)], check=True)
