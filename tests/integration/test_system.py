@@ -95,3 +95,20 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     assert m['centroid_displacement_along_f'] > 0.5
     assert 0 < m['latency_median_ms'] <= m['latency_p99_ms']
     assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer
+
+
+def test_linear_consensus_loses_a_link_on_baseline_push_and_slaves_report_it(tmp_path) -> None:
+    scenario = DEFAULT_SCENARIO.parent / 'baseline_push.yaml'
+    out = tmp_path / 'lc'
+    args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
+            '--controller', 'linear_consensus', '--no-plots', '--domain-id',
+            str(fresh_domain_id())]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=600,
+                          env=ros_environment(fresh_domain_id(), dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-3000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    assert not m['connectivity_preserved'] and m['controller'] == 'linear_consensus'
+    assert {(link['i'], link['j']) for link in m['links'] if link['broken']} >= {(1, 3)}
+    assert m['missed_steps'] == 0  # a lost neighbour is waited for once, then held and dropped
+    log = (out / 'logs' / 'slave_3.log').read_text()
+    assert 'no data from slave_1' in log and 'link to slave_1 lost' in log

@@ -120,8 +120,9 @@ class SwarmSlave(Node):
         if t == self.last_computed and self.last_command is not None:
             self.force_pub.publish(self.last_command)  # the world re-sent this step
             return
+        if self.own is None or t != self.own[0]:  # a re-sent state does not restart the wait
+            self.pending_since = time.monotonic()
         self.own = (t, x, v)
-        self.pending_since = time.monotonic()
         if self.mode == 'lockstep':
             self._try_compute()
 
