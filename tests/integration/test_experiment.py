@@ -121,7 +121,10 @@ def test_ctrl_c_leaves_a_readable_bag_and_partial_metrics(tmp_path) -> None:
     assert m['complete'] is False and m['end_reason'] == 'interrupted (Ctrl-C)'
     assert 0 < m['sim_time'] < 30
     n_odom = sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(2)}))
-    assert n_odom == m['samples']
+    assert n_odom >= m['samples'] > 0
+    design = Design.from_dict(json.loads((tmp_path / 'design.json').read_text()))
+    again = metrics(load_bag(tmp_path / 'run.mcap', load_scenario(DEFAULT_SCENARIO)), design)
+    assert again['samples'] == m['samples'] and again['final_positions'] == m['final_positions']
 
 
 def test_infeasible_scenario_is_refused_with_exit_2(tmp_path) -> None:

@@ -13,7 +13,9 @@ import math
 import os
 from pathlib import Path
 import shutil
+import signal
 import sys
+import threading
 import time
 from typing import Any
 
@@ -198,6 +200,11 @@ def run(args: argparse.Namespace) -> int:
                signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor(context=context)
     group = ProcessGroup(env, out / 'logs')
+    # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
+    # unrelated error; the loop below turns it into an orderly stop.
+    stop_requested = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     code, reason = 0, 'finished'
     started = time.monotonic()
@@ -210,6 +217,8 @@ def run(args: argparse.Namespace) -> int:
                     args.mode, scenario.duration)
         limit = args.timeout if args.timeout else 60.0 + 30.0 * scenario.duration
         while True:
+            if stop_requested.is_set():
+                raise KeyboardInterrupt
             drain(executor, recorder, 0.0)
             wall = time.monotonic() - started
             progress.show(data, wall)
@@ -244,6 +253,8 @@ def run(args: argparse.Namespace) -> int:
         print('experiment: interrupted; stopping the nodes and saving what was recorded',
               file=sys.stderr)
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         group.stop()
         if recorder is not None:
             executor.remove_node(recorder)
