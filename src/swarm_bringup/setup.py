@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='Swarm teleoperation maintainers',
     maintainer_email='swarm-teleop@example.org',
-    description='See package.xml.',
+    description='Experiment runner: processes, MCAP, metrics, plots.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
