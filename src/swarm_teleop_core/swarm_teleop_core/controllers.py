@@ -15,7 +15,7 @@ import numpy as np
 
 from .design import Design
 from .graph import Tree
-from .law import SlaveCommand, SwarmGains, control, grad_psi, link_weight, sliding_surface, \
+from .law import SlaveCommand, control, grad_psi, link_weight, sliding_surface, \
     slave_law, swarm_law, swarm_theta
 
 CONTROLLERS = ('tree_connectivity', 'fixed_gain', 'linear_consensus')
@@ -90,8 +90,3 @@ def slave_controller(name: str, design: Design, tree: Tree, positions0: np.ndarr
         force = -cg.k_p * coupling - cg.k_d * np.asarray(v, dtype=float)
         return SlaveCommand(force, cg.k_d, np.asarray(v, dtype=float), coupling)
     return consensus
-
-
-def swarm_gains_or_none(design: Design) -> SwarmGains | None:
-    """The design's gains, or None when it is infeasible."""
-    return design.gains() if design.feasible else None

@@ -10,8 +10,7 @@ import numpy as np
 
 from .errors import DesignError
 from .graph import Tree
-from .law import SwarmGains, link_weight, potential_energy, psi_max, swarm_coupling_gain, \
-    swarm_theta
+from .law import potential_energy, psi_max, swarm_coupling_gain, swarm_theta, SwarmGains
 from .robot import RobotModel, model_bounds, point_masses
 from .scenario import Scenario, per_slave
 
@@ -305,12 +304,3 @@ def kbar(design: Design, positions: np.ndarray, tree: Tree, K: np.ndarray) -> np
     gains = design.gains()
     k_min = swarm_coupling_gain(positions, tree, gains) - gains.K_margin
     return np.asarray(K) - (k_min - 0.5 * design.rho * design.lambda2)
-
-
-def initial_link_stiffness(design: Design, scenario: Scenario) -> np.ndarray:
-    """(sigma K_i(0) + B_i) a_ij(0) per edge endpoint: the coupling spring of Remark 1."""
-    e = scenario.tree.edge_array
-    a = link_weight(scenario.tree.link_vectors(scenario.positions), design.P, design.Q,
-                    design.r)
-    coupling = design.sigma * design.K0 + design.B
-    return np.concatenate([coupling[e[:, 0]] * a, coupling[e[:, 1]] * a])
