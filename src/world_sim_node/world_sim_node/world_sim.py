@@ -45,11 +45,11 @@ class WorldSim(Node):
         self.step_timeout = declare(self, 'step_timeout', 2.0,
                                     'lockstep: wall seconds to wait for all forces of a step')
         self.startup_timeout = declare(self, 'startup_timeout', 60.0,
-                                       'lockstep: wall seconds to wait at step 0 for every '
-                                       'participant (slow start-ups are not missed steps)')
+                                       'Wall seconds to wait at step 0 for the subscribers '
+                                       'and, in lockstep, every participant')
         self.min_subscribers = declare(self, 'min_subscribers', 1,
-                                       'lockstep: step 0 waits until every state topic has '
-                                       'this many subscribers (2 with a recorder)')
+                                       'Step 0 waits until every state topic has this many '
+                                       'subscribers (2 with a recorder)')
         self.absent_after = declare(self, 'absent_after_missed', 5,
                                     'lockstep: consecutive missed steps after which a sender '
                                     'is not waited for until it publishes again')
@@ -133,10 +133,7 @@ class WorldSim(Node):
         self.get_logger().info(
             f'{s.name}: {self.n} slaves, {physics} physics, {self.mode} at h = {s.period:g} s, '
             f'r = {s.radius:g}, f_bar = {s.f_bar:g}')
-        self.started = False  # lockstep: step 0 goes out once the subscribers are there
-        if self.mode == 'realtime':
-            self._publish_step()
-            self.started = True
+        self.started = False  # step 0 goes out once the subscribers are there
 
     # --- inputs -----------------------------------------------------------------------------
     def _check_inertia(self) -> None:
@@ -228,14 +225,7 @@ class WorldSim(Node):
             return
         now = time.monotonic()
         if not self.started:
-            waited = now - self.step_started
-            if self._subscribers_ready() or waited > self.startup_timeout:
-                if waited > self.startup_timeout:
-                    self.get_logger().warning(f'starting without {self.min_subscribers} '
-                                              'subscribers on every state topic')
-                self.started = True
-                self._publish_step()
-                self.step_started = time.monotonic()
+            self._try_start()
             return
         timeout = self.startup_timeout if self.k == 0 else self.step_timeout
         if now - self.step_started > timeout:
@@ -256,8 +246,21 @@ class WorldSim(Node):
         elif now - self.last_publish > self.republish_period:
             self._publish_step()
 
+    def _try_start(self) -> None:
+        """Publish step 0 once every state topic has ``min_subscribers`` (or on time-out)."""
+        waited = time.monotonic() - self.step_started
+        if self._subscribers_ready() or waited > self.startup_timeout:
+            if not self._subscribers_ready():
+                self.get_logger().warning(f'starting without {self.min_subscribers} '
+                                          'subscribers on every state topic')
+            self.started = True
+            self._publish_step()
+            self.step_started = time.monotonic()
+
     def _realtime_step(self) -> None:
-        if not self.finished:
+        if not self.started:
+            self._try_start()
+        elif not self.finished:
             self._advance()
 
     def _applied_forces(self) -> np.ndarray:
