@@ -5,8 +5,8 @@
     clock_mode: lockstep          # lockstep | realtime
     physics: mujoco               # mujoco | point_mass
     step_timeout: 2.0             # lockstep: wall s to wait for every force of a step
-    startup_timeout: 60.0         # lockstep: wall s to wait at step 0
-    min_subscribers: 1            # lockstep: subscribers per state topic before step 0
+    startup_timeout: 60.0         # wall s to wait at step 0
+    min_subscribers: 1            # subscribers per state topic before step 0
     absent_after_missed: 5        # lockstep: stop waiting for a silent sender after N misses
     expect_operator: true         # lockstep: wait for the master bridge too
     force_timeout: 0.1            # realtime: forces older than this (sim s) are not applied
