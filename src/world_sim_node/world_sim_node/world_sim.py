@@ -123,6 +123,8 @@ class WorldSim(Node):
                                      lambda msg, i=i: self._on_force(i, msg), CONTROL_QOS)
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                  CONTROL_QOS)
+        self.publisher_counts: dict[str, int] = {}
+        self.create_timer(2.0, self._check_publishers, clock=STEADY)
         if self.mode == 'lockstep':
             # stepping is event-driven (force callbacks); the watchdog handles time-outs only
             self.create_timer(max(0.005, min(0.05, self.step_timeout / 10)),
@@ -143,30 +145,56 @@ class WorldSim(Node):
             raise SwarmTeleopError(f'physics inertia bounds {lam1}..{lam2} differ from the '
                                    f'masses {m} the design assumes (P.1)')
 
-    def _on_force(self, i: int, msg: WrenchStamped) -> None:
-        claimed = topics.parse_slave_frame(msg.header.frame_id)
-        if claimed != i + 1:
-            self.get_logger().warning(
-                f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
-                f'{msg.header.frame_id!r} is not {topics.slave_name(i + 1)!r}',
-                throttle_duration_sec=5.0)
-            return
+    def _checked(self, topic: str, msg: WrenchStamped, bound: float
+                 ) -> tuple[int, np.ndarray] | None:
+        """(stamp, force) of an incoming force, or None: non-finite or future-stamped input is
+        rejected, magnitudes above ``bound`` are clipped; each with a warning."""
         force = vector(msg.wrench.force, self.scenario.dim)
         if not np.all(np.isfinite(force)):
-            self.get_logger().warning(f'{topics.cmd_force(i + 1)}: ignored a non-finite force',
+            self.get_logger().warning(f'{topic}: ignored a non-finite force',
                                       throttle_duration_sec=5.0)
-            return
-        if np.linalg.norm(force) > self.max_control_force:
-            self.get_logger().warning(
-                f'{topics.cmd_force(i + 1)}: |u| = {np.linalg.norm(force):.4g} clipped to '
-                f'max_control_force = {self.max_control_force:g}', throttle_duration_sec=5.0)
-            force = clip_force(force, self.max_control_force)
+            return None
         t = stamp_ns(msg.header.stamp)
+        if t > self.t_ns:
+            self.get_logger().warning(f'{topic}: ignored a force stamped {t / 1e9:.3f} s, '
+                                      f'after the current step ({self.t_ns / 1e9:.3f} s)',
+                                      throttle_duration_sec=5.0)
+            return None
+        if np.linalg.norm(force) > bound * (1 + 1e-9):
+            self.get_logger().warning(f'{topic}: |f| = {np.linalg.norm(force):.4g} clipped to '
+                                      f'{bound:g}', throttle_duration_sec=5.0)
+            force = clip_force(force, bound)
+        return t, force
+
+    def _resolve(self, topic: str, held_t: int, held: np.ndarray, t: int, force: np.ndarray
+                 ) -> np.ndarray | None:
+        """The force to keep for stamp t; None if the message is older than what is held.
+        Two different forces for one step mean two publishers: keep the weaker, warn."""
+        if t < held_t:
+            return None
+        if t == held_t and not np.allclose(force, held):
+            self.get_logger().warning(f'{topic}: two different forces for t = {t / 1e9:.3f} s '
+                                      '(more than one publisher?); applying the weaker',
+                                      throttle_duration_sec=5.0)
+            return force if np.linalg.norm(force) < np.linalg.norm(held) else held
+        return force
+
+    def _on_force(self, i: int, msg: WrenchStamped) -> None:
+        topic = topics.cmd_force(i + 1)
+        if topics.parse_slave_frame(msg.header.frame_id) != i + 1:
+            self.get_logger().warning(
+                f'{topic}: rejected a force whose frame_id {msg.header.frame_id!r} is not '
+                f'{topics.slave_name(i + 1)!r}', throttle_duration_sec=5.0)
+            return
+        checked = self._checked(topic, msg, self.max_control_force)
+        if checked is None:
+            return
+        t, force = checked
         self._note_latency(i, t)
-        if t < self.force_stamp[i]:
-            return  # older than what we hold
-        self.forces[i] = force
-        self.force_stamp[i] = t
+        kept = self._resolve(topic, int(self.force_stamp[i]), self.forces[i], t, force)
+        if kept is None:
+            return
+        self.forces[i], self.force_stamp[i] = kept, t
         if self.absent[i]:
             self.get_logger().info(f'{topics.slave_name(i + 1)} is publishing again')
             self.absent[i] = False
@@ -181,24 +209,28 @@ class WorldSim(Node):
             self.latencies.append((time.monotonic_ns() - sent) / 1e6)
 
     def _on_operator(self, msg: WrenchStamped) -> None:
-        force = vector(msg.wrench.force, self.scenario.dim)
-        if not np.all(np.isfinite(force)):
-            self.get_logger().warning('operator force: ignored a non-finite force',
-                                      throttle_duration_sec=5.0)
+        checked = self._checked(topics.OPERATOR_FORCE, msg, self.scenario.f_bar)
+        if checked is None:
             return
-        f_bar = self.scenario.f_bar
-        if np.linalg.norm(force) > f_bar * (1 + 1e-9):
-            self.get_logger().warning(f'operator force |f| = {np.linalg.norm(force):.4g} '
-                                      f'clipped to f_bar = {f_bar:g}', throttle_duration_sec=5.0)
-            force = clip_force(force, f_bar)
-        t = stamp_ns(msg.header.stamp)
-        if t < self.operator_stamp:
+        t, force = checked
+        kept = self._resolve(topics.OPERATOR_FORCE, self.operator_stamp, self.operator_force,
+                             t, force)
+        if kept is None:
             return
-        self.operator_force, self.operator_stamp = force, t
+        self.operator_force, self.operator_stamp = kept, t
         self.absent[self.n] = False
         self.consecutive_missed[self.n] = 0
         if self.mode == 'lockstep':
             self._try_advance()
+
+    def _check_publishers(self) -> None:
+        """Warn (once per change) when a force topic has more than one publisher."""
+        for topic in [topics.OPERATOR_FORCE] + [topics.cmd_force(i + 1) for i in range(self.n)]:
+            count = self.count_publishers(topic)
+            if count > 1 and self.publisher_counts.get(topic, 1) <= 1:
+                self.get_logger().warning(f'{topic} has {count} publishers; conflicting forces '
+                                          'for one step are resolved to the weaker')
+            self.publisher_counts[topic] = count
 
     # --- stepping ---------------------------------------------------------------------------
     @property

@@ -1,0 +1,92 @@
+"""Hostile or wrong input on the force topics, and a dying world: bounded, rejected, warned."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from swarm_teleop_core import topics
+
+from tests.integration.harness import DEFAULT_SCENARIO, write_scenario
+from tests.integration.test_world_sim import _state, _wrench, TWO_SLAVES
+
+
+def _world(system, scenario, **params) -> None:
+    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
+                 clock_mode='lockstep', step_timeout=0.05, startup_timeout=0.05,
+                 absent_after_missed=1, physics='point_mass', **params)
+
+
+def test_future_stamps_and_absurd_magnitudes_cannot_take_over_a_slave(system, tmp_path):
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    legit = probe.publisher(topics.cmd_force(2), WrenchStamped)
+    hostile = probe.publisher(topics.cmd_force(2), WrenchStamped)
+
+    def act(msg: Odometry) -> None:
+        t, x, v = _state(msg)
+        # claims slave 2's id and a stamp 10 s ahead, with an absurd magnitude
+        hostile.publish(_wrench(t + 10_000_000_000, topics.slave_name(2), [1e9, 1e9]))
+        legit.publish(_wrench(t, topics.slave_name(2), [1e9, 0.0]))  # clipped to 3 N
+
+    odom2 = probe.subscribe(topics.odom(2), Odometry, act)
+    _world(system, scenario, expect_operator=False, max_control_force=3.0)
+    probe.spin_until(lambda: odom2 and _state(odom2[-1])[0] >= 2_000_000_000, 60,
+                     '2 s of sim time', system.group)
+    ta, _, va = next(_state(m) for m in odom2 if _state(m)[0] >= 500_000_000)
+    tb, _, vb = _state(odom2[-1])
+    # m_2 = 2 kg, |u| clipped to 3 N along x; the future-stamped force never applied
+    np.testing.assert_allclose(vb - va, [1.5 * (tb - ta) / 1e9, 0.0], rtol=1e-9, atol=1e-12)
+    log = system.group.tail('world_sim', 200)
+    assert 'after the current step' in log and 'clipped to 3' in log
+
+
+def test_a_second_operator_publisher_cannot_exceed_f_bar(system, tmp_path):
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    first = probe.publisher(topics.OPERATOR_FORCE, WrenchStamped)
+    second = probe.publisher(topics.OPERATOR_FORCE, WrenchStamped)
+
+    def act(msg: Odometry) -> None:
+        t = _state(msg)[0]
+        first.publish(_wrench(t, 'operator', [2.0, 0.0]))
+        second.publish(_wrench(t, 'intruder', [0.0, 100.0]))  # clipped to f_bar = 2 first
+
+    odom1 = probe.subscribe(topics.odom(1), Odometry, act)
+    _world(system, scenario, expect_operator=True)
+    probe.spin_until(lambda: odom1 and _state(odom1[-1])[0] >= 2_000_000_000, 60,
+                     '2 s of sim time', system.group)
+    previous = None
+    for msg in odom1:
+        t, _, v = _state(msg)
+        if previous is not None and t - previous[0] == 20_000_000:
+            dv = v - previous[1]
+            assert np.linalg.norm(dv) <= 2.0 * 0.02 * (1 + 1e-9)  # |f| <= f_bar, m_1 = 1
+        previous = (t, v)
+    probe.spin_until(lambda: 'has 2 publishers' in system.group.tail('world_sim', 200), 10,
+                     'the world to warn about two operator publishers', system.group)
+
+
+def test_slaves_stop_commanding_when_the_world_dies(system, tmp_path):
+    for i in (1, 2, 3, 4, 5, 6):
+        system.start(f'slave_{i}', 'swarm_slave_node', 'slave', slave_id=i,
+                     scenario_file=str(DEFAULT_SCENARIO), use_sim_time=True)
+    system.start('world_sim', 'world_sim_node', 'world_sim',
+                 scenario_file=str(DEFAULT_SCENARIO), expect_operator=False)
+    probe = system.probe
+    forces = [probe.subscribe(topics.cmd_force(i), WrenchStamped) for i in range(1, 7)]
+    probe.spin_until(lambda: all(len(f) > 20 for f in forces), 120,
+                     'every slave to command for 20 steps', system.group)
+    world = next(n for n in system.group.nodes if n.name == 'world_sim')
+    os.kill(world.popen.pid, signal.SIGKILL)
+    world.popen.wait(timeout=10)
+    settle = time.monotonic() + 0.5
+    probe.spin_until(lambda: time.monotonic() > settle, 5, 'in-flight messages')
+    counts = [len(f) for f in forces]
+    later = time.monotonic() + 2.0
+    probe.spin_until(lambda: time.monotonic() > later, 5, 'two quiet seconds')
+    assert [len(f) for f in forces] == counts  # no stale commands once states stop
