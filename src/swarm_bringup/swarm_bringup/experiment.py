@@ -216,6 +216,7 @@ def run(args: argparse.Namespace) -> int:
         start_nodes(group, scenario_copy, out / 'design.json', scenario, args.controller,
                     args.mode, scenario.duration)
         limit = args.timeout if args.timeout else 60.0 + 30.0 * scenario.duration
+        tolerated: set[str] = set()
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
@@ -225,10 +226,22 @@ def run(args: argparse.Namespace) -> int:
             ended = group.exited()
             if any(name == 'world_sim' and rc == 0 for name, rc in ended):
                 drain(executor, recorder, 0.3)  # what the last steps sent
-                dead = [(n, rc) for n, rc in ended if n != 'world_sim']
+                dead = [(n, rc) for n, rc in ended if n != 'world_sim' and n not in tolerated]
                 if not dead:
                     break
-            failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)]
+            failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)
+                      and n not in tolerated]
+            if args.tolerate_slave_death:
+                for name, rc in failed:
+                    if name.startswith('slave_'):
+                        sim = data.last_status.get('sim_time', 0.0)
+                        events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
+                                       'sim_time': sim, 'wall_time': wall})
+                        tolerated.add(name)
+                        progress.done()
+                        print(f'experiment: {name} died (exit code {rc}) at t = {sim:.2f} s; '
+                              'continuing without it', file=sys.stderr)
+                failed = [(n, rc) for n, rc in failed if n not in tolerated]
             if failed:
                 name, rc = failed[0]
                 sim = data.last_status.get('sim_time', 0.0)
@@ -283,6 +296,10 @@ def finish(out: Path, scenario: Scenario, design: Design, data: RunData,
         figures = plot_run(data.series(), scenario, design, out,
                            f'{scenario.name} ({args.controller})')
     if result.get('samples', 0):
+        deaths = [e for e in events if e['event'] == 'node_died']
+        if deaths and code == 0:
+            died = [f"{e['node']} at t = {e['sim_time']:.2f} s" for e in deaths]
+            print('nodes that died: ' + ', '.join(died))
         kept = 'every link kept' if result['connectivity_preserved'] else \
             f'{sum(link["broken"] for link in result["links"])} link(s) broken'
         print(f'{scenario.name} [{args.controller}, {args.mode}]: {kept}; max link '
@@ -312,6 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit [s] (default 60 + 30 x duration)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    parser.add_argument('--tolerate-slave-death', action='store_true',
+                        help='a slave that dies is recorded and the run goes on without it '
+                        '(the world applies zero force for it); default: stop the run')
     args = parser.parse_args(argv)
     try:
         return run(args)
