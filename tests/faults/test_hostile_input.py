@@ -90,3 +90,22 @@ def test_slaves_stop_commanding_when_the_world_dies(system, tmp_path):
     later = time.monotonic() + 2.0
     probe.spin_until(lambda: time.monotonic() > later, 5, 'two quiet seconds')
     assert [len(f) for f in forces] == counts  # no stale commands once states stop
+
+
+def test_runner_exits_nonzero_naming_a_dead_world_and_keeps_the_bag(tmp_path):
+    from tests.integration.test_experiment import _child_pid, _runner, _wait_for_progress
+    from swarm_bringup.bag import read_messages
+    import json
+    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    try:
+        _wait_for_progress(tmp_path, 1.0, proc)
+        os.kill(_child_pid(proc.pid, 'world_sim'), signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1 and 'node world_sim died' in stderr
+    assert 'Traceback' not in stderr
+    m = json.loads((tmp_path / 'metrics.json').read_text())
+    assert m['complete'] is False and m['events'][0]['node'] == 'world_sim'
+    assert sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(1)})) >= m['samples'] > 0
