@@ -108,4 +108,5 @@ def test_runner_exits_nonzero_naming_a_dead_world_and_keeps_the_bag(tmp_path):
     assert 'Traceback' not in stderr
     m = json.loads((tmp_path / 'metrics.json').read_text())
     assert m['complete'] is False and m['events'][0]['node'] == 'world_sim'
-    assert sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(1)})) >= m['samples'] > 0
+    recorded = sum(1 for _ in read_messages(tmp_path / 'run.mcap', {topics.odom(1)}))
+    assert recorded >= m['samples'] > 0
