@@ -29,9 +29,10 @@ def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=ros_environment(fresh_domain_id(), dict(os.environ)))
     try:
-        _wait_for_progress(tmp_path, 1.0, proc)
+        seen = _wait_for_progress(tmp_path, 1.0, proc)
         os.kill(_child_pid(proc.pid, 'slave_id:=6'), signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=300)
+        stdout = ''.join(seen) + stdout
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import time
@@ -28,16 +29,20 @@ def _runner(out: Path, scenario: Path = DEFAULT_SCENARIO, *extra: str) -> subpro
 
 
 def _wait_for_progress(out: Path, sim_time: float, proc: subprocess.Popen,
-                       timeout: float = 120) -> None:
-    """Wait until the world log shows the run is past ``sim_time`` (via the bag's size)."""
+                       timeout: float = 120) -> list[str]:
+    """Read the runner's progress lines until its sim time passes ``sim_time``."""
     deadline = time.monotonic() + timeout
-    bag = out / 'run.mcap'
+    seen = []
     while time.monotonic() < deadline:
-        assert proc.poll() is None, proc.communicate()
-        if bag.exists() and bag.stat().st_size > 200_000 * sim_time:
-            return
-        time.sleep(0.1)
-    raise AssertionError(f'no progress to t = {sim_time} s within {timeout} s')
+        line = proc.stdout.readline()
+        if not line:
+            raise AssertionError(f'runner ended before t = {sim_time}: {seen[-5:]} '
+                                 f'{proc.stderr.read()}')
+        seen.append(line)
+        match = re.match(r'^t = +([0-9.]+) /', line)
+        if match and float(match.group(1)) > sim_time:
+            return seen
+    raise AssertionError(f'no progress to t = {sim_time} s within {timeout} s: {seen[-5:]}')
 
 
 @pytest.fixture(scope='module')

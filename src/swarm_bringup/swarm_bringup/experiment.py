@@ -156,16 +156,21 @@ class Progress:
 
 
 def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, scenario: Scenario,
-                controller: str, mode: str, duration: float) -> None:
+                args: argparse.Namespace, duration: float) -> None:
     """The world, the N slaves and the master bridge, as separate processes."""
     common = {'scenario_file': str(scenario_file)}
+    faults = {'relay_drop_probability': args.relay_drop, 'relay_delay_steps': args.relay_delay,
+              'fault_seed': args.fault_seed}
     group.start('world_sim', 'world_sim_node', 'world_sim',
-                {**common, 'clock_mode': mode, 'duration': duration, 'exit_at_end': True,
-                 'min_subscribers': 2})
+                {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
+                 'min_subscribers': 2, **faults})
+    lossy = args.relay_drop > 0 or args.relay_delay > 0
     for i in range(1, scenario.n_slaves + 1):
+        extra = {'lockstep_wait': 0.05} if lossy else {}  # do not wait long for lost relays
         group.start(f'slave_{i}', 'swarm_slave_node', 'slave',
                     {**common, 'slave_id': i, 'design_file': str(design_file),
-                     'controller': controller, 'clock_mode': mode, 'use_sim_time': True})
+                     'controller': args.controller, 'clock_mode': args.mode,
+                     'use_sim_time': True, **extra})
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
                 {**common, 'mode': 'profile', 'use_sim_time': True})
 
@@ -213,8 +218,8 @@ def run(args: argparse.Namespace) -> int:
         recorder = Recorder(bag, known_topics(scenario), data.add, decoded_topics(scenario),
                             context=context)
         executor.add_node(recorder)
-        start_nodes(group, scenario_copy, out / 'design.json', scenario, args.controller,
-                    args.mode, scenario.duration)
+        start_nodes(group, scenario_copy, out / 'design.json', scenario, args,
+                    scenario.duration)
         limit = args.timeout if args.timeout else 60.0 + 30.0 * scenario.duration
         tolerated: set[str] = set()
         while True:
@@ -329,6 +334,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit [s] (default 60 + 30 x duration)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    parser.add_argument('--relay-drop', type=float, default=0.0,
+                        help='fault injection: probability that a relayed pose is dropped')
+    parser.add_argument('--relay-delay', type=int, default=0,
+                        help='fault injection: relayed poses arrive this many periods late')
+    parser.add_argument('--fault-seed', type=int, default=0, help='seed of the drops')
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')

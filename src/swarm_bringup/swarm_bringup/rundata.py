@@ -96,6 +96,7 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'missed_steps': int(data.last_status.get('missed_steps', 0)),
         'latency_median_ms': data.last_status.get('latency_median_ms'),
         'latency_p99_ms': data.last_status.get('latency_p99_ms'),
+        'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
         'sim_time': float(series['t'][-1]),
     }
 

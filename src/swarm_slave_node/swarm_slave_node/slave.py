@@ -137,12 +137,12 @@ class SwarmSlave(Node):
 
     # --- computing --------------------------------------------------------------------------
     def _expected(self, t: int) -> list[int]:
-        """Neighbours whose relay for step t should come: those in range at the last step, and
+        """Neighbours whose relay for step t should come: those fresh at the last step, and
         all of them for this process's first step (at t = 0, or when (re)joining a running
         swarm), so a restarted slave's first force uses the same data as the law would."""
         if self.last_computed < 0:
             return list(self.neighbours)
-        return [j for j in self.neighbours if self.nb_stamp[j] >= t - self.h_ns]
+        return [j for j in self.neighbours if self.nb_status[j] == FRESH]
 
     def _try_compute(self) -> None:
         if self.own is None or self.own[0] == self.last_computed:

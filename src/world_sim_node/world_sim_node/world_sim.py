@@ -72,12 +72,25 @@ class WorldSim(Node):
                                         'step while waiting (late joiners)')
         self.real_time_factor = declare(self, 'real_time_factor', 1.0,
                                         'realtime: sim seconds per wall second')
+        drop = declare(self, 'relay_drop_probability', 0.0,
+                       'Fault injection: probability that a relayed pose is dropped')
+        delay = declare(self, 'relay_delay_steps', 0,
+                        'Fault injection: relayed poses arrive this many control periods late')
+        link_faults = declare(self, 'link_faults', '',
+                              'Per-link faults "i-j:drop:delay;..." (override the globals)')
+        fault_seed = declare(self, 'fault_seed', 0, 'Seed of the relay-drop draws')
         if self.mode not in CLOCK_MODES:
             raise SwarmTeleopError(f'parameter clock_mode: must be one of '
                                    f'{", ".join(CLOCK_MODES)}, got {self.mode!r}')
         if physics not in PHYSICS:
             raise SwarmTeleopError(f'parameter physics: must be one of {", ".join(PHYSICS)}, '
                                    f'got {physics!r}')
+        self.relay_faults = _relay_faults(s, drop, delay, link_faults)
+        self.fault_rng = np.random.default_rng(fault_seed)
+        self.pending_relays: dict[tuple[int, int], deque] = {k: deque()
+                                                             for k in self.relay_faults}
+        self.delivered: list[tuple[object, PoseStamped]] = []
+        self.relays_dropped = 0
         backend_cls = MujocoBackend if physics == 'mujoco' else PointMassBackend
         self.backend = backend_cls(s.masses, s.dim, s.timestep)
         self.backend.reset(s.positions, s.velocities)
@@ -276,7 +289,7 @@ class WorldSim(Node):
             self.missed_steps += 1
             self._advance()
         elif now - self.last_publish > self.republish_period:
-            self._publish_step()
+            self._publish_step(new_step=False)
 
     def _try_start(self) -> None:
         """Publish step 0 once every state topic has ``min_subscribers`` (or on time-out)."""
@@ -328,7 +341,28 @@ class WorldSim(Node):
         raise NodeExit(0, 'finished')
 
     # --- outputs ----------------------------------------------------------------------------
-    def _publish_step(self) -> None:
+    def _relays(self, now, x: np.ndarray, lengths: np.ndarray) -> None:
+        """Range-gated relays, through the injected drops and delays (decided once a step)."""
+        r = self.scenario.radius
+        in_range = {}
+        for (i, j), length in zip(self.scenario.tree.edges, lengths):
+            in_range[(i, j)] = in_range[(j, i)] = length < r
+        self.delivered = []
+        for (receiver, sender), (drop, delay) in self.relay_faults.items():
+            queue = self.pending_relays[(receiver, sender)]
+            if in_range[(receiver, sender)]:  # out of range nothing is delivered
+                if drop > 0.0 and self.fault_rng.random() < drop:
+                    self.relays_dropped += 1
+                else:
+                    queue.append((self.k + delay, self._pose(now, x[sender])))
+            while queue and queue[0][0] <= self.k:
+                _, msg = queue.popleft()
+                if in_range[(receiver, sender)]:
+                    self.delivered.append((self.relay_pubs[(receiver, sender)], msg))
+        for pub, msg in self.delivered:
+            pub.publish(msg)
+
+    def _publish_step(self, new_step: bool = True) -> None:
         s = self.scenario
         x, v = self.backend.positions, self.backend.velocities
         now = stamp(self.t_ns)
@@ -339,10 +373,11 @@ class WorldSim(Node):
             if self.k % 50 == 0:
                 self.answered = {key for key in self.answered if key[1] > old}
         lengths = s.tree.link_lengths(x)
-        for (i, j), length in zip(s.tree.edges, lengths):
-            if length < s.radius:  # range gating: out of range nothing is delivered
-                self.relay_pubs[(i, j)].publish(self._pose(now, x[j]))
-                self.relay_pubs[(j, i)].publish(self._pose(now, x[i]))
+        if new_step:
+            self._relays(now, x, lengths)
+        else:  # a re-send of the current step: the same relays again
+            for pub, msg in self.delivered:
+                pub.publish(msg)
         for i in range(self.n):
             msg = Odometry()
             msg.header.stamp = now
@@ -358,9 +393,9 @@ class WorldSim(Node):
             self.latency_summary = np.percentile(np.array(self.latencies), [50, 99]).tolist()
         self.status_pub.publish(_array(
             'step,sim_time,missed_steps,step_wall_time,absent_slaves,latency_median_ms,'
-            'latency_p99_ms',
+            'latency_p99_ms,relays_dropped',
             [self.k, self.t_ns / 1e9, self.missed_steps, self.step_wall_time,
-             int(self.absent[:self.n].sum()), *self.latency_summary]))
+             int(self.absent[:self.n].sum()), *self.latency_summary, self.relays_dropped]))
         if self.k % max(1, self.marker_every) == 0 or self.finished:
             self.marker_pub.publish(self._markers(now, x, lengths))
         self.last_publish = time.monotonic()
@@ -411,6 +446,32 @@ class WorldSim(Node):
                 links.colors.append(colour)
         markers.append(links)
         return MarkerArray(markers=markers)
+
+
+def _relay_faults(scenario, drop: float, delay: int, spec: str
+                  ) -> dict[tuple[int, int], tuple[float, int]]:
+    """(drop probability, delay steps) per directed relay (receiver, sender)."""
+    def check(p: float, d: int, where: str) -> tuple[float, int]:
+        if not (0.0 <= p <= 1.0) or d < 0:
+            raise SwarmTeleopError(f'parameter {where}: drop must be in [0, 1] and delay >= 0, '
+                                   f'got {p!r}, {d!r}')
+        return p, d
+    default = check(drop, delay, 'relay_drop_probability/relay_delay_steps')
+    faults = {}
+    for i, j in scenario.tree.edges:
+        faults[(i, j)] = faults[(j, i)] = default
+    for item in filter(None, (part.strip() for part in spec.split(';'))):
+        try:
+            link, p, d = item.split(':')
+            a, b = (int(v) - 1 for v in link.split('-'))
+            value = check(float(p), int(d), f'link_faults ({item!r})')
+        except ValueError:
+            raise SwarmTeleopError(f'parameter link_faults: {item!r} is not "i-j:drop:delay"'
+                                   ) from None
+        if (a, b) not in faults:
+            raise SwarmTeleopError(f'parameter link_faults: {a + 1}-{b + 1} is not a tree link')
+        faults[(a, b)] = faults[(b, a)] = value
+    return faults
 
 
 def _margin_colour(fraction: float) -> ColorRGBA:

@@ -1,0 +1,56 @@
+"""Lossy and delayed relays injected by world_sim, and the closed loop running through them."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from swarm_bringup.processes import executable, ros_environment
+from swarm_ros_common import stamp_ns
+from swarm_teleop_core import topics
+
+from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id
+
+
+def test_drops_and_delays_are_applied_per_link(system) -> None:
+    system.start('world_sim', 'world_sim_node', 'world_sim',
+                 scenario_file=str(DEFAULT_SCENARIO), clock_mode='lockstep', step_timeout=0.02,
+                 startup_timeout=0.05, absent_after_missed=1, expect_operator=False,
+                 physics='point_mass', link_faults='1-2:1.0:0;1-3:0.0:3;2-4:0.5:0')
+    probe = system.probe
+    odom = probe.subscribe(topics.odom(1), Odometry)
+    lags = []
+    dropped = probe.subscribe(topics.relay(1, 2), PoseStamped)
+    delayed = probe.subscribe(
+        topics.relay(1, 3), PoseStamped,
+        lambda m: lags.append(stamp_ns(odom[-1].header.stamp) - stamp_ns(m.header.stamp)
+                              if odom else None))
+    lossy = probe.subscribe(topics.relay(4, 2), PoseStamped)
+    clean = probe.subscribe(topics.relay(5, 2), PoseStamped)
+    probe.spin_until(lambda: len(odom) > 0 and stamp_ns(odom[-1].header.stamp) >= 2_000_000_000,
+                     60, '2 s of sim time', system.group)
+    probe.spin_until(lambda: len(clean) >= 100, 10, 'the clean relays', system.group)
+    assert dropped == []  # drop probability 1 on link 1-2
+    assert len(delayed) > 50
+    # a relay stamped t leaves with step t + 3h, after the state of t + 2h: it lags >= 2 steps
+    late = [lag for lag in lags if lag is not None and lag >= 2 * 20_000_000]
+    assert len(late) >= 0.9 * len(lags), lags[:20]
+    n_clean = len(clean)
+    assert 0.3 * n_clean < len(lossy) < 0.7 * n_clean  # about half of link 2-4's relays
+
+
+def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) -> None:
+    out = tmp_path / 'lossy'
+    args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO), '--out',
+            str(out), '--no-plots', '--duration', '6', '--relay-drop', '0.3', '--relay-delay',
+            '1', '--domain-id', str(fresh_domain_id())]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=600,
+                          env=ros_environment(fresh_domain_id(), dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-3000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['complete'] and m['sim_time'] == 6.0
+    assert m['relays_dropped'] > 0.2 * 300 * 10  # 30 % of ~300 steps x 10 directed links
+    assert m['connectivity_preserved']
