@@ -163,7 +163,7 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
               'fault_seed': args.fault_seed}
     group.start('world_sim', 'world_sim_node', 'world_sim',
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
-                 'min_subscribers': 2, **faults})
+                 'min_subscribers': 2, 'linger': 2.0, **faults})  # the recorder gets the end
     lossy = args.relay_drop > 0 or args.relay_delay > 0
     for i in range(1, scenario.n_slaves + 1):
         extra = {'lockstep_wait': 0.05} if lossy else {}  # do not wait long for lost relays
