@@ -70,7 +70,10 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
                         lambda m, j=j: relays.setdefault(stamp_ns(m.header.stamp), {}).update(
                             {j: np.array([m.pose.position.x, m.pose.position.y])}))
     forces = probe.subscribe(topics.cmd_force(2), WrenchStamped)
-    probe.spin_until(lambda: len(forces) > 30, 120, 'slave 2 to command', system.group)
+    # discovery of the world's and the slave's writers can finish at different times on a
+    # loaded machine: wait until the probe hears all three streams before killing
+    probe.spin_until(lambda: len(forces) > 30 and len(states) > 30 and len(relays) > 30, 120,
+                     'slave 2 to command and the world to relay its state', system.group)
     victim = next(n for n in system.group.nodes if n.name == 'slave_2')
     os.kill(victim.popen.pid, signal.SIGKILL)
     victim.popen.wait(timeout=10)
