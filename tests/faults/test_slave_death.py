@@ -11,6 +11,7 @@ import subprocess
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from std_msgs.msg import Float64MultiArray
 from swarm_bringup.processes import executable, ros_environment
 from swarm_ros_common import stamp_ns
 from swarm_teleop_core import topics
@@ -42,9 +43,17 @@ def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path)
     assert m['complete'] and m['sim_time'] == 20.0
     death = [e for e in m['events'] if e['event'] == 'node_died']
     assert [e['node'] for e in death] == ['slave_6'] and 0 < death[0]['sim_time'] < 20
-    # the world stops waiting for the dead slave and applies zero force to it from then on
+    # the world stops waiting for the dead slave, applies zero force to it and stops relaying
+    # its pose (a dead robot transmits nothing) ...
     world = (tmp_path / 'logs' / 'world_sim.log').read_text()
-    assert 'slave_6: silent for 5 steps' in world
+    assert 'slave_6: silent for 5 steps' in world and 'no longer relayed' in world
+    # ... so its only neighbour, slave 3, notices the silence and reports the link lost
+    reports = [e for e in m['neighbour_reports'] if e['neighbour'] == 'slave_6']
+    assert [(e['reporter'], e['status']) for e in reports] == [('slave_3', 'lost')]
+    assert death[0]['sim_time'] < reports[0]['sim_time'] < death[0]['sim_time'] + 1.5
+    assert 'neighbours reported: slave_3: slave_6 lost at t = ' in stdout
+    assert 'link to slave_6 lost' in (tmp_path / 'logs' / 'slave_3.log').read_text()
+    assert not [e for e in m['neighbour_reports'] if e['neighbour'] != 'slave_6']
 
 
 def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
@@ -55,7 +64,7 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
                      scenario_file=str(DEFAULT_SCENARIO), use_sim_time=True)
     system.start('world_sim', 'world_sim_node', 'world_sim',
                  scenario_file=str(DEFAULT_SCENARIO), expect_operator=False, step_timeout=0.2,
-                 absent_after_missed=2)
+                 absent_after_missed=2, duration=0.0)  # never ends: the restart may be slow
     probe = system.probe
     states = {}
     relays = {}
@@ -70,18 +79,37 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
                         lambda m, j=j: relays.setdefault(stamp_ns(m.header.stamp), {}).update(
                             {j: np.array([m.pose.position.x, m.pose.position.y])}))
     forces = probe.subscribe(topics.cmd_force(2), WrenchStamped)
+    relayed_to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
+    status_at_1 = {}  # slave 1's view of slave 2: 0 fresh, 1 held, 2 lost
+
+    def keep_status(msg: Float64MultiArray) -> None:
+        head = msg.layout.dim[0].size
+        neighbours = msg.layout.dim[1].label.split(':')[1].split(';')[0].split(',')
+        status_at_1[int(round(msg.data[0] * 1e9))] = msg.data[head + 1 + 2 * neighbours.index('2')]
+
+    probe.subscribe(topics.controller_state(1), Float64MultiArray, keep_status)
     # discovery of the world's and the slave's writers can finish at different times on a
-    # loaded machine: wait until the probe hears all three streams before killing
-    probe.spin_until(lambda: len(forces) > 30 and len(states) > 30 and len(relays) > 30, 120,
-                     'slave 2 to command and the world to relay its state', system.group)
+    # loaded machine, so wait on every stream; and kill slave 2 once the swarm has nearly
+    # synchronised: a dead slave drifts at its last velocity (no force, no damping) and should
+    # still be in range of its neighbours when it restarts
+    probe.spin_until(lambda: min(len(forces), len(relays), len(status_at_1)) > 30 and states
+                     and np.linalg.norm(states[max(states)][1]) < 1e-4, 120,
+                     'slave 2 to command and the swarm to settle', system.group)
     victim = next(n for n in system.group.nodes if n.name == 'slave_2')
     os.kill(victim.popen.pid, signal.SIGKILL)
     victim.popen.wait(timeout=10)
     system.group.nodes.remove(victim)  # its death is the point, not a failure
     victim.log.close()
     killed_at = max(states)
-    probe.spin_until(lambda: max(states) > killed_at + 1_000_000_000, 60,
+    probe.spin_until(lambda: max(states) > killed_at + 1_000_000_000 and
+                     max(status_at_1) > killed_at + 1_000_000_000, 60,
                      'the world to go on without slave 2', system.group)
+    # the world stopped relaying the dead slave's pose; its neighbour saw it held, then lost
+    silent_from = stamp_ns(relayed_to_1[-1].header.stamp)
+    assert killed_at - 100_000_000 < silent_from <= killed_at + 200_000_000
+    dead_view = [status for t, status in sorted(status_at_1.items()) if t > silent_from]
+    assert dead_view[0] == 1.0 and dead_view[-1] == 2.0 and sorted(dead_view) == dead_view
+    relayed_before = len(relayed_to_1)
     before = len(forces)
     system.start('slave_2_restarted', 'swarm_slave_node', 'slave', slave_id=2,
                  scenario_file=str(DEFAULT_SCENARIO), use_sim_time=True)
@@ -94,3 +122,7 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
     expected = slave_law(x, v, neighbours, design.gains().slave(1)).force
     got = np.array([first.wrench.force.x, first.wrench.force.y])
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    # once it publishes again, its pose is relayed again and slave 1 takes it back in its law
+    probe.spin_until(lambda: len(relayed_to_1) > relayed_before and
+                     any(st == 0.0 for ts, st in status_at_1.items() if ts > t), 60,
+                     'slave 1 to hear slave 2 again', system.group)

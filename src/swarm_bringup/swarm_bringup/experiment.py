@@ -305,6 +305,12 @@ def finish(out: Path, scenario: Scenario, design: Design, data: RunData,
         if deaths and code == 0:
             died = [f"{e['node']} at t = {e['sim_time']:.2f} s" for e in deaths]
             print('nodes that died: ' + ', '.join(died))
+        reports = [f"{e['reporter']}: {e['neighbour']} {e['status']} at t = {e['sim_time']:.2f} s"
+                   for e in result['neighbour_reports']]
+        if reports:
+            shown = reports[:10] + ([f'... {len(reports) - 10} more in metrics.json']
+                                    if len(reports) > 10 else [])
+            print('neighbours reported: ' + '; '.join(shown))
         kept = 'every link kept' if result['connectivity_preserved'] else \
             f'{sum(link["broken"] for link in result["links"])} link(s) broken'
         print(f'{scenario.name} [{args.controller}, {args.mode}]: {kept}; max link '

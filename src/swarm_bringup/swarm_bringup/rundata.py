@@ -16,6 +16,8 @@ from swarm_teleop_core.scenario import Scenario
 
 from .bag import read_messages
 
+LOST = 2.0  # neighbour status code in a slave's controller state (0 fresh, 1 held, 2 lost)
+
 
 @dataclass
 class RunData:
@@ -28,6 +30,9 @@ class RunData:
     operator: dict[int, np.ndarray] = field(default_factory=dict)
     last_links: np.ndarray | None = None
     last_status: dict[str, float] = field(default_factory=dict)
+    # what slaves said of their neighbours: a link lost (silence longer than hold_time) or back
+    neighbour_reports: list[dict[str, Any]] = field(default_factory=list)
+    _neighbour_lost: dict[tuple[int, int], bool] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
@@ -49,6 +54,7 @@ class RunData:
         elif topic in self._state:
             t = int(round(msg.data[0] * 1e9))
             self._row(self.gains, t, (s.n_slaves,))[self._state[topic]] = msg.data[1]
+            self._note_neighbours(self._state[topic], msg)
         elif topic == topics.OPERATOR_FORCE:
             f = msg.wrench.force
             self.operator[stamp_ns(msg.header.stamp)] = np.array([f.x, f.y, f.z][:s.dim])
@@ -57,6 +63,18 @@ class RunData:
         elif topic == topics.WORLD_STATUS:
             labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
             self.last_status = dict(zip(labels, msg.data))
+
+    def _note_neighbours(self, i: int, msg: Any) -> None:
+        """Record transitions to and from 'lost' in slave i's controller state."""
+        head = msg.layout.dim[0].size
+        statuses = msg.data[head + 1::2]
+        for j, status in zip(self.scenario.tree.neighbours[i], statuses):
+            lost = status == LOST
+            if lost != self._neighbour_lost.get((i, j), False):
+                self._neighbour_lost[(i, j)] = lost
+                self.neighbour_reports.append({
+                    'reporter': topics.slave_name(i + 1), 'neighbour': topics.slave_name(j + 1),
+                    'status': 'lost' if lost else 'back', 'sim_time': float(msg.data[0])})
 
     def series(self) -> dict[str, np.ndarray]:
         """Aligned arrays over the steps at which every slave's state was recorded."""
@@ -98,6 +116,7 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'latency_p99_ms': data.last_status.get('latency_p99_ms'),
         'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
         'sim_time': float(series['t'][-1]),
+        'neighbour_reports': data.neighbour_reports,
     }
 
 

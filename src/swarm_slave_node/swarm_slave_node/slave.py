@@ -11,6 +11,7 @@ left out of theta_i and K_i until its data comes back.
 
 from __future__ import annotations
 
+from collections import deque
 import sys
 import time
 
@@ -29,6 +30,7 @@ from swarm_teleop_core.errors import SwarmTeleopError
 FRESH, HELD, LOST = 0, 1, 2
 STATUS_NAMES = {FRESH: 'fresh', HELD: 'held', LOST: 'lost'}
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+HISTORY = 64  # steps of own states and relays kept to match them by stamp
 
 
 def _slave_id_from_argv(argv: list[str]) -> int | None:
@@ -74,7 +76,12 @@ class SwarmSlave(Node):
         self.neighbours = list(s.tree.neighbours[i])
         self.h_ns = to_ns(s.period)
         self.dim = s.dim
-        self.own: tuple[int, np.ndarray, np.ndarray] | None = None
+        # own states not answered yet, and the recent relays of each neighbour, oldest first:
+        # a step is computed once its relays are all here, whatever order the topics'
+        # messages are taken in (a joining slave's queues start at different steps)
+        self.pending: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=HISTORY)
+        self.nb_history = {j: deque(maxlen=HISTORY) for j in self.neighbours}
+        # the neighbour data the last computed step used
         self.nb_stamp = {j: -1 for j in self.neighbours}
         self.nb_position = {j: np.full(s.dim, np.nan) for j in self.neighbours}
         self.nb_status = {j: FRESH for j in self.neighbours}
@@ -115,23 +122,29 @@ class SwarmSlave(Node):
             self.get_logger().warning('non-finite own state ignored', throttle_duration_sec=5.0)
             return
         t = stamp_ns(msg.header.stamp)
-        if self.own is not None and t < self.own[0]:
+        if t <= self.last_computed:
+            if t == self.last_computed and self.last_command is not None:
+                self.force_pub.publish(self.last_command)  # the world re-sent this step
             return
-        if t == self.last_computed and self.last_command is not None:
-            self.force_pub.publish(self.last_command)  # the world re-sent this step
+        if self.pending and t <= self.pending[-1][0]:
+            if t == self.pending[-1][0] and self.mode == 'lockstep' and self.last_computed >= 0:
+                # the world re-sends a step only while it waits for forces: relays of this
+                # step that have not come by now are lost (a silent neighbour); do not wait
+                self._compute(*self.pending[-1])
             return
-        if self.own is None or t != self.own[0]:  # a re-sent state does not restart the wait
+        if not self.pending:  # the wait runs from the oldest state not answered
             self.pending_since = time.monotonic()
-        self.own = (t, x, v)
+        self.pending.append((t, x, v))
         if self.mode == 'lockstep':
             self._try_compute()
 
     def _on_relay(self, j: int, msg: PoseStamped) -> None:
         position = vector(msg.pose.position, self.dim)
         t = stamp_ns(msg.header.stamp)
-        if not np.all(np.isfinite(position)) or t < self.nb_stamp[j]:
+        history = self.nb_history[j]
+        if not np.all(np.isfinite(position)) or (history and t <= history[-1][0]):
             return
-        self.nb_stamp[j], self.nb_position[j] = t, position
+        history.append((t, position))
         if self.mode == 'lockstep':
             self._try_compute()
 
@@ -144,21 +157,26 @@ class SwarmSlave(Node):
             return list(self.neighbours)
         return [j for j in self.neighbours if self.nb_status[j] == FRESH]
 
+    def _has_relay(self, j: int, t: int) -> bool:
+        for stamp_j, _ in reversed(self.nb_history[j]):  # newest first; stamps increase
+            if stamp_j <= t:
+                return stamp_j == t
+        return False
+
     def _try_compute(self) -> None:
-        if self.own is None or self.own[0] == self.last_computed:
-            return
-        t = self.own[0]
-        if all(self.nb_stamp[j] == t for j in self._expected(t)):
-            self._compute()
+        """Compute the newest pending step whose expected relays have all come."""
+        for t, x, v in reversed(self.pending):
+            if all(self._has_relay(j, t) for j in self._expected(t)):
+                self._compute(t, x, v)
+                return
 
     def _lockstep_watchdog(self) -> None:
-        if self.own is not None and self.own[0] != self.last_computed and \
-                time.monotonic() - self.pending_since > self.lockstep_wait:
-            self._compute()
+        if self.pending and time.monotonic() - self.pending_since > self.lockstep_wait:
+            self._compute(*self.pending[-1])
 
     def _realtime_tick(self) -> None:
-        if self.own is not None and self.own[0] != self.last_computed:  # only on new data
-            self._compute()
+        if self.pending:  # only on new data
+            self._compute(*self.pending[-1])
 
     def _update_status(self, t: int) -> None:
         fresh_age = 0 if self.mode == 'lockstep' else to_ns(self.stale_after)
@@ -187,8 +205,18 @@ class SwarmSlave(Node):
         else:
             self.get_logger().info(f't = {t / 1e9:.3f} s: {name} is back')
 
-    def _compute(self) -> None:
-        t, x, v = self.own
+    def _take_neighbour_data(self, t: int) -> None:
+        """For step t, each neighbour's newest relay stamped at or before t."""
+        for j in self.neighbours:
+            for stamp_j, position in reversed(self.nb_history[j]):
+                if stamp_j <= t:
+                    self.nb_stamp[j], self.nb_position[j] = stamp_j, position
+                    break
+
+    def _compute(self, t: int, x: np.ndarray, v: np.ndarray) -> None:
+        while self.pending and self.pending[0][0] <= t:
+            self.pending.popleft()
+        self._take_neighbour_data(t)
         self._update_status(t)
         usable = [j for j in self.neighbours if self.nb_status[j] != LOST]
         neighbour_positions = np.array([self.nb_position[j] for j in usable]).reshape(-1, self.dim)

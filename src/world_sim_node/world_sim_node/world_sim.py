@@ -56,6 +56,10 @@ class WorldSim(Node):
         self.force_timeout = declare(self, 'force_timeout', 0.1,
                                      'realtime: forces older than this many sim seconds are '
                                      'not applied')
+        self.silent_after = declare(self, 'silent_after', 1.0,
+                                    'realtime: a slave that published once and then not for '
+                                    'this many sim seconds is absent (its pose is no longer '
+                                    'relayed) until it publishes again')
         self.expect_operator = declare(self, 'expect_operator', True,
                                        'lockstep: also wait for the operator force of a step')
         self.max_control_force = declare(self, 'max_control_force', 1.0e4,
@@ -209,7 +213,8 @@ class WorldSim(Node):
             return
         self.forces[i], self.force_stamp[i] = kept, t
         if self.absent[i]:
-            self.get_logger().info(f'{topics.slave_name(i + 1)} is publishing again')
+            self.get_logger().info(f't = {self.t_ns / 1e9:.3f} s: {topics.slave_name(i + 1)} '
+                                   'is publishing again; relaying its pose again')
             self.absent[i] = False
         self.consecutive_missed[i] = 0
         if self.mode == 'lockstep':
@@ -283,12 +288,13 @@ class WorldSim(Node):
                     f'step {self.k} (t = {self.t_ns / 1e9:.3f} s): no input from {name} '
                     f'within {timeout:g} s; stepping without it')
                 if self.consecutive_missed[sender] >= self.absent_after:
-                    self.absent[sender] = True
-                    self.get_logger().error(f'{name}: silent for {self.absent_after} steps; '
-                                            'no longer waiting for it (its force is zero)')
+                    self._mark_absent(sender, f'silent for {self.absent_after} steps; no '
+                                      'longer waiting for it')
             self.missed_steps += 1
             self._advance()
-        elif now - self.last_publish > self.republish_period:
+        elif now - self.last_publish > min(self.republish_period, timeout / 2):
+            # re-sent early enough that a slave waiting for a relay that will not come (a
+            # silent neighbour) answers before this step times out
             self._publish_step(new_step=False)
 
     def _try_start(self) -> None:
@@ -306,7 +312,20 @@ class WorldSim(Node):
         if not self.started:
             self._try_start()
         elif not self.finished:
+            horizon = self.t_ns - to_ns(self.silent_after)
+            for i in np.flatnonzero((self.force_stamp >= 0) & (self.force_stamp < horizon)
+                                    & ~self.absent[:self.n]):
+                self._mark_absent(i, f'no force for {self.silent_after:g} s')
             self._advance()
+
+    def _mark_absent(self, sender: int, why: str) -> None:
+        """From now on: zero force, not waited for and, for a slave, its pose not relayed (a
+        dead robot transmits nothing), until it publishes again."""
+        self.absent[sender] = True
+        name = 'operator' if sender == self.n else topics.slave_name(sender + 1)
+        what = 'its force is zero' if sender == self.n or self.force_stamp[sender] < 0 else \
+            'its force is zero and its pose is no longer relayed'
+        self.get_logger().error(f't = {self.t_ns / 1e9:.3f} s: {name}: {why}; absent ({what})')
 
     def _applied_forces(self) -> np.ndarray:
         t = self.t_ns
@@ -347,10 +366,14 @@ class WorldSim(Node):
         in_range = {}
         for (i, j), length in zip(self.scenario.tree.edges, lengths):
             in_range[(i, j)] = in_range[(j, i)] = length < r
+        # a slave that published and then fell silent is taken for dead: it transmits nothing
+        # (one that never published is relayed, so the world can be tested on its own)
+        gone = self.absent[:self.n] & (self.force_stamp >= 0)
         self.delivered = []
         for (receiver, sender), (drop, delay) in self.relay_faults.items():
             queue = self.pending_relays[(receiver, sender)]
-            if in_range[(receiver, sender)]:  # out of range nothing is delivered
+            # out of range, or from a silent sender, nothing is delivered
+            if in_range[(receiver, sender)] and not gone[sender]:
                 if drop > 0.0 and self.fault_rng.random() < drop:
                     self.relays_dropped += 1
                 else:
