@@ -61,7 +61,8 @@ def test_metrics_recomputed_from_the_mcap_match(short_run) -> None:
     design = Design.from_dict(json.loads((out / 'design.json').read_text()))
     again = metrics(load_bag(out / 'run.mcap', scenario), design)
     for key in ('samples', 'final_positions', 'max_link_distance', 'sync_error_final',
-                'centroid_displacement', 'Vp_max', 'connectivity_preserved', 'links'):
+                'centroid_displacement', 'Vp_max', 'connectivity_preserved', 'links',
+                'neighbour_reports', 'control_rate_median_hz', 'real_time_factor'):
         assert again[key] == recorded[key], key
     assert recorded['samples'] == 101 and recorded['sim_time'] == 2.0
     assert 'every link kept' in stdout and f'results in {out}' in stdout

@@ -37,6 +37,7 @@ from .rundata import metrics, RunData
 
 EXIT_NODE_DIED = 1
 EXIT_INTERRUPTED = 130
+OVERLOAD_FRACTION = 0.8  # realtime: warn below this share of the nominal control rate
 
 
 def known_topics(scenario: Scenario) -> dict[str, str]:
@@ -300,6 +301,12 @@ def finish(out: Path, scenario: Scenario, design: Design, data: RunData,
         from .plots import plot_run
         figures = plot_run(data.series(), scenario, design, out,
                            f'{scenario.name} ({args.controller})')
+    rate = result.get('control_rate_median_hz')
+    if args.mode == 'realtime' and rate is not None and \
+            rate < OVERLOAD_FRACTION * result['nominal_control_rate_hz']:
+        print(f'experiment: warning: overloaded: the slaves computed at {rate:.3g} Hz (median) '
+              f'instead of {result["nominal_control_rate_hz"]:g} Hz; this realtime run does not '
+              'show the law at its design period (lockstep does)', file=sys.stderr)
     if result.get('samples', 0):
         deaths = [e for e in events if e['event'] == 'node_died']
         if deaths and code == 0:

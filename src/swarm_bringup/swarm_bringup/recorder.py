@@ -27,7 +27,7 @@ class Recorder(Node):
     """Subscribes (raw) to the known topics at once and to any other topic as it appears."""
 
     def __init__(self, bag: BagWriter, known: dict[str, str],
-                 on_message: Callable[[str, Any], None], decode: set[str], **kwargs: Any
+                 on_message: Callable[[str, Any, int], None], decode: set[str], **kwargs: Any
                  ) -> None:
         super().__init__('swarm_recorder', **kwargs)
         self.bag = bag
@@ -61,4 +61,4 @@ class Recorder(Node):
         self.bag.write(topic, data, now, now)
         self.received += 1
         if topic in self.decode:
-            self.on_message(topic, deserialize_message(data, cls))
+            self.on_message(topic, deserialize_message(data, cls), now)

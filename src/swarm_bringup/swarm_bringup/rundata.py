@@ -33,6 +33,9 @@ class RunData:
     # what slaves said of their neighbours: a link lost (silence longer than hold_time) or back
     neighbour_reports: list[dict[str, Any]] = field(default_factory=list)
     _neighbour_lost: dict[tuple[int, int], bool] = field(default_factory=dict)
+    # per slave: [steps computed, wall time of the first and of the last] (wall ns)
+    computed: dict[int, list[int]] = field(default_factory=dict)
+    stepping_wall: list[int] = field(default_factory=list)  # first and last state, wall ns
 
     def __post_init__(self) -> None:
         self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
@@ -43,11 +46,15 @@ class RunData:
             table[t] = np.full(width, np.nan)
         return table[t]
 
-    def add(self, topic: str, msg: Any) -> None:
-        """Take one deserialized message (any topic; unknown ones are ignored)."""
+    def add(self, topic: str, msg: Any, wall_ns: int) -> None:
+        """Take one deserialized message received at ``wall_ns`` (any topic; unknown ones are
+        ignored)."""
         s = self.scenario
         if topic in self._odom:
             i, t = self._odom[topic], stamp_ns(msg.header.stamp)
+            if i == 0:
+                self.stepping_wall = [self.stepping_wall[0] if self.stepping_wall else wall_ns,
+                                      wall_ns]
             p, v = msg.pose.pose.position, msg.twist.twist.linear
             self._row(self.positions, t, (s.n_slaves, s.dim))[i] = [p.x, p.y, p.z][:s.dim]
             self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = [v.x, v.y, v.z][:s.dim]
@@ -55,6 +62,9 @@ class RunData:
             t = int(round(msg.data[0] * 1e9))
             self._row(self.gains, t, (s.n_slaves,))[self._state[topic]] = msg.data[1]
             self._note_neighbours(self._state[topic], msg)
+            count = self.computed.setdefault(self._state[topic], [0, wall_ns, wall_ns])
+            count[0] += 1
+            count[2] = wall_ns
         elif topic == topics.OPERATOR_FORCE:
             f = msg.wrench.force
             self.operator[stamp_ns(msg.header.stamp)] = np.array([f.x, f.y, f.z][:s.dim])
@@ -75,6 +85,21 @@ class RunData:
                 self.neighbour_reports.append({
                     'reporter': topics.slave_name(i + 1), 'neighbour': topics.slave_name(j + 1),
                     'status': 'lost' if lost else 'back', 'sim_time': float(msg.data[0])})
+
+    def rates(self) -> dict[str, Any]:
+        """Achieved rates over the run, in wall-clock terms."""
+        per_slave = [(c - 1) / ((last - first) / 1e9) for c, first, last in self.computed.values()
+                     if c > 1 and last > first]
+        nominal = 1.0 / self.scenario.period
+        result: dict[str, Any] = {'nominal_control_rate_hz': nominal}
+        if per_slave:
+            result.update({'control_rate_median_hz': float(np.median(per_slave)),
+                           'control_rate_min_hz': float(np.min(per_slave))})
+        if len(self.stepping_wall) == 2 and self.positions:
+            span = (self.stepping_wall[1] - self.stepping_wall[0]) / 1e9
+            sim = (max(self.positions) - min(self.positions)) / 1e9
+            result['real_time_factor'] = sim / span if span > 0 else None
+        return result
 
     def series(self) -> dict[str, np.ndarray]:
         """Aligned arrays over the steps at which every slave's state was recorded."""
@@ -117,12 +142,13 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.neighbour_reports,
+        **data.rates(),
     }
 
 
 def load_bag(path: str | Path, scenario: Scenario) -> RunData:
     """RunData read back from a recorded MCAP."""
     data = RunData(scenario)
-    for topic, _type, _log_time, msg in read_messages(path):
-        data.add(topic, msg)
+    for topic, _type, log_time, msg in read_messages(path):
+        data.add(topic, msg, log_time)
     return data

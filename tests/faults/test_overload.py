@@ -1,0 +1,65 @@
+"""Overload: 48 slave processes on this machine, in lockstep and in realtime.
+
+Lockstep must hold progress (every step simulated and recorded, missed steps counted);
+realtime cannot keep 50 Hz here, and the runner must say what rate it achieved and whether the
+links held, instead of passing the run off as the law at its design period.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import re
+import subprocess
+
+import numpy as np
+from swarm_bringup.processes import executable, ros_environment
+from swarm_teleop_core.generate import random_tree_scenario
+import yaml
+
+from tests.integration.harness import fresh_domain_id
+
+N_SLAVES = 48
+DURATION = 1.0
+
+
+def _run(tmp_path: Path, mode: str) -> tuple[subprocess.CompletedProcess, dict]:
+    data = random_tree_scenario(np.random.default_rng(N_SLAVES), N_SLAVES, dim=2,
+                                duration=DURATION, push_time=0.5)
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    out = tmp_path / mode
+    domain = fresh_domain_id()
+    done = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
+         '--no-plots', '--mode', mode, '--timeout', '900', '--domain-id', str(domain)],
+        capture_output=True, text=True, timeout=1200, env=ros_environment(domain, dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done, json.loads((out / 'metrics.json').read_text())
+
+
+def test_lockstep_holds_progress_with_48_slaves_and_counts_missed_steps(tmp_path: Path) -> None:
+    done, m = _run(tmp_path, 'lockstep')
+    steps = int(round(DURATION / 0.02))
+    assert m['complete'] and m['sim_time'] == DURATION
+    assert m['samples'] == steps + 1  # no step skipped, every one recorded
+    world = (tmp_path / 'lockstep' / 'logs' / 'world_sim.log').read_text()
+    stepped_without = set(re.findall(r'step (\d+) \(t = [^)]*\): no input from', world))
+    assert m['missed_steps'] == len(stepped_without)
+    assert m['connectivity_preserved']
+    # lockstep trades wall time for exactness: the control rate is what the machine manages
+    assert 0 < m['control_rate_median_hz'] and 0 < m['real_time_factor']
+    assert 'overloaded' not in done.stderr
+
+
+def test_realtime_reports_the_achieved_rate_and_the_links_with_48_slaves(
+        tmp_path: Path) -> None:
+    done, m = _run(tmp_path, 'realtime')
+    assert m['complete'] and m['sim_time'] >= DURATION - 0.1
+    rate, nominal = m['control_rate_median_hz'], m['nominal_control_rate_hz']
+    assert nominal == 50.0 and 0 < m['control_rate_min_hz'] <= rate
+    assert ('overloaded: the slaves computed at' in done.stderr) == (rate < 0.8 * nominal)
+    assert m['connectivity_preserved'] == (m['max_link_distance'] < 1.0)
+    summary = done.stdout.splitlines()[-2]
+    assert ('every link kept' in summary) == m['connectivity_preserved']
