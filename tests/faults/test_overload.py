@@ -34,7 +34,8 @@ def _run(tmp_path: Path, mode: str) -> tuple[subprocess.CompletedProcess, dict]:
     done = subprocess.run(
         [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
          '--no-plots', '--mode', mode, '--timeout', '900', '--domain-id', str(domain)],
-        capture_output=True, text=True, timeout=1200, env=ros_environment(domain, dict(os.environ)))
+        capture_output=True, text=True, timeout=1200,
+        env=ros_environment(domain, dict(os.environ)))
     assert done.returncode == 0, done.stderr[-3000:]
     return done, json.loads((out / 'metrics.json').read_text())
 
