@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 
@@ -33,13 +34,17 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
     probe.spin_until(lambda: len(odom) > 0 and stamp_ns(odom[-1].header.stamp) >= 2_000_000_000,
                      60, '2 s of sim time', system.group)
     probe.spin_until(lambda: len(clean) >= 100, 10, 'the clean relays', system.group)
-    assert dropped == []  # drop probability 1 on link 1-2
-    assert len(delayed) > 50
+    # drop probability 1 on link 1-2: no position ever, only lockstep "dropped" notices
+    assert dropped and all(m.header.frame_id == topics.DROPPED_FRAME for m in dropped)
+    assert all(math.isnan(m.pose.position.x) for m in dropped)
+    assert len(delayed) > 50 and not [m for m in delayed if m.header.frame_id != 'world']
     # a relay stamped t leaves with step t + 3h, after the state of t + 2h: it lags >= 2 steps
     late = [lag for lag in lags if lag is not None and lag >= 2 * 20_000_000]
     assert len(late) >= 0.9 * len(lags), lags[:20]
     n_clean = len(clean)
-    assert 0.3 * n_clean < len(lossy) < 0.7 * n_clean  # about half of link 2-4's relays
+    delivered = [m for m in lossy if m.header.frame_id == topics.WORLD_FRAME]
+    assert 0.3 * n_clean < len(delivered) < 0.7 * n_clean  # about half of link 2-4's relays
+    assert abs(len(lossy) - n_clean) <= 5  # the others announced as dropped, one per step
 
 
 def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) -> None:
@@ -54,3 +59,15 @@ def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) ->
     assert m['complete'] and m['sim_time'] == 6.0
     assert m['relays_dropped'] > 0.2 * 300 * 10  # 30 % of ~300 steps x 10 directed links
     assert m['connectivity_preserved']
+
+
+def test_runs_with_dropped_relays_are_deterministic(tmp_path) -> None:
+    """Dropped relays are announced in lockstep, so no slave waits on a timer for them."""
+    from tests.integration.test_system import _experiment
+    first = _experiment(tmp_path / 'a', '--no-plots', '--relay-drop', '0.3', duration=3.0)
+    second = _experiment(tmp_path / 'b', '--no-plots', '--relay-drop', '0.3', duration=3.0)
+    clean = _experiment(tmp_path / 'c', '--no-plots', duration=3.0)
+    assert first['relays_dropped'] == second['relays_dropped'] > 0.2 * 150 * 10
+    assert first['final_positions'] == second['final_positions'] != clean['final_positions']
+    assert first['missed_steps'] == second['missed_steps'] == 0
+    assert first['connectivity_preserved']

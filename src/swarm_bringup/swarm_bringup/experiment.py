@@ -165,13 +165,11 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
     group.start('world_sim', 'world_sim_node', 'world_sim',
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
                  'min_subscribers': 2, 'linger': 2.0, **faults})  # the recorder gets the end
-    lossy = args.relay_drop > 0 or args.relay_delay > 0
     for i in range(1, scenario.n_slaves + 1):
-        extra = {'lockstep_wait': 0.05} if lossy else {}  # do not wait long for lost relays
         group.start(f'slave_{i}', 'swarm_slave_node', 'slave',
                     {**common, 'slave_id': i, 'design_file': str(design_file),
                      'controller': args.controller, 'clock_mode': args.mode,
-                     'use_sim_time': True, **extra})
+                     'use_sim_time': True})
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
                 {**common, 'mode': 'profile', 'use_sim_time': True})
 

@@ -81,6 +81,7 @@ class SwarmSlave(Node):
         # messages are taken in (a joining slave's queues start at different steps)
         self.pending: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=HISTORY)
         self.nb_history = {j: deque(maxlen=HISTORY) for j in self.neighbours}
+        self.nb_dropped = {j: -1 for j in self.neighbours}  # newest step announced as dropped
         # the neighbour data the last computed step used
         self.nb_stamp = {j: -1 for j in self.neighbours}
         self.nb_position = {j: np.full(s.dim, np.nan) for j in self.neighbours}
@@ -139,8 +140,13 @@ class SwarmSlave(Node):
             self._try_compute()
 
     def _on_relay(self, j: int, msg: PoseStamped) -> None:
-        position = vector(msg.pose.position, self.dim)
         t = stamp_ns(msg.header.stamp)
+        if msg.header.frame_id == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost
+            self.nb_dropped[j] = max(self.nb_dropped[j], t)
+            if self.mode == 'lockstep':
+                self._try_compute()
+            return
+        position = vector(msg.pose.position, self.dim)
         history = self.nb_history[j]
         if not np.all(np.isfinite(position)) or (history and t <= history[-1][0]):
             return
@@ -150,14 +156,19 @@ class SwarmSlave(Node):
 
     # --- computing --------------------------------------------------------------------------
     def _expected(self, t: int) -> list[int]:
-        """Neighbours whose relay for step t should come: those fresh at the last step, and
-        all of them for this process's first step (at t = 0, or when (re)joining a running
-        swarm), so a restarted slave's first force uses the same data as the law would."""
+        """Neighbours whose relay for step t should come: those whose link delivered at the
+        last step (a fresh relay, or a dropped notice), and all of them for this process's
+        first step (at t = 0, or when (re)joining a running swarm), so a restarted slave's
+        first force uses the same data as the law would."""
         if self.last_computed < 0:
             return list(self.neighbours)
-        return [j for j in self.neighbours if self.nb_status[j] == FRESH]
+        return [j for j in self.neighbours if self.nb_status[j] == FRESH
+                or self.nb_dropped[j] == self.last_computed]
 
     def _has_relay(self, j: int, t: int) -> bool:
+        """Whether step t's relay from j is here, or was announced as dropped."""
+        if self.nb_dropped[j] == t:
+            return True
         for stamp_j, _ in reversed(self.nb_history[j]):  # newest first; stamps increase
             if stamp_j <= t:
                 return stamp_j == t

@@ -14,6 +14,9 @@ WORLD_LINKS = '/world/links'
 WORLD_MARKERS = '/world/markers'
 WORLD_STATUS = '/world/status'
 WORLD_FRAME = 'world'
+# frame_id of a lockstep "dropped" notice: world_sim sends it, stamped with the step, in place of
+# a relay its fault injection dropped (delay 0), so the receiver need not wait for it
+DROPPED_FRAME = 'dropped'
 
 
 def slave_name(slave_id: int) -> str:

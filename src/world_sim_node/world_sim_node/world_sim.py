@@ -376,6 +376,9 @@ class WorldSim(Node):
             if in_range[(receiver, sender)] and not gone[sender]:
                 if drop > 0.0 and self.fault_rng.random() < drop:
                     self.relays_dropped += 1
+                    if delay == 0 and self.mode == 'lockstep':
+                        self.delivered.append((self.relay_pubs[(receiver, sender)],
+                                               self._dropped_notice(now)))
                 else:
                     queue.append((self.k + delay, self._pose(now, x[sender])))
             while queue and queue[0][0] <= self.k:
@@ -422,6 +425,12 @@ class WorldSim(Node):
         if self.k % max(1, self.marker_every) == 0 or self.finished:
             self.marker_pub.publish(self._markers(now, x, lengths))
         self.last_publish = time.monotonic()
+
+    def _dropped_notice(self, now) -> PoseStamped:
+        """In place of a dropped relay: no position (NaN), only "nothing for this step"."""
+        msg = self._pose(now, np.full(self.scenario.dim, np.nan))
+        msg.header.frame_id = topics.DROPPED_FRAME
+        return msg
 
     def _pose(self, now, position: np.ndarray) -> PoseStamped:
         msg = PoseStamped()
