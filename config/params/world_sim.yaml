@@ -18,6 +18,7 @@
     duration: 30.0                # stop stepping at this sim time (<= 0: never)
     exit_at_end: false
     linger: 0.5
+    ack_timeout: 10.0             # wall s to wait at exit until subscribers acknowledged all
     relay_drop_probability: 0.0   # fault injection: drop each relayed pose with this probability
     relay_delay_steps: 0          # fault injection: relayed poses arrive this many periods late
     link_faults: ''               # per link "i-j:drop:delay;..." (overrides the two above)

@@ -164,7 +164,8 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
               'fault_seed': args.fault_seed}
     group.start('world_sim', 'world_sim_node', 'world_sim',
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
-                 'min_subscribers': 2, 'linger': 2.0, **faults})  # the recorder gets the end
+                 'min_subscribers': 2, 'wait_for_start_signal': True, 'linger': 2.0,
+                 **faults})  # the recorder gets the first and the last step
     for i in range(1, scenario.n_slaves + 1):
         group.start(f'slave_{i}', 'swarm_slave_node', 'slave',
                     {**common, 'slave_id': i, 'design_file': str(design_file),

@@ -8,6 +8,9 @@ from typing import Any, Callable
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import Empty
+from swarm_ros_common import LATCHED_QOS
+from swarm_teleop_core import topics
 
 from .bag import BagWriter, message_class
 
@@ -24,7 +27,11 @@ IGNORED = {'/rosout', '/parameter_events'}
 
 
 class Recorder(Node):
-    """Subscribes (raw) to the known topics at once and to any other topic as it appears."""
+    """Subscribes (raw) to the known topics at once and to any other topic as it appears.
+
+    Once every known topic has a matched publisher it sends the latched start signal, so a
+    world started with ``wait_for_start_signal`` takes step 0 only when nothing can be missed.
+    """
 
     def __init__(self, bag: BagWriter, known: dict[str, str],
                  on_message: Callable[[str, Any, int], None], decode: set[str], **kwargs: Any
@@ -35,8 +42,12 @@ class Recorder(Node):
         self.decode = decode
         self.topics: set[str] = set()
         self.received = 0
+        self.subscriptions_by_topic: dict[str, Any] = {}
         for topic, type_name in known.items():
             self._subscribe(topic, type_name)
+        self.gate = [self.subscriptions_by_topic[topic] for topic in known]
+        self.start_pub = self.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
+        self.gate_timer = self.create_timer(0.1, self._open_gate)
         self.create_timer(0.5, self._discover)
         self.create_timer(1.0, self.bag.flush)
 
@@ -45,9 +56,14 @@ class Recorder(Node):
             return
         cls = message_class(type_name)
         self.bag.add_channel(topic, type_name, OFFERED_QOS)
-        self.create_subscription(cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data),
-                                 RECORD_QOS, raw=True)
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data), RECORD_QOS, raw=True)
         self.topics.add(topic)
+
+    def _open_gate(self) -> None:
+        if all(sub.get_publisher_count() > 0 for sub in self.gate):
+            self.start_pub.publish(Empty())
+            self.destroy_timer(self.gate_timer)
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():

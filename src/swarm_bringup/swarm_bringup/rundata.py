@@ -118,14 +118,18 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
     s = data.scenario
     series = data.series()
     x = series['x']
+    # steps at which some slave's state was not recorded are left out of every figure
+    incomplete = len(data.positions) - len(x)
     if len(x) == 0:
-        return {'complete': False, 'samples': 0}
+        return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
+                'neighbour_reports': data.neighbour_reports, **data.rates()}
     report = link_report(x, s.tree, s.radius)
     vp = potential_series(x, s.tree, design.P, design.Q, design.r)
     direction = push_direction(series['f'])
     return {
         **report,
         'samples': int(len(x)),
+        'incomplete_samples': incomplete,
         'final_positions': x[-1].tolist(),
         'centroid_displacement': (x[-1].mean(axis=0) - x[0].mean(axis=0)).tolist(),
         'centroid_displacement_along_f': displacement_along(x, direction),

@@ -13,6 +13,7 @@ MASTER_HANDLE_POSE = '/master/handle_pose'
 WORLD_LINKS = '/world/links'
 WORLD_MARKERS = '/world/markers'
 WORLD_STATUS = '/world/status'
+WORLD_START = '/world/start'  # std_msgs/Empty: a recorder is listening to every topic
 WORLD_FRAME = 'world'
 # frame_id of a lockstep "dropped" notice: world_sim sends it, stamped with the step, in place of
 # a relay its fault injection dropped (delay 0), so the receiver need not wait for it

@@ -17,11 +17,12 @@ from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import ColorRGBA, Empty, Float64MultiArray, MultiArrayDimension
 from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_scenario_param, \
-    MONITOR_QOS, NodeExit, run_node, stamp, stamp_ns, to_ns, vector
+    LATCHED_QOS, MONITOR_QOS, NodeExit, run_node, stamp, stamp_ns, to_ns, vector
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.physics import PointMassBackend
@@ -50,6 +51,9 @@ class WorldSim(Node):
         self.min_subscribers = declare(self, 'min_subscribers', 1,
                                        'Step 0 waits until every state topic has this many '
                                        'subscribers (2 with a recorder)')
+        self.wait_for_start = declare(self, 'wait_for_start_signal', False,
+                                      f'Step 0 also waits for {topics.WORLD_START} (sent by a '
+                                      'recorder once it hears every topic)')
         self.absent_after = declare(self, 'absent_after_missed', 5,
                                     'lockstep: consecutive missed steps after which a sender '
                                     'is not waited for until it publishes again')
@@ -70,6 +74,9 @@ class WorldSim(Node):
                                    'Exit with code 0 once duration is reached')
         self.linger = declare(self, 'linger', 0.5,
                               'Wall seconds to keep running after the end before exiting')
+        self.ack_timeout = declare(self, 'ack_timeout', 10.0,
+                                   'Wall seconds to wait at exit for subscribers to acknowledge '
+                                   'every published message')
         self.marker_every = declare(self, 'marker_every', 5, 'Steps between marker updates')
         self.republish_period = declare(self, 'republish_period', 0.2,
                                         'lockstep: wall seconds between re-sends of the current '
@@ -140,6 +147,8 @@ class WorldSim(Node):
                                      lambda msg, i=i: self._on_force(i, msg), CONTROL_QOS)
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                  CONTROL_QOS)
+        self.start_signal = False
+        self.create_subscription(Empty, topics.WORLD_START, self._on_start_signal, LATCHED_QOS)
         self.publisher_counts: dict[str, int] = {}
         self.create_timer(2.0, self._check_publishers, clock=STEADY)
         if self.mode == 'lockstep':
@@ -241,6 +250,11 @@ class WorldSim(Node):
         if self.mode == 'lockstep':
             self._try_advance()
 
+    def _on_start_signal(self, _msg: Empty) -> None:
+        self.start_signal = True
+        if self.mode == 'lockstep' and not self.started:
+            self._try_start()
+
     def _check_publishers(self) -> None:
         """Warn (once per change) when a force topic has more than one publisher."""
         for topic in [topics.OPERATOR_FORCE] + [topics.cmd_force(i + 1) for i in range(self.n)]:
@@ -264,7 +278,8 @@ class WorldSim(Node):
         return missing
 
     def _subscribers_ready(self) -> bool:
-        return all(p.get_subscription_count() >= self.min_subscribers for p in self.odom_pubs)
+        return (self.start_signal or not self.wait_for_start) and \
+            all(p.get_subscription_count() >= self.min_subscribers for p in self.odom_pubs)
 
     def _try_advance(self) -> None:
         if self.started and not self.finished and not self._waiting_for():
@@ -303,7 +318,8 @@ class WorldSim(Node):
         if self._subscribers_ready() or waited > self.startup_timeout:
             if not self._subscribers_ready():
                 self.get_logger().warning(f'starting without {self.min_subscribers} '
-                                          'subscribers on every state topic')
+                                          'subscribers on every state topic or without the '
+                                          'start signal')
             self.started = True
             self._publish_step()
             self.step_started = time.monotonic()
@@ -357,6 +373,17 @@ class WorldSim(Node):
                 self.create_timer(self.linger, self._exit, clock=STEADY)
 
     def _exit(self) -> None:
+        """Exit once every subscriber has acknowledged what was published (a lagging recorder
+        would otherwise lose the last steps), waiting at most ``ack_timeout``."""
+        deadline = time.monotonic() + self.ack_timeout
+        publishers = [self.clock_pub, self.links_pub, self.status_pub, *self.odom_pubs,
+                      *self.relay_pubs.values()]
+        for pub in publishers:
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(f'exiting before every subscriber acknowledged '
+                                          f'{pub.topic_name} (ack_timeout {self.ack_timeout:g} s)')
+                break
         raise NodeExit(0, 'finished')
 
     # --- outputs ----------------------------------------------------------------------------
