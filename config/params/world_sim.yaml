@@ -7,6 +7,7 @@
     step_timeout: 2.0             # lockstep: wall s to wait for every force of a step
     startup_timeout: 60.0         # wall s to wait at step 0
     min_subscribers: 1            # subscribers per state topic before step 0
+    wait_for_start_signal: false  # step 0 also waits for /world/start (the runner sets true)
     absent_after_missed: 5        # lockstep: stop waiting for a silent sender after N misses
     expect_operator: true         # lockstep: wait for the master bridge too
     force_timeout: 0.1            # realtime: forces older than this (sim s) are not applied

@@ -57,7 +57,9 @@ def test_lockstep_holds_progress_with_48_slaves_and_counts_missed_steps(tmp_path
 def test_realtime_reports_the_achieved_rate_and_the_links_with_48_slaves(
         tmp_path: Path) -> None:
     done, m = _run(tmp_path, 'realtime')
-    assert m['complete'] and m['sim_time'] >= DURATION - 0.1
+    # the start gate and the acknowledged exit: the bag holds every step, even overloaded
+    assert m['complete'] and m['sim_time'] == DURATION
+    assert m['samples'] == int(round(DURATION / 0.02)) + 1 and m['incomplete_samples'] == 0
     rate, nominal = m['control_rate_median_hz'], m['nominal_control_rate_hz']
     assert nominal == 50.0 and 0 < m['control_rate_min_hz'] <= rate
     assert ('overloaded: the slaves computed at' in done.stderr) == (rate < 0.8 * nominal)

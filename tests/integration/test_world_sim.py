@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import time
+
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from std_msgs.msg import Float64MultiArray
-from swarm_ros_common import stamp_ns
+from std_msgs.msg import Empty, Float64MultiArray
+from swarm_ros_common import LATCHED_QOS, stamp_ns
 from swarm_teleop_core import topics
 
 from .harness import write_scenario
@@ -133,3 +135,22 @@ def test_bad_scenario_exits_2(system, tmp_path) -> None:
     assert system.group.nodes[0].popen.wait(timeout=30) == 2
     log = system.group.tail('world_sim', 5)
     assert 'radius: must be positive' in log and 'Traceback' not in log
+
+
+def test_step_0_waits_for_the_recorders_start_signal(system, tmp_path) -> None:
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
+                 clock_mode='lockstep', startup_timeout=60.0, expect_operator=False,
+                 wait_for_start_signal=True, physics='point_mass')
+    probe = system.probe
+    states = [probe.subscribe(topics.odom(i), Odometry) for i in (1, 2)]
+    probe.spin_until(lambda: probe.node.count_publishers(topics.odom(2)) > 0, 60,
+                     'world_sim to come up', system.group)
+    # subscribed and matched, but no signal: for a second (a negative check) nothing steps
+    quiet_until = time.monotonic() + 1.0
+    while time.monotonic() < quiet_until:
+        probe.executor.spin_once(timeout_sec=0.05)
+    assert states == [[], []]
+    probe.node.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS).publish(Empty())
+    probe.spin_until(lambda: all(states), 30, 'step 0 after the start signal', system.group)
+    assert stamp_ns(states[0][0].header.stamp) == 0
