@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+import itertools
 import json
 import os
 from pathlib import Path
 import platform
+import subprocess
 import sys
+import tempfile
 import time
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 for _package in ('swarm_teleop_core', 'swarm_ros_common', 'world_sim_node',
@@ -16,6 +20,36 @@ for _package in ('swarm_teleop_core', 'swarm_ros_common', 'world_sim_node',
     sys.path.insert(0, str(ROOT / 'src' / _package))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 RESULTS = ROOT / 'bench' / 'results'
+_runs = itertools.count()
+
+
+def write_random_scenario(directory: Path, n: int, seed: int, **kwargs: Any) -> Path:
+    """A random planar tree scenario (``generate.random_tree_scenario``) as a YAML file."""
+    import numpy as np
+    from swarm_teleop_core.generate import random_tree_scenario
+    import yaml
+    path = Path(directory) / f'random_{n}_{seed}.yaml'
+    data = random_tree_scenario(np.random.default_rng(seed), n, dim=2, **kwargs)
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@contextmanager
+def experiment(scenario: Path, *args: str) -> Iterator[tuple[dict[str, Any], Path]]:
+    """Run the experiment runner (real processes, own domain) on ``scenario``; yield its
+    metrics and output directory, which lives until the block ends."""
+    from swarm_bringup.processes import executable, ros_environment
+    domain = 1 + (os.getpid() + 3 * next(_runs)) % 100
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'out'
+        done = subprocess.run(
+            [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
+             '--no-plots', '--domain-id', str(domain), *args],
+            capture_output=True, text=True, env=ros_environment(domain), timeout=1800)
+        if done.returncode != 0:
+            raise SystemExit(f'{scenario.name} {" ".join(args)}: run failed:\n'
+                             f'{done.stderr[-2000:]}')
+        yield json.loads((out / 'metrics.json').read_text()), out
 
 
 def machine() -> dict[str, Any]:

@@ -8,35 +8,20 @@ Run: source install/setup.bash && .venv/bin/python bench/bench_faults.py
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
-import subprocess
 import tempfile
 
 import _common
-from _common import markdown, save
+from _common import experiment, markdown, save, write_random_scenario
 import numpy as np
-from swarm_bringup.processes import executable, ros_environment
-from swarm_teleop_core.generate import random_tree_scenario
-import yaml
 
-CASES = [(0.0, 0), (0.1, 0), (0.3, 0), (0.5, 0), (0.0, 1), (0.0, 2), (0.0, 3), (0.0, 5)]
+CASES = [(0.0, 0), (0.1, 0), (0.3, 0), (0.5, 0), (0.0, 1), (0.0, 2), (0.0, 3), (0.0, 4), (0.0, 5)]
 SUITE_SIZES = (6, 10, 14)  # random planar trees, 10 s each (push 5 s, release 5 s)
 
 
 def run_case(scenario: Path, drop: float, delay: int, tag: str) -> dict:
-    domain = 1 + (os.getpid() + hash((tag, drop, delay))) % 100
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / 'out'
-        done = subprocess.run(
-            [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
-             str(out), '--no-plots', '--relay-drop', str(drop), '--relay-delay', str(delay),
-             '--domain-id', str(domain)], capture_output=True, text=True,
-            env=ros_environment(domain), timeout=1800)
-        if done.returncode != 0:
-            raise SystemExit(f'{tag} drop {drop} delay {delay}: {done.stderr[-2000:]}')
-        m = json.loads((out / 'metrics.json').read_text())
+    with experiment(scenario, '--relay-drop', str(drop), '--relay-delay', str(delay)) as (m, _):
+        pass
     row = {'scenario': tag, 'drop': drop, 'delay_steps': delay,
            'links_kept': m['connectivity_preserved'], 'min_margin': m['min_margin'],
            'max_link': m['max_link_distance'],
@@ -68,10 +53,7 @@ def main() -> None:
     suite = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in SUITE_SIZES:
-            data = random_tree_scenario(np.random.default_rng(100 + n), n, dim=2,
-                                        duration=10.0, push_time=5.0)
-            path = Path(tmp) / f'random_{n}.yaml'
-            path.write_text(yaml.safe_dump(data))
+            path = write_random_scenario(tmp, n, 100 + n, duration=10.0, push_time=5.0)
             suite += [run_case(path, drop, delay, f'random N={n}') for drop, delay in CASES]
     table = markdown(
         ['drop rate', 'delay [periods]', 'links kept', 'smallest margin [m]', 'moved along f [m]',

@@ -8,20 +8,13 @@ Run: source install/setup.bash && .venv/bin/python bench/bench_lockstep.py
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
-import subprocess
 import tempfile
 
-import _common  # noqa: F401  (import paths)
-from _common import markdown, save
+from _common import experiment, markdown, save, write_random_scenario
 import numpy as np
 from swarm_bringup.bag import read_messages
-from swarm_bringup.processes import executable, ros_environment
 from swarm_teleop_core import topics
-from swarm_teleop_core.generate import random_tree_scenario
-import yaml
 
 SIZES = (6, 12, 24, 48)
 DURATION = 4.0
@@ -42,20 +35,9 @@ def main() -> None:
     rows = []
     for n in SIZES:
         with tempfile.TemporaryDirectory() as tmp:
-            data = random_tree_scenario(np.random.default_rng(n), n, dim=2, duration=DURATION,
-                                        push_time=2.0)
-            scenario = Path(tmp) / 'scenario.yaml'
-            scenario.write_text(yaml.safe_dump(data))
-            out = Path(tmp) / 'out'
-            domain = 1 + (os.getpid() + n) % 100
-            done = subprocess.run(
-                [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
-                 str(out), '--no-plots', '--domain-id', str(domain)],
-                capture_output=True, text=True, env=ros_environment(domain), timeout=1800)
-            if done.returncode != 0:
-                raise SystemExit(f'N={n}: run failed:\n{done.stderr[-2000:]}')
-            metrics = json.loads((out / 'metrics.json').read_text())
-            per_step, steps = step_wall_time(out / 'run.mcap')
+            scenario = write_random_scenario(tmp, n, n, duration=DURATION, push_time=2.0)
+            with experiment(scenario) as (metrics, out):
+                per_step, steps = step_wall_time(out / 'run.mcap')
         rows.append({'N': n, 'steps': steps, 'wall_per_step_ms': 1e3 * per_step,
                      'real_time_factor': 0.02 / per_step,
                      'missed_steps': metrics['missed_steps'],

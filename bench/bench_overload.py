@@ -9,18 +9,9 @@ Run: source install/setup.bash && .venv/bin/python bench/bench_overload.py
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
-import subprocess
 import tempfile
 
-import _common  # noqa: F401  (import paths)
-from _common import markdown, save
-import numpy as np
-from swarm_bringup.processes import executable, ros_environment
-from swarm_teleop_core.generate import random_tree_scenario
-import yaml
+from _common import experiment, markdown, save, write_random_scenario
 
 SIZES = (6, 12, 24, 48)
 DURATION = 2.0
@@ -30,20 +21,9 @@ def main() -> None:
     rows = []
     for n in SIZES:
         with tempfile.TemporaryDirectory() as tmp:
-            data = random_tree_scenario(np.random.default_rng(n), n, dim=2, duration=DURATION,
-                                        push_time=1.0)
-            scenario = Path(tmp) / 'scenario.yaml'
-            scenario.write_text(yaml.safe_dump(data))
-            out = Path(tmp) / 'out'
-            domain = 1 + (os.getpid() + n) % 100
-            done = subprocess.run(
-                [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
-                 str(out), '--no-plots', '--mode', 'realtime', '--timeout', '1500',
-                 '--domain-id', str(domain)],
-                capture_output=True, text=True, env=ros_environment(domain), timeout=1800)
-            if done.returncode != 0:
-                raise SystemExit(f'N={n}: run failed:\n{done.stderr[-2000:]}')
-            m = json.loads((out / 'metrics.json').read_text())
+            scenario = write_random_scenario(tmp, n, n, duration=DURATION, push_time=1.0)
+            with experiment(scenario, '--mode', 'realtime', '--timeout', '1500') as (m, _):
+                pass
         rows.append({'N': n, 'control_rate_median_hz': m['control_rate_median_hz'],
                      'control_rate_min_hz': m['control_rate_min_hz'],
                      'real_time_factor': m['real_time_factor'],
