@@ -50,7 +50,9 @@ def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path)
     # ... so its only neighbour, slave 3, notices the silence and reports the link lost
     reports = [e for e in m['neighbour_reports'] if e['neighbour'] == 'slave_6']
     assert [(e['reporter'], e['status']) for e in reports] == [('slave_3', 'lost')]
-    assert death[0]['sim_time'] < reports[0]['sim_time'] < death[0]['sim_time'] + 1.5
+    # it died after its last step; the neighbour loses it once hold_time (0.5 s) has passed
+    assert death[0]['sim_time'] + 0.5 < reports[0]['sim_time'] < death[0]['sim_time'] + 1.0
+    assert death[0]['noticed_at_sim_time'] <= death[0]['sim_time'] + 0.2
     assert 'neighbours reported: slave_3: slave_6 lost at t = ' in stdout
     assert 'link to slave_6 lost' in (tmp_path / 'logs' / 'slave_3.log').read_text()
     assert not [e for e in m['neighbour_reports'] if e['neighbour'] != 'slave_6']
@@ -101,12 +103,15 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
     system.group.nodes.remove(victim)  # its death is the point, not a failure
     victim.log.close()
     killed_at = max(states)
-    probe.spin_until(lambda: max(states) > killed_at + 1_000_000_000 and
-                     max(status_at_1) > killed_at + 1_000_000_000, 60,
+    probe.spin_until(lambda: max(states) > killed_at + 1_000_000_000, 60,
                      'the world to go on without slave 2', system.group)
     # the world stopped relaying the dead slave's pose; its neighbour saw it held, then lost
+    # (measured from its last force: the probe's view of the world may lag the world itself)
+    last_force = max(stamp_ns(f.header.stamp) for f in forces)
     silent_from = stamp_ns(relayed_to_1[-1].header.stamp)
-    assert killed_at - 100_000_000 < silent_from <= killed_at + 200_000_000
+    assert last_force <= silent_from <= last_force + 300_000_000
+    probe.spin_until(lambda: max(status_at_1) > silent_from + 700_000_000, 60,
+                     'slave 1 to pass its hold time', system.group)  # hold_time 0.5 s
     dead_view = [status for t, status in sorted(status_at_1.items()) if t > silent_from]
     assert dead_view[0] == 1.0 and dead_view[-1] == 2.0 and sorted(dead_view) == dead_view
     relayed_before = len(relayed_to_1)

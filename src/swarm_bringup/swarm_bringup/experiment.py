@@ -277,6 +277,7 @@ def run(args: argparse.Namespace) -> int:
         if recorder is not None:
             executor.remove_node(recorder)
             recorder.destroy_node()
+        date_deaths(events, data)
         bag.add_metadata('events', {'json': json.dumps(events), 'reason': reason})
         bag.close()
         rclpy.try_shutdown(context=context)
@@ -284,6 +285,17 @@ def run(args: argparse.Namespace) -> int:
     progress.done()
     return finish(out, scenario, design, data, events, args, code, reason,
                   time.monotonic() - started)
+
+
+def date_deaths(events: list[dict[str, Any]], data: RunData) -> None:
+    """A dead slave's time is the last step it answered; the runner's live view of the sim time
+    when it noticed (kept as ``noticed_at_sim_time``) can lag behind the world."""
+    for event in events:
+        if event['event'] == 'node_died' and event['node'].startswith('slave_'):
+            last = data.last_step.get(int(event['node'].split('_')[1]) - 1)
+            if last is not None:
+                event['noticed_at_sim_time'] = event['sim_time']
+                event['sim_time'] = last
 
 
 def finish(out: Path, scenario: Scenario, design: Design, data: RunData,

@@ -16,8 +16,6 @@ from swarm_teleop_core.scenario import Scenario
 
 from .bag import read_messages
 
-LOST = 2.0  # neighbour status code in a slave's controller state (0 fresh, 1 held, 2 lost)
-
 
 @dataclass
 class RunData:
@@ -32,10 +30,11 @@ class RunData:
     last_status: dict[str, float] = field(default_factory=dict)
     # what slaves said of their neighbours: a link lost (silence longer than hold_time) or back
     neighbour_reports: list[dict[str, Any]] = field(default_factory=list)
-    _neighbour_lost: dict[tuple[int, int], bool] = field(default_factory=dict)
+    _neighbour_lost: dict[tuple[int, int], bool] = field(default_factory=dict, repr=False)
     # per slave: [steps computed, wall time of the first and of the last] (wall ns)
     computed: dict[int, list[int]] = field(default_factory=dict)
     stepping_wall: list[int] = field(default_factory=list)  # first and last state, wall ns
+    last_step: dict[int, float] = field(default_factory=dict)  # per slave: last step computed
 
     def __post_init__(self) -> None:
         self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
@@ -62,6 +61,7 @@ class RunData:
             t = int(round(msg.data[0] * 1e9))
             self._row(self.gains, t, (s.n_slaves,))[self._state[topic]] = msg.data[1]
             self._note_neighbours(self._state[topic], msg)
+            self.last_step[self._state[topic]] = float(msg.data[0])
             count = self.computed.setdefault(self._state[topic], [0, wall_ns, wall_ns])
             count[0] += 1
             count[2] = wall_ns
@@ -79,7 +79,7 @@ class RunData:
         head = msg.layout.dim[0].size
         statuses = msg.data[head + 1::2]
         for j, status in zip(self.scenario.tree.neighbours[i], statuses):
-            lost = status == LOST
+            lost = status == topics.NEIGHBOUR_LOST
             if lost != self._neighbour_lost.get((i, j), False):
                 self._neighbour_lost[(i, j)] = lost
                 self.neighbour_reports.append({

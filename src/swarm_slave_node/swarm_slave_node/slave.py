@@ -27,7 +27,7 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
 
-FRESH, HELD, LOST = 0, 1, 2
+FRESH, HELD, LOST = topics.NEIGHBOUR_FRESH, topics.NEIGHBOUR_HELD, topics.NEIGHBOUR_LOST
 STATUS_NAMES = {FRESH: 'fresh', HELD: 'held', LOST: 'lost'}
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 HISTORY = 64  # steps of own states and relays kept to match them by stamp
@@ -165,14 +165,17 @@ class SwarmSlave(Node):
         return [j for j in self.neighbours if self.nb_status[j] == FRESH
                 or self.nb_dropped[j] == self.last_computed]
 
+    def _relay_for(self, j: int, t: int) -> tuple[int, np.ndarray] | None:
+        """Neighbour j's newest relay (stamp, position) stamped at or before t."""
+        for stamp_j, position in reversed(self.nb_history[j]):  # newest first
+            if stamp_j <= t:
+                return stamp_j, position
+        return None
+
     def _has_relay(self, j: int, t: int) -> bool:
         """Whether step t's relay from j is here, or was announced as dropped."""
-        if self.nb_dropped[j] == t:
-            return True
-        for stamp_j, _ in reversed(self.nb_history[j]):  # newest first; stamps increase
-            if stamp_j <= t:
-                return stamp_j == t
-        return False
+        relay = self._relay_for(j, t)
+        return self.nb_dropped[j] == t or (relay is not None and relay[0] == t)
 
     def _try_compute(self) -> None:
         """Compute the newest pending step whose expected relays have all come."""
@@ -219,10 +222,9 @@ class SwarmSlave(Node):
     def _take_neighbour_data(self, t: int) -> None:
         """For step t, each neighbour's newest relay stamped at or before t."""
         for j in self.neighbours:
-            for stamp_j, position in reversed(self.nb_history[j]):
-                if stamp_j <= t:
-                    self.nb_stamp[j], self.nb_position[j] = stamp_j, position
-                    break
+            relay = self._relay_for(j, t)
+            if relay is not None:
+                self.nb_stamp[j], self.nb_position[j] = relay
 
     def _compute(self, t: int, x: np.ndarray, v: np.ndarray) -> None:
         while self.pending and self.pending[0][0] <= t:

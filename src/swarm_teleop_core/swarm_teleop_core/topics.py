@@ -18,6 +18,8 @@ WORLD_FRAME = 'world'
 # frame_id of a lockstep "dropped" notice: world_sim sends it, stamped with the step, in place of
 # a relay its fault injection dropped (delay 0), so the receiver need not wait for it
 DROPPED_FRAME = 'dropped'
+# neighbour status codes in /slave_K/controller_state (written by slaves, read by the runner)
+NEIGHBOUR_FRESH, NEIGHBOUR_HELD, NEIGHBOUR_LOST = 0, 1, 2
 
 
 def slave_name(slave_id: int) -> str:
