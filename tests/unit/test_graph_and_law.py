@@ -94,9 +94,13 @@ def test_mismatch_gain_eq19_terms() -> None:
 
 
 def test_coupling_gain_eq22_24() -> None:
+    # Kbar_1 = K_1 - sigma sum Lambda - Gamma / b_1 (erratum; (22) prints Gamma / b_1^2)
     K = law.coupling_gain(np.array(3.0), sigma=0.5, rho=0.2, lambda2_i=np.array(2.0),
                           Gamma_i=np.array(4.0), b_1=2.0, K_margin=0.1)
-    assert float(K) == pytest.approx(0.5 * 3.0 + 4.0 / 4.0 + 0.5 * 0.2 * 2.0 + 0.1)
+    assert float(K) == pytest.approx(0.5 * 3.0 + 4.0 / 2.0 + 0.5 * 0.2 * 2.0 + 0.1)
+    printed = law.coupling_gain(np.array(3.0), sigma=0.5, rho=0.2, lambda2_i=np.array(2.0),
+                                Gamma_i=np.array(4.0), b_1=2.0, K_margin=0.1, printed_22=True)
+    assert float(printed) == pytest.approx(0.5 * 3.0 + 4.0 / 4.0 + 0.5 * 0.2 * 2.0 + 0.1)
 
 
 def test_control_eq13_and_remark1() -> None:

@@ -7,7 +7,7 @@ from threadpoolctl import threadpool_limits
 
 from .controllers import SwarmController
 from .graph import Tree
-from .law import swarm_coupling_gain, swarm_theta, SwarmGains
+from .law import swarm_coupling_gain, swarm_theta, SwarmGains, theta_jacobian
 
 
 def jacobians(controller: SwarmController, x: np.ndarray, v: np.ndarray, step: float = 1e-6
@@ -63,9 +63,9 @@ def law_jacobians(positions: np.ndarray, velocities: np.ndarray, tree: Tree,
                   gains: SwarmGains) -> tuple[np.ndarray, np.ndarray]:
     """Analytic (du/dx, du/dv) of the law (13) with K_i(t) of (22)/(24), each (Nn, Nn).
 
-    u_i = -(sigma K_i + B_i) theta_i - (K_i + D_i) xdot_i (Remark 1), with
-    d(a_ij x_ij)/dx_i = a_ij I + 8 P (r^2+Q) / den^3 x_ij x_ij^T (from (8) and (16)) and
-    dK_i/dx_i = 2 sigma sum_j dLambda_ij/d(||x_ij||^2) x_ij (from (19) and (22)).
+    u_i = -(sigma K_i + B_i) theta_i - (K_i + D_i) xdot_i (Remark 1), with d theta / dx from
+    ``theta_jacobian`` ((8), (16)) and dK_i/dx_i = sigma sum_j dLambda_ij/dx_i ((19), (22)).
+    Block (i, i) of du/dx is what slave i's own position moves, block (i, j) its neighbour's.
     """
     g = gains
     n_nodes, dim = positions.shape
@@ -73,43 +73,90 @@ def law_jacobians(positions: np.ndarray, velocities: np.ndarray, tree: Tree,
     x_e = positions[e[:, 0]] - positions[e[:, 1]]
     d2 = np.einsum('ij,ij->i', x_e, x_e)
     den = g.r * g.r - d2 + g.Q
-    rq = g.r * g.r + g.Q
-    a = 2.0 * g.P * rq / den ** 2
-    b = 8.0 * g.P * rq / den ** 3
     theta = swarm_theta(positions, tree, g.P, g.Q, g.r)
     K = swarm_coupling_gain(positions, tree, g)
-    dtheta = np.zeros((n_nodes * dim, n_nodes * dim))
-    dK = np.zeros((n_nodes, n_nodes * dim))
-    scale = (g.P * rq) ** 2
-    eye = np.eye(dim)
-    for k, (i, j) in enumerate(e):
-        block = a[k] * eye + b[k] * np.outer(x_e[k], x_e[k])
-        si, sj = slice(i * dim, (i + 1) * dim), slice(j * dim, (j + 1) * dim)
-        dtheta[si, si] += block
-        dtheta[si, sj] -= block
-        dtheta[sj, sj] += block
-        dtheta[sj, si] -= block
-        for me, other, sign in ((i, j, 1.0), (j, i, -1.0)):
-            lam2, c = g.lambda2[me], g.c[me]
-            c1 = 16.0 * lam2 ** 2 * scale / g.eta[me]
-            c2 = lam2 ** 2 * scale / g.gamma[me]
-            c3 = c ** 2 * scale / (2.0 * g.zeta[me])
-            dl = (c1 * (2 * d2[k] / den[k] ** 6 + 6 * d2[k] ** 2 / den[k] ** 7)
-                  + c2 * 4 / den[k] ** 5 + c3 * (1 / den[k] ** 4 + 4 * d2[k] / den[k] ** 5))
-            grad = 2.0 * g.sigma * dl * sign * x_e[k]  # d K_me / d x_me
-            dK[me, me * dim:(me + 1) * dim] += grad
-            dK[me, other * dim:(other + 1) * dim] -= grad
+    dtheta = theta_jacobian(positions, tree, g.P, g.Q, g.r)
+    dK = np.zeros((n_nodes, n_nodes, dim))
+    scale = (g.P * (g.r * g.r + g.Q)) ** 2
+    for end, other, sign in ((e[:, 0], e[:, 1], 1.0), (e[:, 1], e[:, 0], -1.0)):
+        lam2, c = g.lambda2[end], g.c[end]
+        c1 = 16.0 * lam2 ** 2 * scale / g.eta[end]
+        c2 = lam2 ** 2 * scale / g.gamma[end]
+        c3 = c ** 2 * scale / (2.0 * g.zeta[end])
+        # d Lambda / d(||x_ij||^2) of (19), times d(||x_ij||^2)/dx_i = 2 x_ij
+        dl = (c1 * (2 * d2 / den ** 6 + 6 * d2 ** 2 / den ** 7)
+              + c2 * 4 / den ** 5 + c3 * (1 / den ** 4 + 4 * d2 / den ** 5))
+        grad = (2.0 * g.sigma * dl * sign)[:, None] * x_e
+        np.add.at(dK, (end, end), grad)
+        np.add.at(dK, (end, other), -grad)
+    dK = dK.reshape(n_nodes, n_nodes * dim)
     coupling = np.repeat(g.sigma * K + g.B, dim)[:, None]
     jx = -coupling * dtheta
-    jx -= np.repeat(g.sigma * theta + velocities, 1, axis=0).reshape(-1, 1) * \
-        np.repeat(dK, dim, axis=0)
+    jx -= (g.sigma * theta + velocities).reshape(-1, 1) * np.repeat(dK, dim, axis=0)
     jv = -np.diag(np.repeat(K + g.D, dim))
     return jx, jv
 
 
+def split_own_neighbour(jx: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """(own, neighbour) parts of du/dx: the diagonal dim x dim blocks and the rest."""
+    n_nodes = jx.shape[0] // dim
+    mask = np.kron(np.eye(n_nodes), np.ones((dim, dim))).astype(bool)
+    return np.where(mask, jx, 0.0), np.where(mask, 0.0, jx)
+
+
+def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim: int,
+                        period: float, relay_delay: int = 0, compute_delay: int = 0
+                        ) -> np.ndarray:
+    """Transition matrix of the linearised sampled loop with late data.
+
+    Slave i's force held over [t_k, t_k+1) is computed from its own state of step k - c
+    (c = ``compute_delay``: 1 in realtime, where the force for state k is applied from step
+    k + 1) and its neighbours' positions of step k - c - D (D = ``relay_delay``):
+    u_k = J_own x_{k-c} + J_nb x_{k-c-D} + J_v v_{k-c}. The state is the history
+    [x_k .. x_{k-c-D}, v_k .. v_{k-c}], so the matrix is (L + 1 + c + 1) Nn square with
+    L = c + D; with no delay it equals ``zoh_closed_loop``.
+    """
+    c, lag = int(compute_delay), int(compute_delay) + int(relay_delay)
+    if c == 0 and lag == 0:
+        return zoh_closed_loop(jx, jv, masses, dim, period)
+    size = jx.shape[0]
+    j_own, j_nb = split_own_neighbour(jx, dim)
+    minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
+    h = period
+    nx, nv = lag + 1, c + 1
+    total = (nx + nv) * size
+    T = np.zeros((total, total))
+
+    def xs(k: int) -> slice:
+        return slice(k * size, (k + 1) * size)
+
+    def vs(k: int) -> slice:
+        return slice((nx + k) * size, (nx + k + 1) * size)
+
+    # u_k as a row-block over the state: own state at lag c, neighbours at lag c + D
+    u_rows = np.zeros((size, total))
+    u_rows[:, xs(c)] += j_own
+    u_rows[:, xs(lag)] += j_nb
+    u_rows[:, vs(c)] += jv
+    eye = np.eye(size)
+    T[xs(0)] = 0.5 * h * h * minv * u_rows
+    T[xs(0), xs(0)] += eye
+    T[xs(0), vs(0)] += h * eye
+    T[vs(0)] = h * minv * u_rows
+    T[vs(0), vs(0)] += eye
+    for k in range(1, nx):
+        T[xs(k), xs(k - 1)] = eye
+    for k in range(1, nv):
+        T[vs(k), vs(k - 1)] = eye
+    return T
+
+
 def law_spectral_radius(positions: np.ndarray, velocities: np.ndarray, tree: Tree,
-                        gains: SwarmGains, masses: np.ndarray, period: float) -> float:
-    """Spectral radius of the ZOH-discretised law (13) linearised at (x, v), analytically."""
+                        gains: SwarmGains, masses: np.ndarray, period: float,
+                        relay_delay: int = 0, compute_delay: int = 0) -> float:
+    """Spectral radius of the sampled law (13) linearised at (x, v), analytically, with
+    neighbour positions ``relay_delay`` periods old and the force ``compute_delay`` late."""
     jx, jv = law_jacobians(positions, velocities, tree, gains)
     dim = positions.shape[1]
-    return spectral_radius(zoh_closed_loop(jx, jv, masses, dim, period), dim)
+    return spectral_radius(delayed_closed_loop(jx, jv, masses, dim, period, relay_delay,
+                                               compute_delay), dim)

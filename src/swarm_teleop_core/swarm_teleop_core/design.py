@@ -81,6 +81,9 @@ class Design:
     Vp0: float = math.nan
     Delta: float = math.nan
     K0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gain_form: str = 'corrected'
+    relay_delay_steps: int = 0
+    compute_delay_steps: int = 0
     conditions: dict[str, Any] = field(default_factory=dict)
     failure: str | None = None
     failed_condition: str | None = None
@@ -98,7 +101,7 @@ class Design:
                           lambda2=self.lambda2, c=self.c, eta=self.eta, gamma=self.gamma,
                           zeta=self.zeta, B=self.B, D=self.D, Gamma_i=gamma_i,
                           b_1=float(self.B[0] + self.sigma * self.D[0]),
-                          K_margin=self.K_margin)
+                          K_margin=self.K_margin, printed_22=self.gain_form == 'printed')
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (what ``design --json`` prints)."""
@@ -136,24 +139,98 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def damping_gains(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
-                  zeta: np.ndarray, D_extra: np.ndarray | None = None) -> np.ndarray:
-    """Step 2: D_i = 2 sigma sum_{j in N_i(0)} (eta_i + gamma_i + zeta_i + eta_j + gamma_j)
-    + Dbar_i, so that Dbar_i of (22) equals ``D_extra`` >= 0."""
+GAIN_FORMS = ('corrected', 'printed')
+
+
+def _damping_parts(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
+                   zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(own, charged): 2 sigma deg_k (eta_k + gamma_k + zeta_k), and for every slave k the
+    neighbours' 2 sigma (eta_i + gamma_i) (the |xdot_k|^2 terms (19) charges to slave i)."""
+    own = 2.0 * sigma * tree.degrees * (eta + gamma + zeta)
+    return own, 2.0 * sigma * (np.asarray(eta, dtype=float) + gamma)
+
+
+def _charged_per_b(tree: Tree, charged: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum over i in N_k(0) of charged_i / b_i, for every slave k."""
     e = tree.edge_array
-    n = tree.n_nodes
-    own = eta + gamma + zeta
-    other = eta + gamma
-    total = (np.bincount(e[:, 0], weights=own[e[:, 0]] + other[e[:, 1]], minlength=n)
-             + np.bincount(e[:, 1], weights=own[e[:, 1]] + other[e[:, 0]], minlength=n))
-    extra = np.zeros(n) if D_extra is None else np.asarray(D_extra, dtype=float)
-    return 2.0 * sigma * total + extra
+    w = charged / b
+    return (np.bincount(e[:, 0], weights=w[e[:, 1]], minlength=tree.n_nodes)
+            + np.bincount(e[:, 1], weights=w[e[:, 0]], minlength=tree.n_nodes))
 
 
 def damping_margin(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
-                   zeta: np.ndarray, D: np.ndarray) -> np.ndarray:
-    """Dbar_i of (22) for given D_i."""
-    return np.asarray(D, dtype=float) - damping_gains(tree, sigma, eta, gamma, zeta)
+                   zeta: np.ndarray, B: np.ndarray, D: np.ndarray,
+                   gain_form: str = 'corrected') -> np.ndarray:
+    """Dbar_k of (22) for given D_k; the proof needs Dbar_k >= 0.
+
+    Corrected (erratum): (19) charges slave i's bound on neighbour k's velocity,
+    2 sigma (eta_i + gamma_i) |xdot_k|^2, with weight sigma / b_i in (15). Collected under k
+    (weight 1 / b_k) it is 2 sigma b_k (eta_i + gamma_i) / b_i, so
+    Dbar_k = D_k - 2 sigma deg_k (eta_k + gamma_k + zeta_k)
+             - 2 sigma b_k sum_{i in N_k(0)} (eta_i + gamma_i) / b_i,  b_k = B_k + sigma D_k.
+    The printed (22) takes b_i = b_k: D_k - 2 sigma sum_j (eta_k+gamma_k+zeta_k+eta_j+gamma_j).
+    """
+    D = np.asarray(D, dtype=float)
+    own, charged = _damping_parts(tree, sigma, eta, gamma, zeta)
+    if gain_form == 'printed':
+        return D - own - _charged_per_b(tree, charged, np.ones_like(D))
+    b = B + sigma * D
+    return D - own - b * _charged_per_b(tree, charged, b)
+
+
+def damping_gains(tree: Tree, sigma: float, eta: np.ndarray, gamma: np.ndarray,
+                  zeta: np.ndarray, B: np.ndarray, D_extra: np.ndarray | None = None,
+                  gain_form: str = 'corrected') -> np.ndarray:
+    """Step 2: D_k with Dbar_k = D_extra_k >= 0 (``damping_margin``), all conditions tight.
+
+    D_k appears on both sides through b_k = B_k + sigma D_k, but in y_k = 1 / b_k the
+    corrected condition is linear: with a_k = 2 sigma deg_k (eta_k + gamma_k + zeta_k)
+    + D_extra_k and c_i = 2 sigma (eta_i + gamma_i),
+        (B_k / sigma + a_k) y_k + sum_{i in N_k(0)} c_i y_i <= 1 / sigma.
+    Small y (large D) always satisfies it. The tight solution (every row an equality) is used
+    when it is positive; otherwise the feasible y that keeps every y_k the largest common
+    fraction of its upper bound 1 / (B_k + sigma a_k) (a linear programme).
+    """
+    n = tree.n_nodes
+    extra = np.zeros(n) if D_extra is None else np.asarray(D_extra, dtype=float)
+    own, charged = _damping_parts(tree, sigma, eta, gamma, zeta)
+    if gain_form == 'printed':
+        return own + _charged_per_b(tree, charged, np.ones(n)) + extra
+    B = np.asarray(B, dtype=float)
+    a = own + extra
+    e = tree.edge_array
+    M = np.diag(B / sigma + a)
+    M[e[:, 0], e[:, 1]] = charged[e[:, 1]]
+    M[e[:, 1], e[:, 0]] = charged[e[:, 0]]
+    rhs = np.full(n, 1.0 / sigma)
+    y = np.linalg.solve(M, rhs)
+    if not np.all(y > 0.0):
+        y = _balanced_damping_inverse(M, rhs, 1.0 / (B + sigma * a))
+    D = np.maximum((1.0 / y - B) / sigma, a)
+    # the rows are tight up to rounding: nudge D up until Dbar_k >= D_extra_k holds exactly
+    for _ in range(8):
+        short = damping_margin(tree, sigma, eta, gamma, zeta, B, D) - extra
+        if np.all(short >= 0.0):
+            return D
+        D = D + np.where(short < 0.0, -short + 1e-15 * D, 0.0) * 2.0
+    raise DesignError('(22)', 'the damping gains could not be made to meet Dbar_i >= 0')
+
+
+def _balanced_damping_inverse(M: np.ndarray, rhs: np.ndarray, upper: np.ndarray
+                              ) -> np.ndarray:
+    """max tau over (y, tau) with M y <= rhs, tau upper <= y <= upper (every y_k > 0)."""
+    from scipy.optimize import linprog
+    n = len(upper)
+    cost = np.r_[np.zeros(n), -1.0]
+    a_ub = np.vstack([np.hstack([M, np.zeros((n, 1))]),
+                      np.hstack([-np.eye(n), upper[:, None]])])
+    b_ub = np.r_[rhs, np.zeros(n)]
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub,
+                     bounds=[(0.0, hi) for hi in upper] + [(0.0, 1.0)], method='highs')
+    if not result.success or not result.x[-1] > 0.0:
+        raise DesignError('(22)', 'no damping D_i makes every Dbar_i >= 0 (numerically); '
+                          'lower sigma, eta or gamma, or raise B')
+    return result.x[:n]
 
 
 def q_upper_bound(n_slaves: int, r: float, epsilon: float) -> float:
@@ -219,20 +296,32 @@ def condition23_p(rho: float, r: float, Q: float, lambda_L: float, B: np.ndarray
 
 
 def theorem1_design(scenario: Scenario, params: HeuristicParameters,
-                    models: Sequence[RobotModel] | None = None, method: str = 'explicit'
-                    ) -> Design:
-    """Run steps 2-5 of Theorem 1 for the given heuristic parameters."""
+                    models: Sequence[RobotModel] | None = None, method: str = 'explicit',
+                    gain_form: str = 'corrected') -> Design:
+    """Run steps 2-5 of Theorem 1 for the given heuristic parameters.
+
+    ``gain_form='printed'`` uses (22) as printed (K_1 with Gamma / b_1^2, D_i regrouped as if
+    every b_i were equal), for comparison only: its designs do not meet the proof's inequality.
+    """
+    if gain_form not in GAIN_FORMS:
+        raise ValueError(f'gain_form must be one of {GAIN_FORMS}, got {gain_form!r}')
     tree, r, eps, n = scenario.tree, scenario.radius, scenario.epsilon, scenario.n_slaves
     lam1, lam2, c = model_bounds(models or point_masses(scenario.masses))
     p = params
-    D = damping_gains(tree, p.sigma, p.eta, p.gamma, p.zeta, p.D_extra)
     design = Design(feasible=False, method=method, rho=p.rho, sigma=p.sigma, Gamma=p.Gamma,
-                    eta=p.eta, gamma=p.gamma, zeta=p.zeta, B=p.B, D=D,
+                    eta=p.eta, gamma=p.gamma, zeta=p.zeta, B=p.B, D=np.full(n, np.nan),
                     K_margin=np.zeros(n) if p.K_margin is None else p.K_margin,
                     lambda1=lam1, lambda2=lam2, c=c,
-                    lambda_L=tree.algebraic_connectivity, r=r, epsilon=eps)
-    dbar = damping_margin(tree, p.sigma, p.eta, p.gamma, p.zeta, D)
-    design.conditions['(22) Dbar_i >= 0'] = {'Dbar': dbar, 'ok': bool(np.all(dbar >= 0))}
+                    lambda_L=tree.algebraic_connectivity, r=r, epsilon=eps,
+                    gain_form=gain_form)
+    try:
+        D = damping_gains(tree, p.sigma, p.eta, p.gamma, p.zeta, p.B, p.D_extra, gain_form)
+    except DesignError as exc:
+        return _fail(design, exc.condition, exc.reason)
+    design.D = D
+    dbar = damping_margin(tree, p.sigma, p.eta, p.gamma, p.zeta, p.B, D, gain_form)
+    design.conditions['(22) Dbar_i >= 0'] = {
+        'Dbar': dbar, 'ok': bool(np.all(dbar >= -1e-12 * D)), 'form': gain_form}
 
     q_max = q_upper_bound(n, r, eps)
     Q = p.Q if p.Q is not None else p.q_fraction * (q_max if math.isfinite(q_max) else r * r)

@@ -71,15 +71,21 @@ def mismatch_gain(x_ij: np.ndarray, lambda2_i: float, c_i: float, eta_i: float,
 
 
 def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: np.ndarray,
-                  Gamma_i: np.ndarray, b_1: float, K_margin: np.ndarray | float = 0.0
-                  ) -> np.ndarray:
+                  Gamma_i: np.ndarray, b_1: float, K_margin: np.ndarray | float = 0.0,
+                  printed_22: bool = False) -> np.ndarray:
     """Smallest K_i(t) meeting (24) through (22), plus a non-negative margin.
 
-    Kbar_i = K_i - sigma sum_j Lambda_ij - Gamma_i / (B_1 + sigma D_1)^2 >= rho lambda_i2 / 2,
-    so K_i = sigma sum_j Lambda_ij + Gamma_i / b_1^2 + rho lambda_i2 / 2 + K_margin,
+    Kbar_i = K_i - sigma sum_j Lambda_ij - Gamma_i / b_1 >= rho lambda_i2 / 2, so
+    K_i = sigma sum_j Lambda_ij + Gamma_i / b_1 + rho lambda_i2 / 2 + K_margin,
     with b_1 = B_1 + sigma D_1 and Gamma_i = Gamma for slave 1, 0 otherwise.
+
+    Erratum: (22) prints Gamma_i / b_1^2. (20) bounds s_1^T f / b_1 by
+    |f|^2 / (4 Gamma) + Gamma |s_1|^2 / b_1^2 and (21) writes that term as Kbar_1 |s_1|^2 / b_1,
+    so the proof needs Gamma_i / b_1 (README, "Errata to (22)"). ``printed_22=True`` gives
+    the printed form, for comparison only.
     """
-    return sigma * lambda_sum + Gamma_i / b_1 ** 2 + 0.5 * rho * lambda2_i + K_margin
+    gamma_term = Gamma_i / b_1 ** 2 if printed_22 else Gamma_i / b_1
+    return sigma * lambda_sum + gamma_term + 0.5 * rho * lambda2_i + K_margin
 
 
 def control(K_i: np.ndarray, s_i: np.ndarray, xdot_i: np.ndarray, theta_i: np.ndarray,
@@ -108,6 +114,7 @@ class SlaveGains:
     Gamma_i: float
     b_1: float
     K_margin: float = 0.0
+    printed_22: bool = False
 
 
 @dataclass(frozen=True)
@@ -134,7 +141,8 @@ def slave_law(own_position: np.ndarray, own_velocity: np.ndarray,
     theta_i = grad_psi(x_ij, g.P, g.Q, g.r).sum(axis=0)
     s_i = sliding_surface(xdot_i, theta_i, g.sigma)
     lam = mismatch_gain(x_ij, g.lambda2, g.c, g.eta, g.gamma, g.zeta, g.P, g.Q, g.r).sum()
-    K_i = float(coupling_gain(lam, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin))
+    K_i = float(coupling_gain(lam, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin,
+                              g.printed_22))
     u_i = control(K_i, s_i, xdot_i, theta_i, g.D, g.B)
     return SlaveCommand(force=u_i, K=K_i, s=s_i, theta=theta_i)
 
@@ -158,6 +166,7 @@ class SwarmGains:
     Gamma_i: np.ndarray
     b_1: float
     K_margin: np.ndarray
+    printed_22: bool = False
 
     def slave(self, i: int) -> SlaveGains:
         """Gains of slave i (0-based)."""
@@ -166,37 +175,76 @@ class SwarmGains:
                           eta=float(self.eta[i]), gamma=float(self.gamma[i]),
                           zeta=float(self.zeta[i]), B=float(self.B[i]), D=float(self.D[i]),
                           Gamma_i=float(self.Gamma_i[i]), b_1=self.b_1,
-                          K_margin=float(self.K_margin[i]))
+                          K_margin=float(self.K_margin[i]), printed_22=self.printed_22)
 
 
-def swarm_theta(positions: np.ndarray, tree: Tree, P: float, Q: float, r: float) -> np.ndarray:
-    """theta_i (7) for every slave at once, shape (N, n)."""
+def directed_links(positions: np.ndarray, tree: Tree,
+                   neighbour_positions: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(owner, x_ij) for every directed tree link: each slave's own position minus the position
+    it holds of its neighbour (``neighbour_positions``, e.g. relays that arrive late; default
+    ``positions``). Edge k gives rows k (head's view) and k + N - 1 (tail's view)."""
     e = tree.edge_array
-    g = grad_psi(positions[e[:, 0]] - positions[e[:, 1]], P, Q, r)
+    nb = positions if neighbour_positions is None else neighbour_positions
+    owner = np.concatenate([e[:, 0], e[:, 1]])
+    other = np.concatenate([e[:, 1], e[:, 0]])
+    return owner, positions[owner] - nb[other]
+
+
+def swarm_theta(positions: np.ndarray, tree: Tree, P: float, Q: float, r: float,
+                neighbour_positions: np.ndarray | None = None) -> np.ndarray:
+    """theta_i (7) for every slave at once, shape (N, n), each from its own view of its links."""
+    owner, x_ij = directed_links(positions, tree, neighbour_positions)
     out = np.zeros_like(positions, dtype=float)
-    np.add.at(out, e[:, 0], g)
-    np.add.at(out, e[:, 1], -g)
+    np.add.at(out, owner, grad_psi(x_ij, P, Q, r))
     return out
 
 
-def swarm_coupling_gain(positions: np.ndarray, tree: Tree, gains: SwarmGains) -> np.ndarray:
-    """K_i(t) of (22)/(24) for every slave at once."""
+def theta_jacobian(positions: np.ndarray, tree: Tree, P: float, Q: float, r: float
+                   ) -> np.ndarray:
+    """d theta / d x of (7), shape (Nn, Nn); theta_dot = J xdot is (16).
+
+    Block of link (i, j): d(a_ij x_ij)/dx_i = a_ij I + 8 P (r^2 + Q) / den^3 x_ij x_ij^T,
+    entered +block at (i, i) and (j, j), -block at (i, j) and (j, i).
+    """
+    n_nodes, dim = positions.shape
     e = tree.edge_array
     x_e = positions[e[:, 0]] - positions[e[:, 1]]
+    den = r * r - _squared_norm(x_e) + Q
+    blocks = (link_weight(x_e, P, Q, r)[:, None, None] * np.eye(dim)
+              + (8.0 * P * (r * r + Q) / den ** 3)[:, None, None]
+              * np.einsum('ki,kj->kij', x_e, x_e))
+    jac = np.zeros((n_nodes, dim, n_nodes, dim))
+    for rows, cols, sign in ((e[:, 0], e[:, 0], 1.0), (e[:, 1], e[:, 1], 1.0),
+                             (e[:, 0], e[:, 1], -1.0), (e[:, 1], e[:, 0], -1.0)):
+        np.add.at(jac, (rows, slice(None), cols), sign * blocks)
+    return jac.reshape(n_nodes * dim, n_nodes * dim)
+
+
+def swarm_mismatch_sum(positions: np.ndarray, tree: Tree, gains: SwarmGains,
+                       neighbour_positions: np.ndarray | None = None) -> np.ndarray:
+    """sum over j in N_i(0) of Lambda_ij(t) (19), for every slave at once."""
+    owner, x_ij = directed_links(positions, tree, neighbour_positions)
     g = gains
-    lam_sum = np.zeros(positions.shape[0])
-    for end in (0, 1):
-        k = e[:, end]
-        lam = mismatch_gain(x_e, g.lambda2[k], g.c[k], g.eta[k], g.gamma[k], g.zeta[k],
-                            g.P, g.Q, g.r)
-        lam_sum += np.bincount(k, weights=lam, minlength=positions.shape[0])
-    return coupling_gain(lam_sum, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin)
+    lam = mismatch_gain(x_ij, g.lambda2[owner], g.c[owner], g.eta[owner], g.gamma[owner],
+                        g.zeta[owner], g.P, g.Q, g.r)
+    return np.bincount(owner, weights=lam, minlength=positions.shape[0])
 
 
-def swarm_law(positions: np.ndarray, velocities: np.ndarray, tree: Tree, gains: SwarmGains
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """(u, K): the law (13) evaluated for every slave with full tree information."""
-    th = swarm_theta(positions, tree, gains.P, gains.Q, gains.r)
-    K = swarm_coupling_gain(positions, tree, gains)
+def swarm_coupling_gain(positions: np.ndarray, tree: Tree, gains: SwarmGains,
+                        neighbour_positions: np.ndarray | None = None) -> np.ndarray:
+    """K_i(t) of (22)/(24) for every slave at once."""
+    g = gains
+    lam_sum = swarm_mismatch_sum(positions, tree, gains, neighbour_positions)
+    return coupling_gain(lam_sum, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin,
+                         g.printed_22)
+
+
+def swarm_law(positions: np.ndarray, velocities: np.ndarray, tree: Tree, gains: SwarmGains,
+              neighbour_positions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(u, K): the law (13) evaluated for every slave, each with the neighbour positions it
+    holds (``neighbour_positions``, default the current ones)."""
+    th = swarm_theta(positions, tree, gains.P, gains.Q, gains.r, neighbour_positions)
+    K = swarm_coupling_gain(positions, tree, gains, neighbour_positions)
     s = sliding_surface(velocities, th, gains.sigma)
     return control(K, s, velocities, th, gains.D, gains.B), K
