@@ -71,3 +71,28 @@ def test_runs_with_dropped_relays_are_deterministic(tmp_path) -> None:
     assert first['final_positions'] == second['final_positions'] != clean['final_positions']
     assert first['missed_steps'] == second['missed_steps'] == 0
     assert first['connectivity_preserved']
+
+
+def test_a_delay_aware_design_keeps_a_14_slave_tree_with_relays_four_periods_late(
+        tmp_path) -> None:
+    """Through the real system (14 slave processes, lockstep): `--relay-delay 4` injects the
+    delay and designs for it; every link is kept. (The delay-blind design loses links from 2
+    periods: tests/unit/test_relay_delay.py, offline.)"""
+    import numpy as np
+    from swarm_teleop_core.generate import random_tree_scenario
+    import yaml
+    scenario = tmp_path / 'random_14.yaml'
+    scenario.write_text(yaml.safe_dump(random_tree_scenario(
+        np.random.default_rng(114), 14, dim=2, duration=6.0, push_time=4.0)))
+    out = tmp_path / 'delay4'
+    domain = fresh_domain_id()
+    done = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
+         '--no-plots', '--relay-delay', '4', '--domain-id', str(domain)],
+        capture_output=True, text=True, timeout=900, env=ros_environment(domain, dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-3000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['complete'] and m['sim_time'] == 6.0
+    assert m['faults']['relay_delay_steps'] == 4 and m['design_relay_delay_steps'] == 4
+    assert m['design']['validation']['relay_delay_steps'] == 4
+    assert m['connectivity_preserved'] and m['min_margin'] > 0.0

@@ -13,6 +13,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 DESIGN = ROOT / 'install' / 'swarm_teleop_core' / 'lib' / 'swarm_teleop_core' / 'design'
 DEFAULT = ROOT / 'config' / 'scenarios' / 'default.yaml'
+BASELINE = ROOT / 'config' / 'scenarios' / 'baseline_push.yaml'
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -63,3 +64,56 @@ def test_infeasible_design_exits_2_with_condition(tmp_path: Path) -> None:
 def test_missing_file_exits_2() -> None:
     out = _run('/nonexistent/scenario.yaml')
     assert out.returncode == 2 and 'cannot read file' in out.stderr
+
+
+def test_relay_delay_is_designed_for_and_reported(tmp_path: Path) -> None:
+    out = _run(str(BASELINE), '--relay-delay', '3', '--json')
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data['relay_delay_steps'] == 3 and data['compute_delay_steps'] == 0
+    assert data['validation']['relay_delay_steps'] == 3 and data['validation']['links_kept']
+    assert data['gain_form'] == 'corrected'
+    realtime = json.loads(_run(str(BASELINE), '--realtime', '--json').stdout)
+    assert realtime['compute_delay_steps'] == 1
+
+
+def test_an_unmet_relay_delay_exits_2_with_the_longest_delay_met(tmp_path: Path) -> None:
+    data = yaml.safe_load(DEFAULT.read_text())
+    data['control'] = {'period': 0.002, 'design': {
+        'rho': 0.02, 'sigma': 0.01, 'eta': 10, 'gamma': 10, 'zeta': 10, 'Gamma': 100, 'B': 100,
+        'q_fraction': 0.6}}
+    data['sim'] = {'duration': 3.0, 'timestep': 0.0005}
+    data['operator']['profile'] = [{'until': 2.0, 'force': [5.0, 0.0]}]
+    path = tmp_path / 'stiff.yaml'
+    path.write_text(yaml.safe_dump(data))
+    out = _run(str(path), '--relay-delay', '6')
+    assert out.returncode == 2 and 'Traceback' not in out.stderr
+    assert 'relays 6 periods late' in out.stderr
+    assert 'the longest relay delay met is 1 period' in out.stderr
+    negative = _run(str(path), '--relay-delay', '-1')
+    assert negative.returncode == 2 and 'must be a non-negative integer' in negative.stderr
+
+
+@pytest.mark.parametrize('scenario', [DEFAULT, BASELINE], ids=['default', 'baseline_push'])
+def test_json_k0_and_d_follow_the_corrected_22(scenario: Path) -> None:
+    """K_i(0) = sigma sum_j Lambda_ij + Gamma_i / b_1 + rho lambda_i2 / 2 + K_margin (Gamma / b_1,
+    the erratum) and D_k meets the corrected Dbar_k >= 0, recomputed here from the JSON."""
+    from swarm_teleop_core.law import mismatch_gain
+    from swarm_teleop_core.scenario import load_scenario
+    out = _run(str(scenario), '--json')
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    s = load_scenario(scenario)
+    sigma, b = d['sigma'], [B + d['sigma'] * D for B, D in zip(d['B'], d['D'])]
+    for i in range(s.n_slaves):
+        nb = list(s.tree.neighbours[i])
+        lam = float(mismatch_gain(s.positions[i] - s.positions[nb], d['lambda2'][i], d['c'][i],
+                                  d['eta'][i], d['gamma'][i], d['zeta'][i], d['P'], d['Q'],
+                                  s.radius).sum())
+        gamma_term = d['Gamma'] / b[0] if i == 0 else 0.0
+        expected = sigma * lam + gamma_term + 0.5 * d['rho'] * d['lambda2'][i] + \
+            d['K_margin'][i]
+        assert d['K0'][i] == pytest.approx(expected, rel=1e-12)
+        own = 2 * sigma * len(nb) * (d['eta'][i] + d['gamma'][i] + d['zeta'][i])
+        charged = sum(2 * sigma * (d['eta'][j] + d['gamma'][j]) / b[j] for j in nb)
+        assert d['D'][i] - own - b[i] * charged >= -1e-9 * d['D'][i]

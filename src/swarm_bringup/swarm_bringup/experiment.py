@@ -77,11 +77,12 @@ def json_safe(value: Any) -> Any:
     return value
 
 
-def prepare_design(scenario: Scenario, force: bool) -> Design:
-    """The design to run. Refused unless ``force``: a design whose sampled run at the period
-    lost a link (explicit parameters, or an auto search that found no stable pick). A design
-    Theorem 1 rejects has no gains and cannot run at all."""
-    design = make_design(scenario)
+def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
+    """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
+    the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
+    run at the period lost a link (explicit parameters, or an auto search that found no stable
+    pick). A design Theorem 1 rejects has no gains and cannot run at all."""
+    design = make_design(scenario, compute_delay=compute_delay)
     validated = design.validation is not None and design.validation.get('links_kept', False)
     if design.feasible and validated:
         return design
@@ -160,7 +161,8 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                 args: argparse.Namespace, duration: float) -> None:
     """The world, the N slaves and the master bridge, as separate processes."""
     common = {'scenario_file': str(scenario_file)}
-    faults = {'relay_drop_probability': args.relay_drop, 'relay_delay_steps': args.relay_delay,
+    faults = {'relay_drop_probability': args.relay_drop,
+              'relay_delay_steps': args.relay_delay or 0,
               'fault_seed': args.fault_seed}
     group.start('world_sim', 'world_sim_node', 'world_sim',
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
@@ -183,8 +185,14 @@ def run(args: argparse.Namespace) -> int:
         scenario = Scenario(**{**scenario.__dict__, 'duration': float(args.duration)})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f'designing {scenario.name} for h = {scenario.period:g} s ...', flush=True)
-    design = prepare_design(scenario, args.force)
+    design_delay = args.design_relay_delay if args.design_relay_delay is not None else \
+        args.relay_delay if args.relay_delay is not None else scenario.relay_delay_steps
+    scenario = scenario.with_relay_delay(design_delay)
+    compute_delay = 1 if args.mode == 'realtime' else 0
+    print(f'designing {scenario.name} for h = {scenario.period:g} s, relays {design_delay} '
+          f'period(s) late{", force one period late (realtime)" if compute_delay else ""} ...',
+          flush=True)
+    design = prepare_design(scenario, args.force, compute_delay)
     (out / 'design.json').write_text(json.dumps(json_safe(design.to_dict()), indent=1))
     scenario_copy = out / 'scenario.yaml'
     if Path(args.scenario).resolve() != scenario_copy.resolve():
@@ -305,7 +313,12 @@ def finish(out: Path, scenario: Scenario, design: Design, data: RunData,
     result = metrics(data, design)
     result.update({'controller': args.controller, 'mode': args.mode, 'wall_time': wall,
                    'complete': code == 0, 'end_reason': reason, 'events': events,
-                   'scenario': scenario.name, 'design': design.to_dict()})
+                   'scenario': scenario.name, 'design': design.to_dict(),
+                   'faults': {'relay_drop_probability': args.relay_drop,
+                              'relay_delay_steps': args.relay_delay or 0,
+                              'fault_seed': args.fault_seed},
+                   'design_relay_delay_steps': design.relay_delay_steps,
+                   'design_compute_delay_steps': design.compute_delay_steps})
     (out / 'metrics.json').write_text(json.dumps(json_safe(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not args.no_plots:
@@ -360,8 +373,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--relay-drop', type=float, default=0.0,
                         help='fault injection: probability that a relayed pose is dropped')
-    parser.add_argument('--relay-delay', type=int, default=0,
-                        help='fault injection: relayed poses arrive this many periods late')
+    parser.add_argument('--relay-delay', type=int, default=None, metavar='D',
+                        help='fault injection: relayed poses arrive D periods late; the design '
+                        'is made for D too (default: no injected delay, the design for the '
+                        "scenario's control.relay_delay_steps)")
+    parser.add_argument('--design-relay-delay', type=int, default=None, metavar='D',
+                        help='design for relays D periods late whatever is injected (e.g. 0 to '
+                        'run the delay-blind design against --relay-delay)')
     parser.add_argument('--fault-seed', type=int, default=0, help='seed of the drops')
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '

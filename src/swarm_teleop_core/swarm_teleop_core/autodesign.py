@@ -1,7 +1,8 @@
 """``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h.
 
-Theorem 1 holds for any admissible heuristic pick, but a sampled controller does not (see
-shared/notes/gain_stiffness.md). The search:
+Theorem 1 is a continuous-time guarantee for any admissible heuristic pick; a sampled controller
+whose neighbours' positions arrive late is not covered by it, and many admissible picks are too
+stiff to run at a network's period (README, "Choosing the gains"). The search:
 
 1. draws candidate picks (rho, sigma, eta, gamma, zeta, Gamma, B, Q fraction) from a scrambled
    Sobol sequence in log space (seeded, so every process gets the same design), plus a known
@@ -15,18 +16,23 @@ shared/notes/gain_stiffness.md). The search:
 5. confirms kept candidates by a sampled nonlinear run of the scenario with every push raised
    to f_bar, and returns the one whose swarm moved furthest along the push with every link
    kept.
+
+Steps 4 and 5 close the loop the design will really run in: neighbour positions
+``relay_delay`` periods old (the scenario's ``control.relay_delay_steps``) and, in realtime
+mode, the force computed from state k applied over step k + 1 (``compute_delay`` = 1): the
+linearisation is augmented with the delayed states and the nonlinear runs use the same delays.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Any, Sequence
 
 import numpy as np
 from scipy.stats import qmc
 
-from .analysis import law_spectral_radius, sampled_spectral_radius
+from .analysis import law_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .metrics import displacement_along, link_report, potential_series, push_direction
@@ -54,6 +60,8 @@ class AutoOptions:
     max_runs: int = 24
     settle_time: float | None = None
     link_margin: float = 0.01
+    escalate: int = 4  # when no candidate is confirmed, search once more with this many times
+    gain_form: str = 'corrected'  # 'printed': (22) as printed, for comparisons only
 
 
 def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
@@ -91,13 +99,15 @@ def validation_profile(scenario: Scenario):
 
 
 def validate(scenario: Scenario, design: Design, period: float,
-             controller_name: str = 'tree_connectivity', margin: float = 0.0
-             ) -> dict[str, Any]:
-    """Sampled nonlinear run of the scenario (pushes at f_bar): links, margins, following."""
+             controller_name: str = 'tree_connectivity', margin: float = 0.0,
+             relay_delay: int = 0, compute_delay: int = 0) -> dict[str, Any]:
+    """Sampled nonlinear run of the scenario (pushes at f_bar) with late neighbour data:
+    links, margins, following."""
     controller = swarm_controller(controller_name, design, scenario.tree, scenario.positions)
     duration = min(scenario.duration, MAX_VALIDATION_TIME)
     run = simulate(scenario, controller, period=period, duration=duration,
-                   profile=validation_profile(scenario), stop_distance=scenario.radius)
+                   profile=validation_profile(scenario), stop_distance=scenario.radius,
+                   relay_delay=relay_delay, compute_delay=compute_delay)
     report = link_report(run.x, scenario.tree, scenario.radius)
     complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
     vp = potential_series(run.x, scenario.tree, design.P, design.Q, design.r)
@@ -108,6 +118,7 @@ def validate(scenario: Scenario, design: Design, period: float,
             'sync_error_final': report['sync_error_final'],
             'centroid_displacement_along_f': displacement_along(run.x, push_direction(run.f)),
             'Vp_max': float(np.max(vp)), 'Vp_bound': design.Vp0 + design.Delta,
+            'relay_delay_steps': relay_delay, 'compute_delay_steps': compute_delay,
             'profile': 'scenario profile with every push raised to f_bar'}
 
 
@@ -118,10 +129,26 @@ def follow_speed(design: Design, f_bar: float) -> float:
 
 def auto_design(scenario: Scenario, period: float | None = None,
                 options: AutoOptions | None = None,
-                models: Sequence[RobotModel] | None = None) -> Design:
+                models: Sequence[RobotModel] | None = None, compute_delay: int = 0) -> Design:
     """Search the heuristic parameters; returns the chosen (validated) design or an infeasible
-    design whose ``failure`` says which stage eliminated every candidate."""
+    design whose ``failure`` says which stage eliminated every candidate. Relays are taken
+    ``scenario.relay_delay_steps`` periods late.
+
+    Delays leave few stable picks (realtime's compute delay at N = 48: none of 256), so when
+    nothing is confirmed the search runs once more with ``escalate`` times the candidates."""
     opts = options or AutoOptions()
+    design = _search(scenario, period, opts, models, compute_delay)
+    if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
+        wider = replace(opts, candidates=opts.candidates * opts.escalate, escalate=1)
+        retry = _search(scenario, period, wider, models, compute_delay)
+        retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
+        return retry
+    return design
+
+
+def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
+            models: Sequence[RobotModel] | None, compute_delay: int) -> Design:
+    delay = scenario.relay_delay_steps
     h = scenario.period if period is None else period
     settle = opts.settle_time or default_settle_time(scenario)
     radius_limit = math.exp(-h / settle)
@@ -131,7 +158,7 @@ def auto_design(scenario: Scenario, period: float | None = None,
     picks = candidate_picks(opts)
     for pick in picks:
         design = theorem1_design(scenario, HeuristicParameters.from_mapping(pick, n), models,
-                                 method='auto')
+                                 method='auto', gain_form=opts.gain_form)
         if design.feasible:
             feasible.append((follow_speed(design, scenario.f_bar), pick, design))
         elif first_failure is None:
@@ -147,7 +174,7 @@ def auto_design(scenario: Scenario, period: float | None = None,
     ranked = []
     for speed, pick, design in feasible:
         radius = law_spectral_radius(scenario.positions, scenario.velocities, scenario.tree,
-                                     design.gains(), scenario.masses, h)
+                                     design.gains(), scenario.masses, h, delay, compute_delay)
         ranked.append((speed, radius, design))
     best_radius = min(radius for _, radius, _ in ranked)
     settles = sorted((item for item in ranked if item[1] < radius_limit), key=lambda i: -i[0])
@@ -159,7 +186,8 @@ def auto_design(scenario: Scenario, period: float | None = None,
     tried = 0
     for speed, radius, design in order:
         tried += 1
-        check = validate(scenario, design, h, margin=opts.link_margin)
+        check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
+                         compute_delay=compute_delay)
         check['spectral_radius'] = radius
         check['follow_speed'] = speed
         design.validation = check
@@ -173,34 +201,92 @@ def auto_design(scenario: Scenario, period: float | None = None,
         worst.feasible = False
         worst.failed_condition = 'sampled stability'
         worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
-                         f'every link when sampled at h = {h:g} s (best spectral radius '
-                         f'{best_radius:.6g}, {len(stable)} below 1, {tried} nonlinear runs)')
+                         f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
+                         f' (best spectral radius {best_radius:.6g}, {len(stable)} below 1, '
+                         f'{tried} nonlinear runs)')
         worst.search = stats
         return worst
     confirmed.sort(key=lambda item: -item[0])
     chosen = confirmed[0][1]
     chosen.period = h
     chosen.search = stats
+    chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
     return chosen
+
+
+def _delays(relay_delay: int, compute_delay: int) -> str:
+    parts = []
+    if relay_delay:
+        parts.append(f'neighbour relays {relay_delay} period{"s" * (relay_delay > 1)} late')
+    if compute_delay:
+        parts.append(f'the force applied {compute_delay} period{"s" * (compute_delay > 1)} '
+                     'after its state (realtime)')
+    return f' with {" and ".join(parts)}' if parts else ''
 
 
 def make_design(scenario: Scenario, period: float | None = None,
                 models: Sequence[RobotModel] | None = None,
-                options: AutoOptions | None = None) -> Design:
+                options: AutoOptions | None = None, compute_delay: int = 0) -> Design:
     """The scenario's design: ``auto`` search, or its explicit parameters (then validated at
-    the period so the report says whether the sampled loop keeps the links)."""
+    the period so the report says whether the sampled loop keeps the links), both for relays
+    ``scenario.relay_delay_steps`` periods late and the force ``compute_delay`` periods late.
+
+    When that delay is not met, the design says so (``failed_condition`` 'relay delay') and
+    ``search['longest_relay_delay_met']`` gives the longest relay delay that is."""
     h = scenario.period if period is None else period
+    design = _design_at(scenario, h, models, options, compute_delay)
+    delay = scenario.relay_delay_steps
+    if delay > 0 and not _validated(design) and math.isfinite(design.P):
+        met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay)
+        design.feasible = False
+        design.failed_condition = 'relay delay'
+        longest = ('no relay delay is met, not even 0' if met is None else
+                   f'the longest relay delay met is {met} period{"s" * (met != 1)}')
+        why = design.failure or 'its sampled run lost a link'
+        design.failure = (f'relay delay: no design keeps every link with neighbour relays '
+                          f'{delay} periods late at h = {h:g} s; {longest} ({why})')
+        design.search = dict(design.search or {}, longest_relay_delay_met=met)
+    return design
+
+
+def _longest_delay_met(scenario: Scenario, upper: int, h: float,
+                       models: Sequence[RobotModel] | None, options: AutoOptions | None,
+                       compute_delay: int) -> int | None:
+    """Largest relay delay in [0, upper] with a validated design, by bisection (a design
+    that tolerates a delay is taken to tolerate the shorter ones), or None."""
+    def met(delay: int) -> bool:
+        return _validated(_design_at(scenario.with_relay_delay(delay), h, models, options,
+                                     compute_delay))
+    if not met(0):
+        return None
+    lo, hi = 0, upper  # met(lo) holds
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if met(mid):
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _validated(design: Design) -> bool:
+    return design.feasible and bool(design.validation and design.validation['links_kept'])
+
+
+def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None,
+               options: AutoOptions | None, compute_delay: int) -> Design:
     if scenario.design == 'auto':
-        return auto_design(scenario, h, options, models)
+        return auto_design(scenario, h, options, models, compute_delay)
+    delay = scenario.relay_delay_steps
     params = HeuristicParameters.from_mapping(scenario.design, scenario.n_slaves)
     design = theorem1_design(scenario, params, models, method='explicit')
     if design.feasible:
-        controller = swarm_controller('tree_connectivity', design, scenario.tree,
-                                      scenario.positions)
-        check = validate(scenario, design, h)
-        check['spectral_radius'] = sampled_spectral_radius(
-            controller, scenario.positions, scenario.velocities, scenario.masses, h)
+        check = validate(scenario, design, h, relay_delay=delay, compute_delay=compute_delay)
+        check['spectral_radius'] = law_spectral_radius(
+            scenario.positions, scenario.velocities, scenario.tree, design.gains(),
+            scenario.masses, h, delay, compute_delay)
         check['follow_speed'] = follow_speed(design, scenario.f_bar)
         design.validation = check
         design.period = h if check['links_kept'] else None
+        design.relay_delay_steps, design.compute_delay_steps = delay, compute_delay
     return design

@@ -20,7 +20,10 @@ from .law import SlaveCommand, control, grad_psi, link_weight, sliding_surface, 
 
 CONTROLLERS = ('tree_connectivity', 'fixed_gain', 'linear_consensus')
 
-SwarmController = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+# (x, v, neighbour positions or None) -> (u, K): each slave sees its own x_i, v_i and the
+# positions it holds of its neighbours (late relays: older than x); None means x itself.
+SwarmController = Callable[[np.ndarray, np.ndarray, 'np.ndarray | None'],
+                           tuple[np.ndarray, np.ndarray]]
 SlaveController = Callable[[np.ndarray, np.ndarray, np.ndarray], SlaveCommand]
 
 
@@ -52,18 +55,25 @@ def swarm_controller(name: str, design: Design, tree: Tree, positions0: np.ndarr
     _check(name)
     gains = design.gains()
     if name == 'tree_connectivity':
-        return lambda x, v: swarm_law(x, v, tree, gains)
+        return lambda x, v, nb=None: swarm_law(x, v, tree, gains, nb)
     if name == 'fixed_gain':
         K0 = design.K0.copy()
 
-        def fixed(x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            th = swarm_theta(x, tree, gains.P, gains.Q, gains.r)
+        def fixed(x: np.ndarray, v: np.ndarray, nb: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+            th = swarm_theta(x, tree, gains.P, gains.Q, gains.r, nb)
             return control(K0, sliding_surface(v, th, gains.sigma), v, th, gains.D, gains.B), K0
         return fixed
     cg = consensus_gains(design, tree, positions0)
-    lap = tree.laplacian
+    degree = tree.degrees[:, None]
+    adjacency = np.diag(tree.degrees) - tree.laplacian
     k_d = np.full(tree.n_nodes, cg.k_d)
-    return lambda x, v: (-cg.k_p * (lap @ x) - cg.k_d * v, k_d)
+
+    def consensus(x: np.ndarray, v: np.ndarray, nb: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        held = x if nb is None else nb
+        return -cg.k_p * (degree * x - adjacency @ held) - cg.k_d * v, k_d
+    return consensus
 
 
 def slave_controller(name: str, design: Design, tree: Tree, positions0: np.ndarray, slave: int

@@ -27,7 +27,7 @@ TOP_KEYS = {'name': False, 'dim': True, 'radius': True, 'epsilon': True, 'slaves
 SLAVE_KEYS = {'mass': True, 'position': True, 'velocity': False}
 OPERATOR_KEYS = {'f_bar': True, 'profile': True}
 SEGMENT_KEYS = {'until': True, 'force': True}
-CONTROL_KEYS = {'period': True, 'design': True}
+CONTROL_KEYS = {'period': True, 'design': True, 'relay_delay_steps': False}
 SIM_KEYS = {'duration': True, 'timestep': True}
 
 
@@ -57,6 +57,7 @@ class Scenario:
     design: str | dict[str, Any]
     duration: float
     timestep: float
+    relay_delay_steps: int = 0
     source: str = '<memory>'
     raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -79,6 +80,15 @@ class Scenario:
         raw = dict(self.raw)
         raw['control'] = dict(raw.get('control', {}), period=period)
         return Scenario(**{**self.__dict__, 'period': float(period), 'raw': raw})
+
+    def with_relay_delay(self, steps: int) -> 'Scenario':
+        """The same scenario, designed for neighbour relays ``steps`` control periods late."""
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ScenarioError(self.source, 'control.relay_delay_steps',
+                                f'must be a non-negative integer, got {steps!r}')
+        raw = dict(self.raw)
+        raw['control'] = dict(raw.get('control', {}), relay_delay_steps=steps)
+        return Scenario(**{**self.__dict__, 'relay_delay_steps': steps, 'raw': raw})
 
     def with_design(self, design: str | dict[str, Any]) -> 'Scenario':
         """The same scenario with another design entry (validated)."""
@@ -150,6 +160,11 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
     control = _mapping(source, 'control', top['control'], CONTROL_KEYS)
     period = _positive(source, 'control.period', control['period'])
     design = _design(source, control['design'], n_slaves)
+    relay_delay = _integer(source, 'control.relay_delay_steps',
+                           control.get('relay_delay_steps', 0))
+    if relay_delay < 0:
+        raise ScenarioError(source, 'control.relay_delay_steps',
+                            f'must be non-negative, got {relay_delay}')
 
     sim = _mapping(source, 'sim', top['sim'], SIM_KEYS)
     duration = _positive(source, 'sim.duration', sim['duration'])
@@ -167,7 +182,7 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
                     masses=np.array(masses), positions=positions_arr,
                     velocities=np.array(velocities), tree=tree, f_bar=f_bar,
                     profile=profile, period=period, design=design, duration=duration,
-                    timestep=timestep, source=source, raw=top)
+                    timestep=timestep, relay_delay_steps=relay_delay, source=source, raw=top)
 
 
 def _type(value: Any) -> str:

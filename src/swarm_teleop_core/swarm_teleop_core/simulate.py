@@ -36,10 +36,15 @@ def clip_force(force: np.ndarray, f_bar: float) -> np.ndarray:
 
 def simulate(scenario: Scenario, controller: SwarmController, period: float | None = None,
              duration: float | None = None, profile: ForceProfile | None = None,
-             backend: PhysicsBackend | None = None, stop_distance: float | None = None
-             ) -> Trajectory:
+             backend: PhysicsBackend | None = None, stop_distance: float | None = None,
+             relay_delay: int = 0, compute_delay: int = 0) -> Trajectory:
     """Run the sampled closed loop; stops early if the state diverges or a link exceeds
-    ``stop_distance`` (to keep design searches cheap)."""
+    ``stop_distance`` (to keep design searches cheap).
+
+    Late data, as a network delivers it: the force held over step k is computed from each
+    slave's own state of step k - ``compute_delay`` (realtime mode: 1) and its neighbours'
+    positions of ``relay_delay`` steps before that (relays before t = 0 hold x(0)); while no
+    force has been computed yet (k < compute_delay) the slaves apply none."""
     h = scenario.period if period is None else period
     total = scenario.duration if duration is None else duration
     force_at = scenario.operator_force if profile is None else profile
@@ -58,7 +63,13 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
     for k in range(steps + 1):
         x, v = backend.positions, backend.velocities
         xs[k], vs[k] = x, v
-        u, K = controller(x, v)
+        own = k - compute_delay
+        if own < 0:
+            u, K = np.zeros_like(x), np.zeros(n)
+        elif relay_delay == 0 and compute_delay == 0:
+            u, K = controller(x, v)
+        else:
+            u, K = controller(xs[own], vs[own], xs[max(own - relay_delay, 0)])
         f = clip_force(force_at(k * h), scenario.f_bar)
         us[k], Ks[k], fs[k] = u, K, f
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x))):

@@ -1,4 +1,5 @@
-"""``design SCENARIO.yaml [--period H] [--json]``: Theorem 1 design of a scenario."""
+"""``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--json]``: Theorem 1
+design of a scenario, validated for the sampled loop it will run in."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def describe(design: Design) -> str:
         f'  heuristic  rho={design.rho:.4g} sigma={design.sigma:.4g} Gamma={design.Gamma:.4g}',
         f'             eta={_fmt(design.eta)} gamma={_fmt(design.gamma)} zeta={_fmt(design.zeta)}',
         f'             B={_fmt(design.B)}',
-        f'  step 2     D={_fmt(design.D)}   (Dbar_i >= 0, eq. 22)',
+        f'  step 2     D={_fmt(design.D)}   (Dbar_i >= 0, eq. 22, {design.gain_form})',
         f'  step 3     Q={design.Q:.6g}   (condition 4)',
         f'  step 4     P={design.P:.6g}   (conditions 23 and 4)',
         f'  graph      lambda_L={design.lambda_L:.6g}',
@@ -36,7 +37,8 @@ def describe(design: Design) -> str:
         f'psi_max={design.psi_max:.6g}',
     ]
     if design.K0.size:
-        lines.append(f'  step 5     K_i(0)={_fmt(design.K0)}   (eqs. 22/24)')
+        lines.append(f'  step 5     K_i(0)={_fmt(design.K0)}   (eqs. 22/24, K_1 with Gamma / b_1'
+                     f'{"^2 as printed" if design.gain_form == "printed" else ", erratum"})')
     v = design.validation
     if v:
         lines.append(f'  sampled    h={v["period"]:g} s: spectral radius '
@@ -44,7 +46,9 @@ def describe(design: Design) -> str:
                      f'max link {v["max_link_distance"]:.4g} (margin {v["min_margin"]:.4g}), '
                      f'swarm moved {v["centroid_displacement_along_f"]:.4g} along f')
     lines.append(f'  validated for period: '
-                 f'{design.period if design.period is not None else "none"}')
+                 f'{design.period if design.period is not None else "none"}, relays '
+                 f'{design.relay_delay_steps} period(s) late, force applied '
+                 f'{design.compute_delay_steps} period(s) after its state')
     return '\n'.join(lines)
 
 
@@ -54,12 +58,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('scenario', help='scenario YAML file')
     parser.add_argument('--period', type=float, default=None,
                         help='control period h [s] to design for (default: the scenario\'s)')
+    parser.add_argument('--relay-delay', type=int, default=None, metavar='D',
+                        help='design for neighbour relays D control periods late (default: the '
+                        "scenario's control.relay_delay_steps)")
+    parser.add_argument('--realtime', action='store_true',
+                        help='design for realtime mode: the force computed from state k is '
+                        'applied over step k + 1')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
     scenario = load_scenario(args.scenario)
     if args.period is not None:
         scenario = scenario.with_period(args.period)
-    design = make_design(scenario)
+    if args.relay_delay is not None:
+        scenario = scenario.with_relay_delay(args.relay_delay)
+    design = make_design(scenario, compute_delay=1 if args.realtime else 0)
     if args.json:
         print(json.dumps(design.to_dict()))
     else:
