@@ -1,6 +1,7 @@
-# A steady 20 s push at f_bar on slave 1 with a soft explicit design (weak coupling B_i):
-# the proposed law and the fixed-gain baseline keep every link (the barrier of (2) stiffens
-# near r), while linear consensus with the same stiffness at x(0) loses links.
+# A steady 20 s push at f_bar on slave 1 with an explicit design: the proposed law and the
+# fixed-gain baseline keep every link (the barrier of (2) stiffens near r), while linear
+# consensus with the same stiffness at x(0) loses links. (The pick was searched, with the
+# corrected K_1 and D_i of (22), for exactly that contrast.)
 name: baseline_push
 dim: 2
 radius: 1.0
@@ -20,8 +21,8 @@ operator:
     - {until: 30.0, force: [0.0, 0.0]}
 control:
   period: 0.02
-  design: {rho: 0.0137, sigma: 0.0805, eta: 1.414, gamma: 5.436, zeta: 5.853, Gamma: 259.3,
-           B: 2.454, q_fraction: 0.224}
+  design: {rho: 0.0606, sigma: 0.0531, eta: 8.146, gamma: 4.333, zeta: 0.0864, Gamma: 276.7,
+           B: 57.19, q_fraction: 0.7675}
 sim:
   duration: 30.0
   timestep: 0.0005

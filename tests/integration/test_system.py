@@ -90,9 +90,23 @@ def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> N
 
 
 def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
+    """Realtime runs a design validated for its compute delay (the force of state k may only
+    be applied over the next step): the swarm follows at least half as far as that delayed
+    loop predicts offline (the real loop is late only part of the time)."""
+    from swarm_teleop_core.controllers import swarm_controller
+    from swarm_teleop_core.design import Design
+    from swarm_teleop_core.metrics import displacement_along
+    from swarm_teleop_core.simulate import simulate
     m = _experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
     assert m['mode'] == 'realtime' and m['connectivity_preserved']
-    assert m['centroid_displacement_along_f'] > 0.5
+    design = Design.from_dict(json.loads((tmp_path / 'rt' / 'design.json').read_text()))
+    assert design.compute_delay_steps == 1 == m['design_compute_delay_steps']
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
+                                                  scenario.positions),
+                       duration=m['sim_time'], compute_delay=1)
+    predicted = displacement_along(offline.x, np.array([1.0, 0.0]))
+    assert predicted > 0 and m['centroid_displacement_along_f'] > 0.5 * predicted
     assert 0 < m['latency_median_ms'] <= m['latency_p99_ms']
     assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer
 

@@ -25,7 +25,7 @@ from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_scenario_param
     MONITOR_QOS, run_node, stamp, stamp_ns, vector
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.simulate import clip_force
+from swarm_teleop_core.world.inbox import clip_force
 
 MODES = ('profile', 'topic', 'spring')
 

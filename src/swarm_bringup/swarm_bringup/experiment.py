@@ -361,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('scenario', help='scenario YAML file')
     parser.add_argument('--out', required=True, help='output directory')
     parser.add_argument('--controller', choices=CONTROLLERS, default='tree_connectivity')
-    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    parser.add_argument('--mode', choices=topics.CLOCK_MODES, default='lockstep')
     parser.add_argument('--force', action='store_true',
                         help='run a design that failed its sampled-stability check')
     parser.add_argument('--duration', type=float, default=None,

@@ -7,11 +7,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from swarm_ros_common import stamp_ns
+from swarm_ros_common import codec, stamp_ns, vector
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design
-from swarm_teleop_core.metrics import displacement_along, link_report, potential_series, \
-    push_direction
+from swarm_teleop_core.metrics import centroid_displacement, displacement_along, link_report, \
+    potential_series, push_direction
 from swarm_teleop_core.scenario import Scenario
 
 from .bag import read_messages
@@ -54,37 +54,35 @@ class RunData:
             if i == 0:
                 self.stepping_wall = [self.stepping_wall[0] if self.stepping_wall else wall_ns,
                                       wall_ns]
-            p, v = msg.pose.pose.position, msg.twist.twist.linear
-            self._row(self.positions, t, (s.n_slaves, s.dim))[i] = [p.x, p.y, p.z][:s.dim]
-            self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = [v.x, v.y, v.z][:s.dim]
+            self._row(self.positions, t, (s.n_slaves, s.dim))[i] = \
+                vector(msg.pose.pose.position, s.dim)
+            self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = \
+                vector(msg.twist.twist.linear, s.dim)
         elif topic in self._state:
-            t = int(round(msg.data[0] * 1e9))
-            self._row(self.gains, t, (s.n_slaves,))[self._state[topic]] = msg.data[1]
-            self._note_neighbours(self._state[topic], msg)
-            self.last_step[self._state[topic]] = float(msg.data[0])
-            count = self.computed.setdefault(self._state[topic], [0, wall_ns, wall_ns])
+            i, state = self._state[topic], codec.decode_controller_state(msg)
+            t = int(round(state.t * 1e9))
+            self._row(self.gains, t, (s.n_slaves,))[i] = state.K
+            self._note_neighbours(i, state)
+            self.last_step[i] = state.t
+            count = self.computed.setdefault(i, [0, wall_ns, wall_ns])
             count[0] += 1
             count[2] = wall_ns
         elif topic == topics.OPERATOR_FORCE:
-            f = msg.wrench.force
-            self.operator[stamp_ns(msg.header.stamp)] = np.array([f.x, f.y, f.z][:s.dim])
+            self.operator[stamp_ns(msg.header.stamp)] = vector(msg.wrench.force, s.dim)
         elif topic == topics.WORLD_LINKS:
-            self.last_links = np.array(msg.data).reshape(-1, 3)
+            self.last_links = codec.decode_links(msg)
         elif topic == topics.WORLD_STATUS:
-            labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-            self.last_status = dict(zip(labels, msg.data))
+            self.last_status = codec.decode_world_status(msg)
 
-    def _note_neighbours(self, i: int, msg: Any) -> None:
+    def _note_neighbours(self, i: int, state: codec.ControllerState) -> None:
         """Record transitions to and from 'lost' in slave i's controller state."""
-        head = msg.layout.dim[0].size
-        statuses = msg.data[head + 1::2]
-        for j, status in zip(self.scenario.tree.neighbours[i], statuses):
+        for j, (_length, status) in zip(self.scenario.tree.neighbours[i], state.links):
             lost = status == topics.NEIGHBOUR_LOST
             if lost != self._neighbour_lost.get((i, j), False):
                 self._neighbour_lost[(i, j)] = lost
                 self.neighbour_reports.append({
                     'reporter': topics.slave_name(i + 1), 'neighbour': topics.slave_name(j + 1),
-                    'status': 'lost' if lost else 'back', 'sim_time': float(msg.data[0])})
+                    'status': 'lost' if lost else 'back', 'sim_time': state.t})
 
     def rates(self) -> dict[str, Any]:
         """Achieved rates over the run, in wall-clock terms."""
@@ -131,7 +129,7 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'samples': int(len(x)),
         'incomplete_samples': incomplete,
         'final_positions': x[-1].tolist(),
-        'centroid_displacement': (x[-1].mean(axis=0) - x[0].mean(axis=0)).tolist(),
+        'centroid_displacement': centroid_displacement(x).tolist(),
         'centroid_displacement_along_f': displacement_along(x, direction),
         'push_direction': direction.tolist(),
         'Vp_max': float(np.max(vp)),

@@ -20,17 +20,15 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_design_param, \
+from std_msgs.msg import Float64MultiArray
+from swarm_ros_common import codec, CONTROL_QOS, declare, fill_xyz, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, stamp, stamp_ns, to_ns, vector
 from swarm_teleop_core import topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.neighbours import HELD, HISTORY, LOST, NeighbourTracker
 
-FRESH, HELD, LOST = topics.NEIGHBOUR_FRESH, topics.NEIGHBOUR_HELD, topics.NEIGHBOUR_LOST
-STATUS_NAMES = {FRESH: 'fresh', HELD: 'held', LOST: 'lost'}
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
-HISTORY = 64  # steps of own states and relays kept to match them by stamp
 
 
 def _slave_id_from_argv(argv: list[str]) -> int | None:
@@ -40,6 +38,55 @@ def _slave_id_from_argv(argv: list[str]) -> int | None:
             value = arg.split(':=', 1)[1]
             return int(value) if value.isdigit() else None
     return None
+
+
+class LockstepSchedule:
+    """Compute as soon as a step's own state and expected relays are in; a watchdog catches
+    relays that never come. Only a relay of this very step is fresh."""
+
+    def __init__(self, slave: 'SwarmSlave') -> None:
+        self.slave = slave
+        self.fresh_age = 0
+        # the watchdog only catches relays that never come, so it wakes rarely (idle wake-ups
+        # of many processes would eat the two cores)
+        slave.create_timer(max(0.02, slave.lockstep_wait / 10), self._watchdog, clock=STEADY)
+
+    def on_input(self) -> None:
+        self.slave.try_compute()
+
+    def on_resent(self) -> None:
+        # the world re-sends a step only while it waits for forces: relays of this step that
+        # have not come by now are lost (a silent neighbour); do not wait
+        if self.slave.last_computed >= 0:
+            self.slave.compute(*self.slave.pending[-1])
+
+    def _watchdog(self) -> None:
+        slave = self.slave
+        if slave.pending and time.monotonic() - slave.pending_since > slave.lockstep_wait:
+            slave.compute(*slave.pending[-1])
+
+
+class RealtimeSchedule:
+    """Compute on an own timer at the control period from the newest state and relays; a
+    relay is fresh while at most ``stale_after`` old."""
+
+    def __init__(self, slave: 'SwarmSlave') -> None:
+        self.slave = slave
+        self.fresh_age = to_ns(slave.stale_after)
+        slave.create_timer(slave.scenario.period, self._tick, clock=STEADY)
+
+    def on_input(self) -> None:
+        pass
+
+    def on_resent(self) -> None:
+        pass
+
+    def _tick(self) -> None:
+        if self.slave.pending:  # only on new data
+            self.slave.compute(*self.slave.pending[-1])
+
+
+SCHEDULES = {'lockstep': LockstepSchedule, 'realtime': RealtimeSchedule}
 
 
 class SwarmSlave(Node):
@@ -55,8 +102,8 @@ class SwarmSlave(Node):
         self.design = load_design_param(self, s)
         controller = declare(self, 'controller', 'tree_connectivity',
                              'Law: ' + ' | '.join(CONTROLLERS))
-        self.mode = declare(self, 'clock_mode', 'lockstep',
-                            'lockstep: compute on each new own state; realtime: own timer')
+        mode = declare(self, 'clock_mode', 'lockstep',
+                       'lockstep: compute on each new own state; realtime: own timer')
         self.lockstep_wait = declare(self, 'lockstep_wait', 1.0,
                                      'lockstep: wall seconds to wait for the relays of a step')
         self.stale_after = declare(self, 'stale_after', 2.0 * s.period,
@@ -67,25 +114,17 @@ class SwarmSlave(Node):
         if controller not in CONTROLLERS:
             raise SwarmTeleopError(f'parameter controller: must be one of '
                                    f'{", ".join(CONTROLLERS)}, got {controller!r}')
-        if self.mode not in ('lockstep', 'realtime'):
+        if mode not in topics.CLOCK_MODES:
             raise SwarmTeleopError(f'parameter clock_mode: must be lockstep or realtime, '
-                                   f'got {self.mode!r}')
+                                   f'got {mode!r}')
         i = self.slave_id - 1
-        self.index = i
         self.law = slave_controller(controller, self.design, s.tree, s.positions, i)
-        self.neighbours = list(s.tree.neighbours[i])
-        self.h_ns = to_ns(s.period)
+        self.neighbours = NeighbourTracker(list(s.tree.neighbours[i]), s.dim)
         self.dim = s.dim
-        # own states not answered yet, and the recent relays of each neighbour, oldest first:
-        # a step is computed once its relays are all here, whatever order the topics'
-        # messages are taken in (a joining slave's queues start at different steps)
+        # own states not answered yet, oldest first: a step is computed once its relays are
+        # all here, whatever order the topics' messages are taken in (a joining slave's
+        # queues start at different steps)
         self.pending: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=HISTORY)
-        self.nb_history = {j: deque(maxlen=HISTORY) for j in self.neighbours}
-        self.nb_dropped = {j: -1 for j in self.neighbours}  # newest step announced as dropped
-        # the neighbour data the last computed step used
-        self.nb_stamp = {j: -1 for j in self.neighbours}
-        self.nb_position = {j: np.full(s.dim, np.nan) for j in self.neighbours}
-        self.nb_status = {j: FRESH for j in self.neighbours}
         self.last_computed = -1
         self.last_command: WrenchStamped | None = None
         self.pending_since = 0.0
@@ -97,17 +136,11 @@ class SwarmSlave(Node):
                                                MONITOR_QOS)
         self.create_subscription(Odometry, topics.odom(self.slave_id), self._on_own_state,
                                  CONTROL_QOS)
-        for j in self.neighbours:
+        for j in self.neighbours.neighbours:
             self.create_subscription(PoseStamped, topics.relay(self.slave_id, j + 1),
                                      lambda msg, j=j: self._on_relay(j, msg), CONTROL_QOS)
-        if self.mode == 'lockstep':
-            # computing is event-driven; the watchdog only catches relays that never come, so
-            # it wakes rarely (idle wake-ups of many processes would eat the two cores)
-            self.create_timer(max(0.02, self.lockstep_wait / 10), self._lockstep_watchdog,
-                              clock=STEADY)
-        else:
-            self.create_timer(s.period, self._realtime_tick, clock=STEADY)
-        nb = ', '.join(topics.slave_name(j + 1) for j in self.neighbours)
+        self.schedule = SCHEDULES[mode](self)
+        nb = ', '.join(topics.slave_name(j + 1) for j in self.neighbours.neighbours)
         self.get_logger().info(f'{topics.slave_name(self.slave_id)}: {controller} law, '
                                f'neighbours {nb}, K_i(0) = {self.design.K0[i]:.4g}')
 
@@ -128,87 +161,54 @@ class SwarmSlave(Node):
                 self.force_pub.publish(self.last_command)  # the world re-sent this step
             return
         if self.pending and t <= self.pending[-1][0]:
-            if t == self.pending[-1][0] and self.mode == 'lockstep' and self.last_computed >= 0:
-                # the world re-sends a step only while it waits for forces: relays of this
-                # step that have not come by now are lost (a silent neighbour); do not wait
-                self._compute(*self.pending[-1])
+            if t == self.pending[-1][0]:
+                self.schedule.on_resent()
             return
         if not self.pending:  # the wait runs from the oldest state not answered
             self.pending_since = time.monotonic()
         self.pending.append((t, x, v))
-        if self.mode == 'lockstep':
-            self._try_compute()
+        self.schedule.on_input()
 
     def _on_relay(self, j: int, msg: PoseStamped) -> None:
         t = stamp_ns(msg.header.stamp)
         if msg.header.frame_id == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost
-            self.nb_dropped[j] = max(self.nb_dropped[j], t)
-            if self.mode == 'lockstep':
-                self._try_compute()
+            self.neighbours.on_dropped(j, t)
+            self.schedule.on_input()
             return
-        position = vector(msg.pose.position, self.dim)
-        history = self.nb_history[j]
-        if not np.all(np.isfinite(position)) or (history and t <= history[-1][0]):
-            return
-        history.append((t, position))
-        if self.mode == 'lockstep':
-            self._try_compute()
+        if self.neighbours.on_relay(j, t, vector(msg.pose.position, self.dim)):
+            self.schedule.on_input()
 
     # --- computing --------------------------------------------------------------------------
-    def _expected(self, t: int) -> list[int]:
-        """Neighbours whose relay for step t should come: those whose link delivered at the
-        last step (a fresh relay, or a dropped notice), and all of them for this process's
-        first step (at t = 0, or when (re)joining a running swarm), so a restarted slave's
-        first force uses the same data as the law would."""
-        if self.last_computed < 0:
-            return list(self.neighbours)
-        return [j for j in self.neighbours if self.nb_status[j] == FRESH
-                or self.nb_dropped[j] == self.last_computed]
-
-    def _relay_for(self, j: int, t: int) -> tuple[int, np.ndarray] | None:
-        """Neighbour j's newest relay (stamp, position) stamped at or before t."""
-        for stamp_j, position in reversed(self.nb_history[j]):  # newest first
-            if stamp_j <= t:
-                return stamp_j, position
-        return None
-
-    def _has_relay(self, j: int, t: int) -> bool:
-        """Whether step t's relay from j is here, or was announced as dropped."""
-        relay = self._relay_for(j, t)
-        return self.nb_dropped[j] == t or (relay is not None and relay[0] == t)
-
-    def _try_compute(self) -> None:
+    def try_compute(self) -> None:
         """Compute the newest pending step whose expected relays have all come."""
         for t, x, v in reversed(self.pending):
-            if all(self._has_relay(j, t) for j in self._expected(t)):
-                self._compute(t, x, v)
+            if self.neighbours.ready(t, self.last_computed):
+                self.compute(t, x, v)
                 return
 
-    def _lockstep_watchdog(self) -> None:
-        if self.pending and time.monotonic() - self.pending_since > self.lockstep_wait:
-            self._compute(*self.pending[-1])
-
-    def _realtime_tick(self) -> None:
-        if self.pending:  # only on new data
-            self._compute(*self.pending[-1])
-
-    def _update_status(self, t: int) -> None:
-        fresh_age = 0 if self.mode == 'lockstep' else to_ns(self.stale_after)
-        for j in self.neighbours:
-            age = t - self.nb_stamp[j] if self.nb_stamp[j] >= 0 else None
-            if age is not None and age <= fresh_age:
-                status = FRESH
-            elif age is not None and age <= to_ns(self.hold_time):
-                status = HELD
-            else:
-                status = LOST
-            if status != self.nb_status[j]:
-                self._log_transition(j, status, t)
-                self.nb_status[j] = status
+    def compute(self, t: int, x: np.ndarray, v: np.ndarray) -> None:
+        while self.pending and self.pending[0][0] <= t:
+            self.pending.popleft()
+        self.neighbours.take(t)
+        for j, status in self.neighbours.update(t, self.schedule.fresh_age,
+                                                to_ns(self.hold_time)):
+            self._log_transition(j, status, t)
+        command = self.law(x, v, self.neighbours.usable())
+        msg = WrenchStamped()
+        msg.header.stamp = stamp(t)
+        msg.header.frame_id = topics.slave_name(self.slave_id)
+        fill_xyz(msg.wrench.force, command.force)
+        self.force_pub.publish(msg)
+        self.last_command, self.last_computed = msg, t
+        self.state_pub.publish(codec.encode_controller_state(codec.ControllerState(
+            t=t / 1e9, K=command.K, s_norm=float(np.linalg.norm(command.s)),
+            theta_norm=float(np.linalg.norm(command.theta)), force=command.force,
+            neighbours=[j + 1 for j in self.neighbours.neighbours],
+            links=self.neighbours.report(x))))
 
     def _log_transition(self, j: int, status: int, t: int) -> None:
         name = topics.slave_name(j + 1)
-        last = self.nb_stamp[j] / 1e9
+        last = self.neighbours.links[j].stamp / 1e9
         if status == HELD:
             self.get_logger().warning(f't = {t / 1e9:.3f} s: no data from {name} since '
                                       f't = {last:.3f} s; holding its last position for '
@@ -218,49 +218,6 @@ class SwarmSlave(Node):
                                     f'more than {self.hold_time:g} s)')
         else:
             self.get_logger().info(f't = {t / 1e9:.3f} s: {name} is back')
-
-    def _take_neighbour_data(self, t: int) -> None:
-        """For step t, each neighbour's newest relay stamped at or before t."""
-        for j in self.neighbours:
-            relay = self._relay_for(j, t)
-            if relay is not None:
-                self.nb_stamp[j], self.nb_position[j] = relay
-
-    def _compute(self, t: int, x: np.ndarray, v: np.ndarray) -> None:
-        while self.pending and self.pending[0][0] <= t:
-            self.pending.popleft()
-        self._take_neighbour_data(t)
-        self._update_status(t)
-        usable = [j for j in self.neighbours if self.nb_status[j] != LOST]
-        neighbour_positions = np.array([self.nb_position[j] for j in usable]).reshape(-1, self.dim)
-        command = self.law(x, v, neighbour_positions)
-        msg = WrenchStamped()
-        msg.header.stamp = stamp(t)
-        msg.header.frame_id = topics.slave_name(self.slave_id)
-        fill_xyz(msg.wrench.force, command.force)
-        self.force_pub.publish(msg)
-        self.last_command, self.last_computed = msg, t
-        self._publish_state(t, x, command)
-
-    def _publish_state(self, t: int, x: np.ndarray, command) -> None:
-        head = [t / 1e9, command.K, float(np.linalg.norm(command.s)),
-                float(np.linalg.norm(command.theta)), *command.force.tolist()]
-        tail = []
-        for j in self.neighbours:
-            length = float(np.linalg.norm(x - self.nb_position[j])) \
-                if self.nb_status[j] != LOST else float('nan')
-            tail += [length, float(self.nb_status[j])]
-        axes = 'xyz'[:self.dim]
-        msg = Float64MultiArray()
-        msg.layout.dim = [
-            MultiArrayDimension(label='t,K,s_norm,theta_norm,' + ','.join(f'u_{a}' for a in axes),
-                                size=len(head), stride=len(head) + len(tail)),
-            MultiArrayDimension(
-                label='neighbours:' + ','.join(str(j + 1) for j in self.neighbours)
-                      + ';length,status(0 fresh 1 held 2 lost)',
-                size=len(self.neighbours), stride=2)]
-        msg.data = head + tail
-        self.state_pub.publish(msg)
 
 
 def main(args: list[str] | None = None) -> int:

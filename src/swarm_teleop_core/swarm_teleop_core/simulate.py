@@ -10,6 +10,7 @@ import numpy as np
 from .controllers import SwarmController
 from .physics import PhysicsBackend, PointMassBackend, substeps
 from .scenario import Scenario
+from .world.inbox import clip_force
 
 ForceProfile = Callable[[float], np.ndarray]
 
@@ -25,13 +26,6 @@ class Trajectory:
     K: np.ndarray
     f: np.ndarray
     diverged: bool = False
-
-
-def clip_force(force: np.ndarray, f_bar: float) -> np.ndarray:
-    """Saturate |f| at f_bar keeping its direction (Assumption 2)."""
-    force = np.asarray(force, dtype=float)
-    magnitude = float(np.linalg.norm(force))
-    return force * (f_bar / magnitude) if magnitude > f_bar else force
 
 
 def simulate(scenario: Scenario, controller: SwarmController, period: float | None = None,

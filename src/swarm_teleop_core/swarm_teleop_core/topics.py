@@ -15,6 +15,8 @@ WORLD_MARKERS = '/world/markers'
 WORLD_STATUS = '/world/status'
 WORLD_START = '/world/start'  # std_msgs/Empty: a recorder is listening to every topic
 WORLD_FRAME = 'world'
+# how world_sim advances time, and how slaves and the bridge follow it
+CLOCK_MODES = ('lockstep', 'realtime')
 # frame_id of a lockstep "dropped" notice: world_sim sends it, stamped with the step, in place of
 # a relay its fault injection dropped (delay 0), so the receiver need not wait for it
 DROPPED_FRAME = 'dropped'

@@ -1,0 +1,88 @@
+"""Which inputs a step waits for, and who is absent: the lockstep barrier and silence rules.
+
+Senders are the N slaves (0..N-1) and the operator (``operator`` = N). A sender is *absent*
+after ``absent_after`` consecutive missed steps (lockstep) or ``silent_after`` of silence
+(realtime); an absent sender is not waited for, its force is zero and, for a slave that had
+published, its pose is no longer relayed, until it publishes again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import enum
+
+import numpy as np
+
+
+class Action(enum.Enum):
+    """What the lockstep world does at a watchdog tick."""
+
+    WAIT = 'wait'
+    ADVANCE = 'advance'  # step now (every input came, or the step timed out)
+    RESEND = 'resend'  # publish the current step again (late joiners, stuck slaves)
+
+
+@dataclass
+class StepBarrier:
+    """Counts and absences of the N slaves and the operator."""
+
+    n_slaves: int
+    absent_after: int = 5
+    expect_operator: bool = True
+
+    def __post_init__(self) -> None:
+        self.operator = self.n_slaves
+        self.absent = np.zeros(self.n_slaves + 1, dtype=bool)
+        self.consecutive_missed = np.zeros(self.n_slaves + 1, dtype=int)
+        self.missed_by_slave = np.zeros(self.n_slaves, dtype=int)
+        self.missed_steps = 0
+
+    def waiting_for(self, t: int, stamps: np.ndarray) -> list[int]:
+        """Senders whose input stamped t is missing (absent ones are not waited for)."""
+        missing = [i for i in range(self.n_slaves) if stamps[i] != t and not self.absent[i]]
+        if self.expect_operator and stamps[self.operator] != t and \
+                not self.absent[self.operator]:
+            missing.append(self.operator)
+        return missing
+
+    def arrived(self, sender: int) -> bool:
+        """A sender's input arrived; True when it was absent until now."""
+        was_absent = bool(self.absent[sender])
+        self.absent[sender] = False
+        self.consecutive_missed[sender] = 0
+        return was_absent
+
+    def timed_out(self, missing: list[int]) -> list[int]:
+        """The step goes on without ``missing``: count it; returns the newly absent senders."""
+        newly_absent = []
+        for sender in missing:
+            self.consecutive_missed[sender] += 1
+            if sender < self.n_slaves:
+                self.missed_by_slave[sender] += 1
+            if self.consecutive_missed[sender] >= self.absent_after:
+                newly_absent.append(sender)
+        self.missed_steps += 1
+        return newly_absent
+
+    def silent(self, t: int, stamps: np.ndarray, silent_after_ns: int) -> list[int]:
+        """Realtime: slaves that published once and then not for ``silent_after_ns``."""
+        horizon = t - silent_after_ns
+        slaves = stamps[:self.n_slaves]
+        return [int(i) for i in np.flatnonzero((slaves >= 0) & (slaves < horizon)
+                                               & ~self.absent[:self.n_slaves])]
+
+    def gone(self, stamps: np.ndarray) -> np.ndarray:
+        """Slaves taken for dead: absent after having published (they transmit nothing)."""
+        return self.absent[:self.n_slaves] & (stamps[:self.n_slaves] >= 0)
+
+    @staticmethod
+    def action(waited: float, timeout: float, since_publish: float,
+               republish_period: float) -> Action:
+        """Lockstep watchdog decision from wall-clock intervals [s]: time out the step, or
+        re-send it early enough that a slave waiting for a relay that will not come answers
+        before the step times out."""
+        if waited > timeout:
+            return Action.ADVANCE
+        if since_publish > min(republish_period, timeout / 2):
+            return Action.RESEND
+        return Action.WAIT
