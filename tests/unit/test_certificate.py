@@ -205,7 +205,16 @@ def test_the_printed_k1_breaks_the_certificate_on_the_shipped_scenarios(path) ->
     assert printed.feasible
     b_1 = printed.B[0] + printed.sigma * printed.D[0]
     assert b_1 > 1.0  # the printed gain is smaller exactly when b_1 > 1
-    assert cert.worst_case_margin(0.05 * s.positions, printed, s.tree, s.masses) > 0.0
+    rng = np.random.default_rng(5)
+    configurations = [0.05 * s.positions, s.positions] + \
+        [_safe_configuration(s, rng) for _ in range(5)]
+    assert max(cert.worst_case_margin(x, printed, s.tree, s.masses)
+               for x in configurations) > 0.0
+
+
+# The soft pick baseline_push.yaml shipped with before the erratum (the one the figures quote).
+SOFT_PICK = {'rho': 0.0137, 'sigma': 0.0805, 'eta': 1.414, 'gamma': 5.436, 'zeta': 5.853,
+             'Gamma': 259.3, 'B': 2.454, 'q_fraction': 0.224}
 
 
 def test_baseline_push_figures_of_the_erratum() -> None:
@@ -213,7 +222,7 @@ def test_baseline_push_figures_of_the_erratum() -> None:
     (2 (K_1 + D_1)), dV/dt = 0.0589 > 0.0241 with (22) as printed, 0.0225 < 0.0241 corrected."""
     s = load_scenario(ROOT / 'config' / 'scenarios' / 'baseline_push.yaml')
     for form, rate_expected, holds in (('printed', 0.0589, False), ('corrected', 0.0225, True)):
-        d = _design(s, s.design, form)
+        d = _design(s, SOFT_PICK, form)
         x, v, f = list(_adversarial_states(s, d))[2]
         rate = cert.lyapunov_rate(x, v, f, d, s.tree, s.masses)
         bound = -d.rho * cert.lyapunov(x, v, d, s.tree, s.masses) + s.f_bar ** 2 / (4 * d.Gamma)

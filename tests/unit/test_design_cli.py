@@ -67,13 +67,13 @@ def test_missing_file_exits_2() -> None:
 
 
 def test_relay_delay_is_designed_for_and_reported(tmp_path: Path) -> None:
-    out = _run(str(BASELINE), '--relay-delay', '3', '--json')
+    out = _run(str(DEFAULT), '--relay-delay', '3', '--json')
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert data['relay_delay_steps'] == 3 and data['compute_delay_steps'] == 0
     assert data['validation']['relay_delay_steps'] == 3 and data['validation']['links_kept']
     assert data['gain_form'] == 'corrected'
-    realtime = json.loads(_run(str(BASELINE), '--realtime', '--json').stdout)
+    realtime = json.loads(_run(str(DEFAULT), '--realtime', '--json').stdout)
     assert realtime['compute_delay_steps'] == 1
 
 

@@ -244,7 +244,8 @@ def make_design(scenario: Scenario, period: float | None = None,
                    f'the longest relay delay met is {met} period{"s" * (met != 1)}')
         why = design.failure or 'its sampled run lost a link'
         design.failure = (f'relay delay: no design keeps every link with neighbour relays '
-                          f'{delay} periods late at h = {h:g} s; {longest} ({why})')
+                          f'{delay} period{"s" * (delay != 1)} late at h = {h:g} s; {longest} '
+                          f'({why})')
         design.search = dict(design.search or {}, longest_relay_delay_met=met)
     return design
 
