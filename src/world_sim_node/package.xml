@@ -7,6 +7,7 @@
   <maintainer email="swarm-teleop@example.org">Swarm teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>swarm_teleop_core</exec_depend>
   <exec_depend>swarm_ros_common</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -11,8 +11,8 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from swarm_teleop_core import topics
 
-from tests.integration.harness import DEFAULT_SCENARIO, write_scenario
-from tests.integration.test_world_sim import _state, _wrench, TWO_SLAVES
+from tests.integration.harness import DEFAULT_SCENARIO, odom_state, TWO_SLAVES, wrench, \
+    write_scenario
 
 
 def _world(system, scenario, **params) -> None:
@@ -28,17 +28,17 @@ def test_future_stamps_and_absurd_magnitudes_cannot_take_over_a_slave(system, tm
     hostile = probe.publisher(topics.cmd_force(2), WrenchStamped)
 
     def act(msg: Odometry) -> None:
-        t, x, v = _state(msg)
+        t, x, v = odom_state(msg)
         # claims slave 2's id and a stamp 10 s ahead, with an absurd magnitude
-        hostile.publish(_wrench(t + 10_000_000_000, topics.slave_name(2), [1e9, 1e9]))
-        legit.publish(_wrench(t, topics.slave_name(2), [1e9, 0.0]))  # clipped to 3 N
+        hostile.publish(wrench(t + 10_000_000_000, topics.slave_name(2), [1e9, 1e9]))
+        legit.publish(wrench(t, topics.slave_name(2), [1e9, 0.0]))  # clipped to 3 N
 
     odom2 = probe.subscribe(topics.odom(2), Odometry, act)
     _world(system, scenario, expect_operator=False, max_control_force=3.0)
-    probe.spin_until(lambda: odom2 and _state(odom2[-1])[0] >= 2_000_000_000, 60,
+    probe.spin_until(lambda: odom2 and odom_state(odom2[-1])[0] >= 2_000_000_000, 60,
                      '2 s of sim time', system.group)
-    ta, _, va = next(_state(m) for m in odom2 if _state(m)[0] >= 500_000_000)
-    tb, _, vb = _state(odom2[-1])
+    ta, _, va = next(odom_state(m) for m in odom2 if odom_state(m)[0] >= 500_000_000)
+    tb, _, vb = odom_state(odom2[-1])
     # m_2 = 2 kg, |u| clipped to 3 N along x; the future-stamped force never applied
     np.testing.assert_allclose(vb - va, [1.5 * (tb - ta) / 1e9, 0.0], rtol=1e-9, atol=1e-12)
     log = system.group.tail('world_sim', 200)
@@ -52,17 +52,17 @@ def test_a_second_operator_publisher_cannot_exceed_f_bar(system, tmp_path):
     second = probe.publisher(topics.OPERATOR_FORCE, WrenchStamped)
 
     def act(msg: Odometry) -> None:
-        t = _state(msg)[0]
-        first.publish(_wrench(t, 'operator', [2.0, 0.0]))
-        second.publish(_wrench(t, 'intruder', [0.0, 100.0]))  # clipped to f_bar = 2 first
+        t = odom_state(msg)[0]
+        first.publish(wrench(t, 'operator', [2.0, 0.0]))
+        second.publish(wrench(t, 'intruder', [0.0, 100.0]))  # clipped to f_bar = 2 first
 
     odom1 = probe.subscribe(topics.odom(1), Odometry, act)
     _world(system, scenario, expect_operator=True)
-    probe.spin_until(lambda: odom1 and _state(odom1[-1])[0] >= 2_000_000_000, 60,
+    probe.spin_until(lambda: odom1 and odom_state(odom1[-1])[0] >= 2_000_000_000, 60,
                      '2 s of sim time', system.group)
     previous = None
     for msg in odom1:
-        t, _, v = _state(msg)
+        t, _, v = odom_state(msg)
         if previous is not None and t - previous[0] == 20_000_000:
             dv = v - previous[1]
             assert np.linalg.norm(dv) <= 2.0 * 0.02 * (1 + 1e-9)  # |f| <= f_bar, m_1 = 1
@@ -93,13 +93,13 @@ def test_slaves_stop_commanding_when_the_world_dies(system, tmp_path):
 
 
 def test_runner_exits_nonzero_naming_a_dead_world_and_keeps_the_bag(tmp_path):
-    from tests.integration.test_experiment import _child_pid, _runner, _wait_for_progress
+    from tests.integration.harness import child_pid, start_runner, wait_for_progress
     from swarm_bringup.bag import read_messages
     import json
-    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
     try:
-        _wait_for_progress(tmp_path, 1.0, proc)
-        os.kill(_child_pid(proc.pid, 'world_sim'), signal.SIGKILL)
+        wait_for_progress(tmp_path, 1.0, proc)
+        os.kill(child_pid(proc.pid, 'world_sim'), signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:

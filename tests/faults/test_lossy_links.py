@@ -13,7 +13,7 @@ from swarm_bringup.processes import executable, ros_environment
 from swarm_ros_common import stamp_ns
 from swarm_teleop_core import topics
 
-from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id
+from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 
 
 def test_drops_and_delays_are_applied_per_link(system) -> None:
@@ -63,10 +63,9 @@ def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) ->
 
 def test_runs_with_dropped_relays_are_deterministic(tmp_path) -> None:
     """Dropped relays are announced in lockstep, so no slave waits on a timer for them."""
-    from tests.integration.test_system import _experiment
-    first = _experiment(tmp_path / 'a', '--no-plots', '--relay-drop', '0.3', duration=3.0)
-    second = _experiment(tmp_path / 'b', '--no-plots', '--relay-drop', '0.3', duration=3.0)
-    clean = _experiment(tmp_path / 'c', '--no-plots', duration=3.0)
+    first = run_experiment(tmp_path / 'a', '--no-plots', '--relay-drop', '0.3', duration=3.0)
+    second = run_experiment(tmp_path / 'b', '--no-plots', '--relay-drop', '0.3', duration=3.0)
+    clean = run_experiment(tmp_path / 'c', '--no-plots', duration=3.0)
     assert first['relays_dropped'] == second['relays_dropped'] > 0.2 * 150 * 10
     assert first['final_positions'] == second['final_positions'] != clean['final_positions']
     assert first['missed_steps'] == second['missed_steps'] == 0

@@ -19,8 +19,8 @@ from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.law import slave_law
 from swarm_teleop_core.scenario import load_scenario
 
-from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id
-from tests.integration.test_experiment import _child_pid, _wait_for_progress
+from tests.integration.harness import child_pid, DEFAULT_SCENARIO, fresh_domain_id, \
+    wait_for_progress
 
 
 def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path) -> None:
@@ -30,8 +30,8 @@ def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=ros_environment(fresh_domain_id(), dict(os.environ)))
     try:
-        seen = _wait_for_progress(tmp_path, 1.0, proc)
-        os.kill(_child_pid(proc.pid, 'slave_id:=6'), signal.SIGKILL)
+        seen = wait_for_progress(tmp_path, 1.0, proc)
+        os.kill(child_pid(proc.pid, 'slave_id:=6'), signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=300)
         stdout = ''.join(seen) + stdout
     finally:

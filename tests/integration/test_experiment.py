@@ -4,51 +4,23 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
-import re
 import signal
-import subprocess
-import time
 
 import pytest
 from swarm_bringup.bag import read_messages, read_metadata
-from swarm_bringup.processes import executable, ros_environment
 from swarm_bringup.rundata import load_bag, metrics
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design
 from swarm_teleop_core.scenario import load_scenario
 
-from .harness import DEFAULT_SCENARIO, default_scenario_data, fresh_domain_id, write_scenario
-
-
-def _runner(out: Path, scenario: Path = DEFAULT_SCENARIO, *extra: str) -> subprocess.Popen:
-    args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
-            '--domain-id', str(fresh_domain_id()), '--no-plots', *extra]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=ros_environment(fresh_domain_id(), dict(os.environ)))
-
-
-def _wait_for_progress(out: Path, sim_time: float, proc: subprocess.Popen,
-                       timeout: float = 120) -> list[str]:
-    """Read the runner's progress lines until its sim time passes ``sim_time``."""
-    deadline = time.monotonic() + timeout
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            raise AssertionError(f'runner ended before t = {sim_time}: {seen[-5:]} '
-                                 f'{proc.stderr.read()}')
-        seen.append(line)
-        match = re.match(r'^t = +([0-9.]+) /', line)
-        if match and float(match.group(1)) > sim_time:
-            return seen
-    raise AssertionError(f'no progress to t = {sim_time} s within {timeout} s: {seen[-5:]}')
+from .harness import child_pid, DEFAULT_SCENARIO, default_scenario_data, start_runner, \
+    wait_for_progress, write_scenario
 
 
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('short')
-    proc = _runner(out, DEFAULT_SCENARIO, '--duration', '2.0')
+    proc = start_runner(out, DEFAULT_SCENARIO, '--duration', '2.0')
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stdout + stderr
     return out, stdout
@@ -95,10 +67,10 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
 
 
 def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:
-    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
     try:
-        _wait_for_progress(tmp_path, 1.0, proc)
-        victim = _child_pid(proc.pid, 'slave_id:=3')
+        wait_for_progress(tmp_path, 1.0, proc)
+        victim = child_pid(proc.pid, 'slave_id:=3')
         os.kill(victim, signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
@@ -113,9 +85,9 @@ def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:
 
 
 def test_ctrl_c_leaves_a_readable_bag_and_partial_metrics(tmp_path) -> None:
-    proc = _runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
     try:
-        _wait_for_progress(tmp_path, 1.0, proc)
+        wait_for_progress(tmp_path, 1.0, proc)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
@@ -137,7 +109,7 @@ def test_infeasible_scenario_is_refused_with_exit_2(tmp_path) -> None:
     data = default_scenario_data()
     data['control']['design'] = {'rho': 0.03, 'sigma': 1, 'eta': 0.3, 'gamma': 0.3,
                                  'zeta': 0.3, 'Gamma': 1000, 'B': 30, 'Q': 0.09, 'P': 0.001}
-    proc = _runner(tmp_path / 'out', write_scenario(tmp_path, data), '--force')
+    proc = start_runner(tmp_path / 'out', write_scenario(tmp_path, data), '--force')
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert 'condition (23)' in stderr and 'Traceback' not in stderr
@@ -147,22 +119,7 @@ def test_unvalidated_design_needs_force(tmp_path) -> None:
     data = default_scenario_data()  # the naive pick of the gain note: diverges at 20 ms
     data['control']['design'] = {'rho': 1, 'sigma': 0.1, 'eta': 1, 'gamma': 1, 'zeta': 1,
                                  'Gamma': 10, 'B': 10, 'q_fraction': 0.1}
-    proc = _runner(tmp_path / 'out', write_scenario(tmp_path, data))
+    proc = start_runner(tmp_path / 'out', write_scenario(tmp_path, data))
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert 'refused (use --force' in stderr and 'does not keep every link' in stderr
-
-
-def _child_pid(parent: int, needle: str) -> int:
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(')', 1)[1].split()[1])
-        if ppid == parent and needle in cmdline:
-            return int(entry.name)
-    raise AssertionError(f'no child of {parent} runs {needle}')

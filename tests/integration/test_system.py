@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
 import subprocess
 
 import numpy as np
@@ -12,7 +11,7 @@ from swarm_bringup.processes import executable, ros_environment
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
 
-from .harness import DEFAULT_SCENARIO, fresh_domain_id
+from .harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 
 INFRASTRUCTURE = {'/parameter_events', '/clock'}
 
@@ -55,27 +54,16 @@ def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, t
         raise AssertionError(f'subscriptions seen {seen}, expected {expected}') from None
 
 
-def _experiment(out: Path, *extra: str, duration: float | None = None) -> dict:
-    args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO),
-            '--out', str(out), '--domain-id', str(fresh_domain_id()), *extra]
-    if duration is not None:
-        args += ['--duration', str(duration)]
-    env = ros_environment(fresh_domain_id(), dict(os.environ))
-    done = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
-    return json.loads((out / 'metrics.json').read_text())
-
-
 def test_lockstep_runs_are_deterministic(tmp_path) -> None:
-    first = _experiment(tmp_path / 'a', '--no-plots', duration=3.0)
-    second = _experiment(tmp_path / 'b', '--no-plots', duration=3.0)
+    first = run_experiment(tmp_path / 'a', '--no-plots', duration=3.0)
+    second = run_experiment(tmp_path / 'b', '--no-plots', duration=3.0)
     assert first['samples'] == second['samples'] == 151
     assert first['final_positions'] == second['final_positions']  # bit for bit
     assert first['missed_steps'] == second['missed_steps'] == 0
 
 
 def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> None:
-    m = _experiment(tmp_path / 'run')
+    m = run_experiment(tmp_path / 'run')
     scenario = load_scenario(DEFAULT_SCENARIO)
     assert m['connectivity_preserved'] and m['max_link_distance'] < scenario.radius
     assert all(not link['broken'] for link in m['links']) and len(m['links']) == 5
@@ -97,7 +85,7 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     from swarm_teleop_core.design import Design
     from swarm_teleop_core.metrics import displacement_along
     from swarm_teleop_core.simulate import simulate
-    m = _experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
+    m = run_experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
     assert m['mode'] == 'realtime' and m['connectivity_preserved']
     design = Design.from_dict(json.loads((tmp_path / 'rt' / 'design.json').read_text()))
     assert design.compute_delay_steps == 1 == m['design_compute_delay_steps']

@@ -12,29 +12,7 @@ from std_msgs.msg import Empty, Float64MultiArray
 from swarm_ros_common import LATCHED_QOS, stamp_ns
 from swarm_teleop_core import topics
 
-from .harness import write_scenario
-
-TWO_SLAVES = {
-    'name': 'two', 'dim': 2, 'radius': 1.0, 'epsilon': 0.2,
-    'slaves': [{'mass': 1.0, 'position': [0.0, 0.0]}, {'mass': 2.0, 'position': [0.5, 0.0]}],
-    'tree': [[1, 2]],
-    'operator': {'f_bar': 2.0, 'profile': [{'until': 1.0, 'force': [0.0, 0.0]}]},
-    'control': {'period': 0.02, 'design': 'auto'},
-    'sim': {'duration': 100.0, 'timestep': 0.001},
-}
-
-
-def _wrench(t_ns: int, frame: str, force) -> WrenchStamped:
-    msg = WrenchStamped()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-    msg.header.frame_id = frame
-    msg.wrench.force.x, msg.wrench.force.y = (float(v) for v in force)
-    return msg
-
-
-def _state(msg: Odometry) -> tuple[int, np.ndarray, np.ndarray]:
-    p, v = msg.pose.pose.position, msg.twist.twist.linear
-    return stamp_ns(msg.header.stamp), np.array([p.x, p.y]), np.array([v.x, v.y])
+from .harness import odom_state, TWO_SLAVES, wrench, write_scenario
 
 
 def _start_world(system, scenario, **params) -> None:
@@ -52,9 +30,9 @@ def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
     force_pub = probe.publisher(topics.cmd_force(2), WrenchStamped)
 
     def drive_slave2(msg: Odometry) -> None:  # the probe plays slave 2's controller
-        t, x, v = _state(msg)
+        t, x, v = odom_state(msg)
         f = 20.0 * (np.array([target['x'], 0.0]) - x) - 12.0 * v
-        force_pub.publish(_wrench(t, topics.slave_name(2), f))
+        force_pub.publish(wrench(t, topics.slave_name(2), f))
 
     odom2 = probe.subscribe(topics.odom(2), Odometry, drive_slave2)
     to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
@@ -68,9 +46,9 @@ def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
     probe.spin_until(lambda: len(links) > 0 and not link()[2], 30, 'the link to go out of range',
                      system.group)
     out_count = (len(to_1), len(to_2))
-    t_out = _state(odom2[-1])[0]
+    t_out = odom_state(odom2[-1])[0]
     # stay out of range for a while: nothing may be delivered
-    probe.spin_until(lambda: _state(odom2[-1])[0] > t_out + 1_000_000_000, 30,
+    probe.spin_until(lambda: odom_state(odom2[-1])[0] > t_out + 1_000_000_000, 30,
                      'one more second of sim time', system.group)
     assert link()[1] >= 1.0
     late = [stamp_ns(m.header.stamp) for m in to_1[out_count[0]:] + to_2[out_count[1]:]]
@@ -93,19 +71,19 @@ def test_operator_force_moves_only_slave1_and_is_clipped(system, tmp_path) -> No
     bad = probe.publisher(topics.cmd_force(1), WrenchStamped)
 
     def act(msg: Odometry) -> None:
-        t = _state(msg)[0]
-        impostor.publish(_wrench(t, 'operator', [500.0, 500.0]))  # claims to be the operator
-        bad.publish(_wrench(t, topics.slave_name(1), [float('nan'), 0.0]))
-        operator.publish(_wrench(t, topics.slave_name(2), [30.0, 40.0]))  # |f| = 50 > f_bar
+        t = odom_state(msg)[0]
+        impostor.publish(wrench(t, 'operator', [500.0, 500.0]))  # claims to be the operator
+        bad.publish(wrench(t, topics.slave_name(1), [float('nan'), 0.0]))
+        operator.publish(wrench(t, topics.slave_name(2), [30.0, 40.0]))  # |f| = 50 > f_bar
 
     odom1 = probe.subscribe(topics.odom(1), Odometry, act)
     odom2 = probe.subscribe(topics.odom(2), Odometry)
     _start_world(system, scenario, expect_operator=True)
-    probe.spin_until(lambda: len(odom1) > 0 and _state(odom1[-1])[0] >= 2_000_000_000, 60,
+    probe.spin_until(lambda: len(odom1) > 0 and odom_state(odom1[-1])[0] >= 2_000_000_000, 60,
                      '2 s of sim time', system.group)
-    ta, _, va = next(_state(m) for m in odom1 if _state(m)[0] >= 500_000_000)
-    tb, _, vb = _state(odom1[-1])
-    t2, x2, v2 = _state(odom2[-1])
+    ta, _, va = next(odom_state(m) for m in odom1 if odom_state(m)[0] >= 500_000_000)
+    tb, _, vb = odom_state(odom1[-1])
+    t2, x2, v2 = odom_state(odom2[-1])
     # slave 1: f clipped to f_bar = 2 along (0.6, 0.8), m_1 = 1 (start-up steps may miss f)
     np.testing.assert_allclose(vb - va, 2.0 * np.array([0.6, 0.8]) * (tb - ta) / 1e9,
                                rtol=1e-9)

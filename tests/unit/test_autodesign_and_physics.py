@@ -18,7 +18,7 @@ from swarm_teleop_core.scenario import load_scenario, parse_scenario
 from swarm_teleop_core.simulate import simulate
 
 from .strategies import tree_scenarios
-from .test_design import _check_all_conditions, NOTE_PICKS
+from .design_checks import check_all_conditions, NOTE_PICKS
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = load_scenario(ROOT / 'config' / 'scenarios' / 'default.yaml')
@@ -27,7 +27,7 @@ DEFAULT = load_scenario(ROOT / 'config' / 'scenarios' / 'default.yaml')
 def test_default_auto_design_is_validated_at_its_period() -> None:
     d = auto_design(DEFAULT)
     assert d.feasible and d.period == DEFAULT.period
-    _check_all_conditions(DEFAULT, d, None)
+    check_all_conditions(DEFAULT, d, None)
     assert d.validation['links_kept'] and d.validation['spectral_radius'] < 1.0
     # it follows the operator at least as far as the note's stiffness-aware pick
     assert d.validation['centroid_displacement_along_f'] > 1.5
@@ -61,7 +61,7 @@ def test_auto_design_keeps_links_on_random_scenarios(data) -> None:
     s = parse_scenario(data)
     d = auto_design(s)
     assert d.feasible, d.failure  # the search must find a design on these scenarios
-    _check_all_conditions(s, d, None)
+    check_all_conditions(s, d, None)
     controller = swarm_controller('tree_connectivity', d, s.tree, s.positions)
     # independent check: MuJoCo physics, the scenario's own profile
     run = simulate(s, controller, backend=MujocoBackend(s.masses, s.dim, s.timestep))

@@ -17,7 +17,6 @@ import signal
 import sys
 import threading
 import time
-from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -26,18 +25,19 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
 from swarm_teleop_core.controllers import CONTROLLERS
-from swarm_teleop_core.design import Design
+from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 
 from .bag import BagWriter
 from .processes import ProcessGroup, ros_environment
+from .progress import drain, Progress
 from .recorder import Recorder
-from .rundata import metrics, RunData
+from .report import report
+from .rundata import RunData
+from .supervisor import Supervisor
 
-EXIT_NODE_DIED = 1
 EXIT_INTERRUPTED = 130
-OVERLOAD_FRACTION = 0.8  # realtime: warn below this share of the nominal control rate
 
 
 def known_topics(scenario: Scenario) -> dict[str, str]:
@@ -66,17 +66,6 @@ def decoded_topics(scenario: Scenario) -> set[str]:
     return names
 
 
-def json_safe(value: Any) -> Any:
-    """inf/nan -> None, recursively (JSON has neither)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    return value
-
-
 def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
     """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
     the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
@@ -94,67 +83,8 @@ def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> D
     if not force:
         raise SwarmTeleopError(f'infeasible design refused (use --force to run it anyway): '
                                f'{why}')
-    design.feasible = True
-    design.conditions['forced'] = {'reason': why}
+    design.forced = why
     return design
-
-
-def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet: float,
-          limit: float = 3.0) -> None:
-    """Handle every pending message; with ``quiet`` > 0, until none came for that long (at
-    most ``limit`` seconds)."""
-    last_count, last_change = -1, time.monotonic()
-    deadline = last_change + limit
-    while time.monotonic() < deadline:
-        for _ in range(500):
-            before = recorder.received
-            executor.spin_once(timeout_sec=0.0 if quiet == 0.0 else 0.01)
-            if recorder.received == before:
-                break
-        if quiet == 0.0:
-            executor.spin_once(timeout_sec=0.01)
-            return
-        if recorder.received != last_count:
-            last_count, last_change = recorder.received, time.monotonic()
-        elif time.monotonic() - last_change > quiet:
-            return
-
-
-class Progress:
-    """One status line: sim time, links in range, smallest margin, missed steps."""
-
-    def __init__(self, scenario: Scenario, stream=sys.stdout) -> None:
-        self.scenario = scenario
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.last = 0.0
-
-    def show(self, data: RunData, wall: float, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self.last < (0.25 if self.tty else 2.0):
-            return
-        self.last = now
-        sim = data.last_status.get('sim_time', 0.0)
-        links = data.last_links
-        if links is not None and len(links):
-            in_range = int(links[:, 2].sum())
-            margin = f'{links[:, 1].min():.3f}'
-        else:
-            in_range, margin = 0, '-'
-        line = (f't = {sim:7.2f} / {self.scenario.duration:.2f} s | links in range '
-                f'{in_range}/{len(self.scenario.tree.edges)} | smallest margin {margin} m | '
-                f'missed steps {int(data.last_status.get("missed_steps", 0))} | '
-                f'wall {wall:6.1f} s')
-        if self.tty:
-            self.stream.write('\r' + line)
-        else:
-            self.stream.write(line + '\n')
-        self.stream.flush()
-
-    def done(self) -> None:
-        if self.tty:
-            self.stream.write('\n')
-            self.stream.flush()
 
 
 def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, scenario: Scenario,
@@ -178,106 +108,57 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise SwarmTeleopError(f'--duration must be positive, got {args.duration:g}')
-        scenario = Scenario(**{**scenario.__dict__, 'duration': float(args.duration)})
+    scenario = _scenario(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    design_delay = args.design_relay_delay if args.design_relay_delay is not None else \
-        args.relay_delay if args.relay_delay is not None else scenario.relay_delay_steps
-    scenario = scenario.with_relay_delay(design_delay)
     compute_delay = 1 if args.mode == 'realtime' else 0
-    print(f'designing {scenario.name} for h = {scenario.period:g} s, relays {design_delay} '
-          f'period(s) late{", force one period late (realtime)" if compute_delay else ""} ...',
-          flush=True)
+    print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
+          f'{scenario.relay_delay_steps} period(s) late'
+          f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
     design = prepare_design(scenario, args.force, compute_delay)
-    (out / 'design.json').write_text(json.dumps(json_safe(design.to_dict()), indent=1))
-    scenario_copy = out / 'scenario.yaml'
-    if Path(args.scenario).resolve() != scenario_copy.resolve():
-        shutil.copyfile(args.scenario, scenario_copy)
+    scenario_copy = _write_inputs(out, args.scenario, design)
     domain_id = args.domain_id if args.domain_id is not None else \
         int(os.environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
     env = ros_environment(domain_id)
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
-    (out / 'logs').mkdir(exist_ok=True)
     bag = BagWriter(out / 'run.mcap')
     bag.add_metadata('scenario', {'file': str(args.scenario),
                                   'text': Path(args.scenario).read_text()})
-    bag.add_metadata('design', {'json': json.dumps(json_safe(design.to_dict()))})
+    bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
     data = RunData(scenario)
-    events: list[dict[str, Any]] = []
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor(context=context)
     group = ProcessGroup(env, out / 'logs')
+    progress = Progress(scenario)
+    supervisor = Supervisor(group, data, args.timeout or 60.0 + 30.0 * scenario.duration,
+                            args.tolerate_slave_death, say=lambda text: _say(progress, text))
     # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
     # unrelated error; the loop below turns it into an orderly stop.
     stop_requested = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
-    code, reason = 0, 'finished'
     started = time.monotonic()
-    progress = Progress(scenario)
     try:
         recorder = Recorder(bag, known_topics(scenario), data.add, decoded_topics(scenario),
                             context=context)
         executor.add_node(recorder)
         start_nodes(group, scenario_copy, out / 'design.json', scenario, args,
                     scenario.duration)
-        limit = args.timeout if args.timeout else 60.0 + 30.0 * scenario.duration
-        tolerated: set[str] = set()
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
             drain(executor, recorder, 0.0)
             wall = time.monotonic() - started
             progress.show(data, wall)
-            ended = group.exited()
-            if any(name == 'world_sim' and rc == 0 for name, rc in ended):
-                drain(executor, recorder, 0.3)  # what the last steps sent
-                dead = [(n, rc) for n, rc in ended if n != 'world_sim' and n not in tolerated]
-                if not dead:
-                    break
-            failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)
-                      and n not in tolerated]
-            if args.tolerate_slave_death:
-                for name, rc in failed:
-                    if name.startswith('slave_'):
-                        sim = data.last_status.get('sim_time', 0.0)
-                        events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
-                                       'sim_time': sim, 'wall_time': wall})
-                        tolerated.add(name)
-                        progress.done()
-                        print(f'experiment: {name} died (exit code {rc}) at t = {sim:.2f} s; '
-                              'continuing without it', file=sys.stderr)
-                failed = [(n, rc) for n, rc in failed if n not in tolerated]
-            if failed:
-                name, rc = failed[0]
-                sim = data.last_status.get('sim_time', 0.0)
-                events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
-                               'sim_time': sim, 'wall_time': wall})
-                code = EXIT_NODE_DIED
-                reason = f'node {name} died (exit code {rc}) at t = {sim:.2f} s'
-                tail = group.tail(name)
-                progress.done()
-                suffix = f'; its log ends:\n{tail}' if tail else ''
-                print(f'experiment: error: {reason}{suffix}', file=sys.stderr)
-                break
-            if wall > limit:
-                code, reason = EXIT_NODE_DIED, f'timed out after {limit:g} s wall time'
-                progress.done()
-                print(f'experiment: error: {reason}', file=sys.stderr)
+            if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
                 break
     except KeyboardInterrupt:
-        code, reason = EXIT_INTERRUPTED, 'interrupted (Ctrl-C)'
-        events.append({'event': 'interrupted', 'wall_time': time.monotonic() - started})
-        progress.done()
-        print('experiment: interrupted; stopping the nodes and saving what was recorded',
-              file=sys.stderr)
+        supervisor.code, supervisor.reason = EXIT_INTERRUPTED, 'interrupted (Ctrl-C)'
+        supervisor.events.append({'event': 'interrupted', 'wall_time': time.monotonic() - started})
+        _say(progress, 'experiment: interrupted; stopping the nodes and saving what was recorded')
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -285,73 +166,43 @@ def run(args: argparse.Namespace) -> int:
         if recorder is not None:
             executor.remove_node(recorder)
             recorder.destroy_node()
-        date_deaths(events, data)
-        bag.add_metadata('events', {'json': json.dumps(events), 'reason': reason})
+        supervisor.date_deaths()
+        bag.add_metadata('events', {'json': json.dumps(supervisor.events),
+                                    'reason': supervisor.reason})
         bag.close()
         rclpy.try_shutdown(context=context)
     progress.show(data, time.monotonic() - started, force=True)
     progress.done()
-    return finish(out, scenario, design, data, events, args, code, reason,
-                  time.monotonic() - started)
+    return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
+                  supervisor.reason, time.monotonic() - started)
 
 
-def date_deaths(events: list[dict[str, Any]], data: RunData) -> None:
-    """A dead slave's time is the last step it answered; the runner's live view of the sim time
-    when it noticed (kept as ``noticed_at_sim_time``) can lag behind the world."""
-    for event in events:
-        if event['event'] == 'node_died' and event['node'].startswith('slave_'):
-            last = data.last_step.get(int(event['node'].split('_')[1]) - 1)
-            if last is not None:
-                event['noticed_at_sim_time'] = event['sim_time']
-                event['sim_time'] = last
+def _say(progress: Progress, text: str) -> None:
+    """A message on stderr, on a line of its own below the status line."""
+    progress.done()
+    print(text, file=sys.stderr)
 
 
-def finish(out: Path, scenario: Scenario, design: Design, data: RunData,
-           events: list[dict[str, Any]], args: argparse.Namespace, code: int, reason: str,
-           wall: float) -> int:
-    """Write metrics.json and the plots; print where the results are."""
-    result = metrics(data, design)
-    result.update({'controller': args.controller, 'mode': args.mode, 'wall_time': wall,
-                   'complete': code == 0, 'end_reason': reason, 'events': events,
-                   'scenario': scenario.name, 'design': design.to_dict(),
-                   'faults': {'relay_drop_probability': args.relay_drop,
-                              'relay_delay_steps': args.relay_delay or 0,
-                              'fault_seed': args.fault_seed},
-                   'design_relay_delay_steps': design.relay_delay_steps,
-                   'design_compute_delay_steps': design.compute_delay_steps})
-    (out / 'metrics.json').write_text(json.dumps(json_safe(result), indent=1))
-    figures = []
-    if result.get('samples', 0) > 1 and not args.no_plots:
-        from .plots import plot_run
-        figures = plot_run(data.series(), scenario, design, out,
-                           f'{scenario.name} ({args.controller})')
-    rate = result.get('control_rate_median_hz')
-    if args.mode == 'realtime' and rate is not None and \
-            rate < OVERLOAD_FRACTION * result['nominal_control_rate_hz']:
-        print(f'experiment: warning: overloaded: the slaves computed at {rate:.3g} Hz (median) '
-              f'instead of {result["nominal_control_rate_hz"]:g} Hz; this realtime run does not '
-              'show the law at its design period (lockstep does)', file=sys.stderr)
-    if result.get('samples', 0):
-        deaths = [e for e in events if e['event'] == 'node_died']
-        if deaths and code == 0:
-            died = [f"{e['node']} at t = {e['sim_time']:.2f} s" for e in deaths]
-            print('nodes that died: ' + ', '.join(died))
-        reports = [f"{e['reporter']}: {e['neighbour']} {e['status']} at t = {e['sim_time']:.2f} s"
-                   for e in result['neighbour_reports']]
-        if reports:
-            shown = reports[:10] + ([f'... {len(reports) - 10} more in metrics.json']
-                                    if len(reports) > 10 else [])
-            print('neighbours reported: ' + '; '.join(shown))
-        kept = 'every link kept' if result['connectivity_preserved'] else \
-            f'{sum(link["broken"] for link in result["links"])} link(s) broken'
-        print(f'{scenario.name} [{args.controller}, {args.mode}]: {kept}; max link '
-              f'{result["max_link_distance"]:.4f} m (r = {scenario.radius:g}); swarm moved '
-              f'{result["centroid_displacement_along_f"]:.3f} m along f; final sync error '
-              f'{result["sync_error_final"]:.2e} m; {result["missed_steps"]} missed steps; '
-              f'{result["sim_time"]:.2f} s simulated in {wall:.1f} s')
-    print(f'results in {out}/: run.mcap, metrics.json, design.json'
-          + (', ' + ', '.join(p.name for p in figures) if figures else ''))
-    return code
+def _scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario as the flags change it: duration, and the relay delay to design for."""
+    scenario = load_scenario(args.scenario)
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise SwarmTeleopError(f'--duration must be positive, got {args.duration:g}')
+        scenario = scenario.with_duration(args.duration)
+    design_delay = args.design_relay_delay if args.design_relay_delay is not None else \
+        args.relay_delay if args.relay_delay is not None else scenario.relay_delay_steps
+    return scenario.with_relay_delay(design_delay)
+
+
+def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
+    """design.json and a copy of the scenario in ``out`` (what the nodes read)."""
+    (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
+    (out / 'logs').mkdir(exist_ok=True)
+    scenario_copy = out / 'scenario.yaml'
+    if Path(scenario_file).resolve() != scenario_copy.resolve():
+        shutil.copyfile(scenario_file, scenario_copy)
+    return scenario_copy
 
 
 @friendly_errors

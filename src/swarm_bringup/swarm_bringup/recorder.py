@@ -18,7 +18,7 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 # rosbag2's YAML form of the QoS the recorder requested (reliable, volatile, keep last).
-OFFERED_QOS = ('- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n'
+OFFERED_QOS = (f'- history: 1\n  depth: {RECORD_QOS.depth}\n  reliability: 1\n  durability: 2\n'
                '  deadline:\n    sec: 9223372036\n    nsec: 854775807\n'
                '  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n'
                '  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n'

@@ -14,8 +14,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from swarm_teleop_core.autodesign import make_design
-from swarm_teleop_core.cli.common import load_design_file
-from swarm_teleop_core.design import Design
+from swarm_teleop_core.design import Design, load_design_file
 from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 
@@ -24,10 +23,9 @@ from swarm_teleop_core.scenario import load_scenario, Scenario
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# Monitoring data (link status, controller state, markers, feedback).
-MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+# Monitoring data (link status, controller state, markers, feedback): the same profile on
+# purpose, since the runner computes its metrics from it and must not lose a sample either.
+MONITOR_QOS = CONTROL_QOS
 
 # One-shot signals that a late subscriber must still get (latched).
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -97,7 +95,7 @@ def load_design_param(node: Node, scenario: Scenario) -> Design:
                                 f'scenario has {scenario.n_slaves}')
     else:
         design = make_design(scenario)
-    if not design.feasible:
+    if not design.runnable:
         raise SwarmTeleopError(f'{Path(path).name if path else scenario.source}: '
                                f'infeasible design: {design.failure}')
     return design

@@ -3,7 +3,8 @@
 - ``tree_connectivity``: the paper's law (13) with K_i(t) from (22)/(24).
 - ``fixed_gain``: the same law with K_i frozen at K_i(0) (no distance-dependent update).
 - ``linear_consensus``: u_i = -k_p sum_j (x_i - x_j) - k_d xdot_i, with k_p and k_d matched to
-  the proposed law's coupling stiffness and damping at x(0) (means over the slaves).
+  the proposed law's coupling stiffness and damping at x(0) (means over the slaves). It has no
+  coupling gain K_i: its commands report K = NaN.
 """
 
 from __future__ import annotations
@@ -67,12 +68,12 @@ def swarm_controller(name: str, design: Design, tree: Tree, positions0: np.ndarr
     cg = consensus_gains(design, tree, positions0)
     degree = tree.degrees[:, None]
     adjacency = np.diag(tree.degrees) - tree.laplacian
-    k_d = np.full(tree.n_nodes, cg.k_d)
+    no_gain = np.full(tree.n_nodes, np.nan)
 
     def consensus(x: np.ndarray, v: np.ndarray, nb: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
         held = x if nb is None else nb
-        return -cg.k_p * (degree * x - adjacency @ held) - cg.k_d * v, k_d
+        return -cg.k_p * (degree * x - adjacency @ held) - cg.k_d * v, no_gain
     return consensus
 
 
@@ -98,5 +99,5 @@ def slave_controller(name: str, design: Design, tree: Tree, positions0: np.ndarr
         nb = np.asarray(nb, dtype=float).reshape(-1, x.shape[0])
         coupling = (x[None, :] - nb).sum(axis=0)
         force = -cg.k_p * coupling - cg.k_d * np.asarray(v, dtype=float)
-        return SlaveCommand(force, cg.k_d, np.asarray(v, dtype=float), coupling)
+        return SlaveCommand(force, float('nan'), np.asarray(v, dtype=float), coupling)
     return consensus

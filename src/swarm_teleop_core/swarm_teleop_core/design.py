@@ -90,10 +90,16 @@ class Design:
     period: float | None = None
     validation: dict[str, Any] | None = None
     search: dict[str, Any] | None = None
+    forced: str | None = None  # why this design runs although it is not feasible (--force)
+
+    @property
+    def runnable(self) -> bool:
+        """Feasible, or forced by the user with Theorem 1's gains available."""
+        return self.feasible or (self.forced is not None and math.isfinite(self.P))
 
     def gains(self) -> SwarmGains:
         """The per-slave gains (13) and (22)/(24) need, as arrays."""
-        if not self.feasible:
+        if not self.runnable:
             raise DesignError(self.failed_condition or '?', self.failure or 'infeasible design')
         gamma_i = np.zeros_like(self.B)
         gamma_i[0] = self.Gamma
@@ -107,7 +113,7 @@ class Design:
         """JSON-ready form (what ``design --json`` prints)."""
         out: dict[str, Any] = {}
         for key, value in self.__dict__.items():
-            out[key] = _jsonable(value)
+            out[key] = jsonable(value)
         return out
 
     @classmethod
@@ -122,13 +128,14 @@ class Design:
         return cls(**kwargs)
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """numpy values, arrays and non-finite floats (as None) made JSON-ready, recursively."""
     if isinstance(value, np.ndarray):
-        return [_jsonable(v) for v in value.tolist()]
+        return [jsonable(v) for v in value.tolist()]
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, (np.floating, float)):
         number = float(value)
         return number if math.isfinite(number) else None
@@ -393,3 +400,20 @@ def kbar(design: Design, positions: np.ndarray, tree: Tree, K: np.ndarray) -> np
     gains = design.gains()
     k_min = swarm_coupling_gain(positions, tree, gains) - gains.K_margin
     return np.asarray(K) - (k_min - 0.5 * design.rho * design.lambda2)
+
+
+def load_design_file(path: str) -> Design:
+    """A design written by ``design --json`` (or the experiment runner)."""
+    import json
+    from pathlib import Path
+    from .errors import ScenarioError
+    try:
+        data = json.loads(Path(path).read_text(encoding='utf-8'))
+    except OSError as exc:
+        raise ScenarioError(path, '', f'cannot read design file ({exc.strerror})') from None
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(path, '', f'invalid JSON at line {exc.lineno}: {exc.msg}') from None
+    try:
+        return Design.from_dict(data)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ScenarioError(path, '', f'not a design file ({exc})') from None

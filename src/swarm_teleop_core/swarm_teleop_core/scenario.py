@@ -81,6 +81,15 @@ class Scenario:
         raw['control'] = dict(raw.get('control', {}), period=period)
         return Scenario(**{**self.__dict__, 'period': float(period), 'raw': raw})
 
+    def with_duration(self, duration: float) -> 'Scenario':
+        """The same scenario, simulated for ``duration`` seconds."""
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise ScenarioError(self.source, 'sim.duration',
+                                f'must be a positive finite number, got {duration!r}')
+        raw = dict(self.raw)
+        raw['sim'] = dict(raw.get('sim', {}), duration=float(duration))
+        return Scenario(**{**self.__dict__, 'duration': float(duration), 'raw': raw})
+
     def with_relay_delay(self, steps: int) -> 'Scenario':
         """The same scenario, designed for neighbour relays ``steps`` control periods late."""
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:

@@ -1,0 +1,76 @@
+"""Watching the run's processes: the normal end, dead nodes (fatal or tolerated), time-outs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import sys
+from typing import Any, Callable
+
+from .processes import ProcessGroup
+from .rundata import RunData
+
+EXIT_NODE_DIED = 1
+
+
+@dataclass
+class Supervisor:
+    """Decides, poll by poll, whether the run goes on, ended, or must stop (and why)."""
+
+    group: ProcessGroup
+    data: RunData
+    limit: float  # wall seconds
+    tolerate_slave_death: bool = False
+    say: Callable[[str], None] = field(default=lambda text: print(text, file=sys.stderr))
+    events: list[dict[str, Any]] = field(default_factory=list)
+    tolerated: set[str] = field(default_factory=set)
+    code: int = 0
+    reason: str = 'finished'
+
+    def world_finished(self) -> bool:
+        return any(name == 'world_sim' and rc == 0 for name, rc in self.group.exited())
+
+    def poll(self, wall: float, drain_last: Callable[[], None]) -> bool:
+        """True while the run should go on; sets ``code`` and ``reason`` when it ends."""
+        ended = self.group.exited()
+        if any(name == 'world_sim' and rc == 0 for name, rc in ended):
+            drain_last()  # what the last steps sent
+            if not [(n, rc) for n, rc in ended if n != 'world_sim' and n not in self.tolerated]:
+                return False
+        failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)
+                  and n not in self.tolerated]
+        if self.tolerate_slave_death:
+            for name, rc in failed:
+                if name.startswith('slave_'):
+                    sim = self.data.last_status.get('sim_time', 0.0)
+                    self.events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
+                                        'sim_time': sim, 'wall_time': wall})
+                    self.tolerated.add(name)
+                    self.say(f'experiment: {name} died (exit code {rc}) at t = {sim:.2f} s; '
+                             'continuing without it')
+            failed = [(n, rc) for n, rc in failed if n not in self.tolerated]
+        if failed:
+            name, rc = failed[0]
+            sim = self.data.last_status.get('sim_time', 0.0)
+            self.events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
+                                'sim_time': sim, 'wall_time': wall})
+            self.code = EXIT_NODE_DIED
+            self.reason = f'node {name} died (exit code {rc}) at t = {sim:.2f} s'
+            tail = self.group.tail(name)
+            suffix = f'; its log ends:\n{tail}' if tail else ''
+            self.say(f'experiment: error: {self.reason}{suffix}')
+            return False
+        if wall > self.limit:
+            self.code, self.reason = EXIT_NODE_DIED, f'timed out after {self.limit:g} s wall time'
+            self.say(f'experiment: error: {self.reason}')
+            return False
+        return True
+
+    def date_deaths(self) -> None:
+        """A dead slave's time is the last step it answered; the runner's live view of the sim
+        time when it noticed (kept as ``noticed_at_sim_time``) can lag behind the world."""
+        for event in self.events:
+            if event['event'] == 'node_died' and event['node'].startswith('slave_'):
+                last = self.data.last_step.get(int(event['node'].split('_')[1]) - 1)
+                if last is not None:
+                    event['noticed_at_sim_time'] = event['sim_time']
+                    event['sim_time'] = last

@@ -1,0 +1,73 @@
+"""The runner's supervision rules with a fake process group (no processes, no ROS)."""
+
+from __future__ import annotations
+
+from swarm_bringup.rundata import RunData
+from swarm_bringup.supervisor import EXIT_NODE_DIED, Supervisor
+
+from .test_design import DEFAULT
+
+
+class FakeGroup:
+    def __init__(self) -> None:
+        self.ended: list[tuple[str, int]] = []
+
+    def exited(self) -> list[tuple[str, int]]:
+        return list(self.ended)
+
+    def tail(self, name: str) -> str:
+        return f'last words of {name}'
+
+
+def _supervisor(tolerate: bool = False, limit: float = 100.0):
+    group, said = FakeGroup(), []
+    data = RunData(DEFAULT)
+    data.last_status['sim_time'] = 2.5
+    return group, said, Supervisor(group, data, limit, tolerate, say=said.append)
+
+
+def test_the_run_ends_when_the_world_finishes_after_draining_the_last_steps():
+    group, said, sup = _supervisor()
+    drained = []
+    assert sup.poll(1.0, lambda: drained.append(1))
+    group.ended = [('world_sim', 0)]
+    assert not sup.poll(2.0, lambda: drained.append(1))
+    assert drained == [1] and sup.code == 0 and sup.reason == 'finished' and not said
+
+
+def test_a_dead_node_stops_the_run_with_its_log():
+    group, said, sup = _supervisor()
+    group.ended = [('slave_3', -9)]
+    assert not sup.poll(4.0, lambda: None)
+    assert sup.code == EXIT_NODE_DIED and sup.reason.startswith('node slave_3 died (exit code -9)')
+    assert sup.events[0] == {'event': 'node_died', 'node': 'slave_3', 'exit_code': -9,
+                             'sim_time': 2.5, 'wall_time': 4.0}
+    assert 'last words of slave_3' in said[0]
+
+
+def test_a_dead_slave_is_tolerated_when_asked_but_a_dead_world_is_not():
+    group, said, sup = _supervisor(tolerate=True)
+    group.ended = [('slave_3', 1)]
+    assert sup.poll(4.0, lambda: None) and sup.tolerated == {'slave_3'}
+    assert 'continuing without it' in said[0]
+    assert sup.poll(5.0, lambda: None) and len(sup.events) == 1  # reported once
+    group.ended.append(('world_sim', 0))
+    assert not sup.poll(6.0, lambda: None) and sup.code == 0  # the world's end ends the run
+    group2, _, sup2 = _supervisor(tolerate=True)
+    group2.ended = [('world_sim', 1)]
+    assert not sup2.poll(1.0, lambda: None) and sup2.code == EXIT_NODE_DIED
+
+
+def test_the_wall_clock_limit_ends_the_run():
+    _, said, sup = _supervisor(limit=10.0)
+    assert sup.poll(9.0, lambda: None)
+    assert not sup.poll(11.0, lambda: None)
+    assert sup.reason == 'timed out after 10 s wall time' and sup.code == EXIT_NODE_DIED
+
+
+def test_deaths_are_dated_by_the_last_step_the_slave_answered():
+    _, _, sup = _supervisor(tolerate=True)
+    sup.data.last_step[2] = 1.96
+    sup.events.append({'event': 'node_died', 'node': 'slave_3', 'sim_time': 2.5})
+    sup.date_deaths()
+    assert sup.events[0]['sim_time'] == 1.96 and sup.events[0]['noticed_at_sim_time'] == 2.5
