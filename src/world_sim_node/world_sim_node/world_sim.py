@@ -19,7 +19,6 @@ import time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -30,94 +29,15 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.physics import PointMassBackend
 from swarm_teleop_core.physics_mujoco import MujocoBackend
-from swarm_teleop_core.world.barrier import Action, StepBarrier
+from swarm_teleop_core.world.barrier import StepBarrier
 from swarm_teleop_core.world.inbox import ForceInbox
 from swarm_teleop_core.world.latency import LatencyMeter
 from swarm_teleop_core.world.relays import RelayNetwork
 from visualization_msgs.msg import MarkerArray
 
 from . import messages
+from .clocks import CLOCKS, STEADY
 from .config import declare_world_config
-
-STEADY = Clock(clock_type=ClockType.STEADY_TIME)
-
-
-class LockstepClock:
-    """Step when every expected input of the current step is in (event-driven); a watchdog
-    times steps out and re-sends the current one while waiting."""
-
-    announce_drops = True
-
-    def __init__(self, world: 'WorldSim') -> None:
-        self.world = world
-        timeout = world.config.step_timeout
-        world.create_timer(max(0.005, min(0.05, timeout / 10)), self._watchdog, clock=STEADY)
-
-    def on_input(self) -> None:
-        self.world.try_advance()
-
-    def on_start_signal(self) -> None:
-        if not self.world.started:
-            self.world.try_start()
-
-    def fresh(self, stamps: np.ndarray, t: int) -> np.ndarray:
-        return stamps == t
-
-    def _watchdog(self) -> None:
-        w = self.world
-        if w.finished:
-            return
-        if not w.started:
-            w.try_start()
-            return
-        now = time.monotonic()
-        timeout = w.config.startup_timeout if w.k == 0 else w.config.step_timeout
-        action = StepBarrier.action(now - w.step_started, timeout, now - w.last_publish,
-                                    w.config.republish_period)
-        if action is Action.ADVANCE:
-            missing = w.barrier.waiting_for(w.t_ns, w.inbox.stamps)
-            for sender in missing:
-                w.get_logger().warning(
-                    f'step {w.k} (t = {w.t_ns / 1e9:.3f} s): no input from '
-                    f'{w.sender_name(sender)} within {timeout:g} s; stepping without it')
-            for sender in w.barrier.timed_out(missing):
-                w.mark_absent(sender, f'silent for {w.config.absent_after} steps; no longer '
-                              'waiting for it')
-            w.advance()
-        elif action is Action.RESEND:
-            w.publish_step(new_step=False)
-
-
-class RealtimeClock:
-    """Step on a wall-clock timer (period / real_time_factor) with the newest fresh forces."""
-
-    announce_drops = False
-
-    def __init__(self, world: 'WorldSim') -> None:
-        self.world = world
-        world.create_timer(world.scenario.period / world.config.real_time_factor, self._tick,
-                           clock=STEADY)
-
-    def on_input(self) -> None:
-        pass
-
-    def on_start_signal(self) -> None:
-        pass
-
-    def fresh(self, stamps: np.ndarray, t: int) -> np.ndarray:
-        return stamps >= t - to_ns(self.world.config.force_timeout)
-
-    def _tick(self) -> None:
-        w = self.world
-        if not w.started:
-            w.try_start()
-        elif not w.finished:
-            for i in w.barrier.silent(w.t_ns, w.inbox.stamps, to_ns(w.config.silent_after)):
-                w.mark_absent(i, f'no force for {w.config.silent_after:g} s')
-            w.advance()
-
-
-CLOCKS = {'lockstep': LockstepClock, 'realtime': RealtimeClock}
 
 
 class WorldSim(Node):
