@@ -1,7 +1,8 @@
-# A steady 20 s push at f_bar on slave 1 with an explicit design: the proposed law and the
-# fixed-gain baseline keep every link (the barrier of (2) stiffens near r), while linear
-# consensus with the same stiffness at x(0) loses links. (The pick was searched, with the
-# corrected K_1 and D_i of (22), for exactly that contrast.)
+# A steady 20 s push at f_bar on slave 1 with a soft explicit design (weak coupling B_i). The
+# proposed law and the fixed-gain baseline keep every link at its initial length (max 0.707 m,
+# r = 1): the barrier of (2) stiffens near r. Linear consensus with the same stiffness at x(0)
+# stretches its links to 0.94 m. (With (22) as printed, K_1 was smaller and consensus lost
+# links; with the corrected K_1 it keeps them, by a margin of 0.06 m.)
 name: baseline_push
 dim: 2
 radius: 1.0
@@ -21,8 +22,8 @@ operator:
     - {until: 30.0, force: [0.0, 0.0]}
 control:
   period: 0.02
-  design: {rho: 0.0606, sigma: 0.0531, eta: 8.146, gamma: 4.333, zeta: 0.0864, Gamma: 276.7,
-           B: 57.19, q_fraction: 0.7675}
+  design: {rho: 0.0137, sigma: 0.0805, eta: 1.414, gamma: 5.436, zeta: 5.853, Gamma: 259.3,
+           B: 2.454, q_fraction: 0.224}
 sim:
   duration: 30.0
   timestep: 0.0005

@@ -10,6 +10,7 @@ import numpy as np
 from swarm_bringup.processes import executable, ros_environment
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
+import yaml
 
 from .harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 
@@ -99,18 +100,49 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer
 
 
-def test_linear_consensus_loses_a_link_on_baseline_push_and_slaves_report_it(tmp_path) -> None:
+def test_on_baseline_push_the_law_keeps_a_wider_margin_than_matched_linear_consensus(
+        tmp_path) -> None:
+    """The same stiffness at x(0): the law's barrier holds the links at their initial length,
+    linear consensus lets them stretch towards r (README, "Results")."""
     scenario = DEFAULT_SCENARIO.parent / 'baseline_push.yaml'
-    out = tmp_path / 'lc'
+    margins = {}
+    for controller in ('tree_connectivity', 'linear_consensus'):
+        out = tmp_path / controller
+        domain = fresh_domain_id()
+        args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
+                str(out), '--controller', controller, '--no-plots', '--duration', '20',
+                '--domain-id', str(domain)]
+        done = subprocess.run(args, capture_output=True, text=True, timeout=600,
+                              env=ros_environment(domain, dict(os.environ)))
+        assert done.returncode == 0, done.stderr[-3000:]
+        m = json.loads((out / 'metrics.json').read_text())
+        assert m['controller'] == controller and m['connectivity_preserved']
+        assert m['missed_steps'] == 0
+        margins[controller] = m['min_margin']
+    assert margins['tree_connectivity'] > 0.25 > 0.1 > margins['linear_consensus'] > 0.0
+
+
+def test_a_link_that_breaks_is_reported_held_then_lost_by_its_slaves(tmp_path) -> None:
+    """A forced design that diverges when sampled at 20 ms (the naive pick of "Choosing the
+    gains"): links reach r, range gating stops their relays, and the slaves report each
+    neighbour held, then lost, in their logs and controller states."""
+    data = yaml.safe_load(DEFAULT_SCENARIO.read_text())
+    data['control']['design'] = {'rho': 1, 'sigma': 0.1, 'eta': 1, 'gamma': 1, 'zeta': 1,
+                                 'Gamma': 10, 'B': 10, 'q_fraction': 0.1}
+    scenario = tmp_path / 'naive.yaml'
+    scenario.write_text(yaml.safe_dump(data))
+    out = tmp_path / 'naive'
+    domain = fresh_domain_id()
     args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
-            '--controller', 'linear_consensus', '--no-plots', '--domain-id',
-            str(fresh_domain_id())]
+            '--force', '--no-plots', '--duration', '3', '--domain-id', str(domain)]
     done = subprocess.run(args, capture_output=True, text=True, timeout=600,
-                          env=ros_environment(fresh_domain_id(), dict(os.environ)))
+                          env=ros_environment(domain, dict(os.environ)))
     assert done.returncode == 0, done.stderr[-3000:]
     m = json.loads((out / 'metrics.json').read_text())
-    assert not m['connectivity_preserved'] and m['controller'] == 'linear_consensus'
-    assert {(link['i'], link['j']) for link in m['links'] if link['broken']} >= {(1, 3)}
-    assert m['missed_steps'] == 0  # a lost neighbour is waited for once, then held and dropped
-    log = (out / 'logs' / 'slave_3.log').read_text()
-    assert 'no data from slave_1' in log and 'link to slave_1 lost' in log
+    assert m['design']['forced'] and m['design']['period'] is None  # not validated at h
+    assert not m['connectivity_preserved'] and m['missed_steps'] == 0
+    lost = [r for r in m['neighbour_reports'] if r['status'] == 'lost']
+    assert lost
+    reporter, neighbour = lost[0]['reporter'], lost[0]['neighbour']
+    log = (out / 'logs' / f'{reporter}.log').read_text()
+    assert f'no data from {neighbour}' in log and f'link to {neighbour} lost' in log

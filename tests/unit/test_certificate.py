@@ -212,7 +212,7 @@ def test_the_printed_k1_breaks_the_certificate_on_the_shipped_scenarios(path) ->
                for x in configurations) > 0.0
 
 
-# The soft pick baseline_push.yaml shipped with before the erratum (the one the figures quote).
+# The soft pick of baseline_push.yaml (the one the README's figures quote).
 SOFT_PICK = {'rho': 0.0137, 'sigma': 0.0805, 'eta': 1.414, 'gamma': 5.436, 'zeta': 5.853,
              'Gamma': 259.3, 'B': 2.454, 'q_fraction': 0.224}
 
