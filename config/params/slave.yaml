@@ -1,4 +1,5 @@
 # Parameters of one slave (ros2 run swarm_slave_node slave --ros-args -p slave_id:=K ...).
+# Nothing here overrides the scenario (stale_after defaults to two of its control periods).
 /**:
   ros__parameters:
     use_sim_time: true
@@ -6,5 +7,5 @@
     clock_mode: lockstep          # lockstep: compute per world step; realtime: own timer
     design_file: ''               # JSON from `design --json`; empty: design from the scenario
     lockstep_wait: 1.0            # wall s to wait for the relays of a step
-    stale_after: 0.04             # realtime: a relay older than this (sim s) is not fresh
+    # stale_after: realtime: a relay older than this (sim s) is not fresh (default 2 periods)
     hold_time: 0.5                # sim s a silent neighbour's last position is held

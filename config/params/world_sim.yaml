@@ -1,5 +1,6 @@
 # Parameters of world_sim (ros2 run world_sim_node world_sim --ros-args --params-file ...).
 # scenario_file is usually given on the command line: -p scenario_file:=config/scenarios/X.yaml
+# Nothing here overrides the scenario: its period, duration and every design input come from it.
 /**:
   ros__parameters:
     clock_mode: lockstep          # lockstep | realtime
@@ -16,7 +17,7 @@
     real_time_factor: 1.0         # realtime: sim s per wall s
     marker_every: 5               # steps between RViz marker updates
     republish_period: 0.2         # lockstep: re-send the current step while waiting
-    duration: 30.0                # stop stepping at this sim time (<= 0: never)
+    # duration: the scenario's sim.duration unless given here (<= 0: never stop)
     exit_at_end: false
     linger: 0.5
     ack_timeout: 10.0             # wall s to wait at exit until subscribers acknowledged all

@@ -77,17 +77,12 @@ def test_a_delay_aware_design_keeps_a_14_slave_tree_with_relays_four_periods_lat
     """Through the real system (14 slave processes, lockstep): `--relay-delay 4` injects the
     delay and designs for it; every link is kept. (The delay-blind design loses links from 2
     periods: tests/unit/test_relay_delay.py, offline.)"""
-    import numpy as np
-    from swarm_teleop_core.generate import random_tree_scenario
-    import yaml
-    scenario = tmp_path / 'random_14.yaml'
-    scenario.write_text(yaml.safe_dump(random_tree_scenario(
-        np.random.default_rng(114), 14, dim=2, duration=6.0, push_time=4.0)))
+    scenario = DEFAULT_SCENARIO.parent / 'random_tree_14.yaml'
     out = tmp_path / 'delay4'
     domain = fresh_domain_id()
     done = subprocess.run(
         [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
-         '--no-plots', '--relay-delay', '4', '--domain-id', str(domain)],
+         '--no-plots', '--relay-delay', '4', '--duration', '6', '--domain-id', str(domain)],
         capture_output=True, text=True, timeout=900, env=ros_environment(domain, dict(os.environ)))
     assert done.returncode == 0, done.stderr[-3000:]
     m = json.loads((out / 'metrics.json').read_text())
