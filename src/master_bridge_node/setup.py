@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'master_bridge = master_bridge_node.master_bridge:main',
+            'teleop_keyboard = master_bridge_node.teleop_keyboard:main',
         ],
     },
 )

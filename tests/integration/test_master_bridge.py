@@ -108,3 +108,26 @@ def test_spring_mode_couples_handle_and_slave1(system) -> None:
     expected = 2.0 * np.array([0.75, 0.0]) - 1.0 * np.array([0.0, 0.5])
     system.probe.spin_until(lambda: np.allclose(ticker.tick(inputs), expected), 10,
                             'the spring force')
+
+
+def test_twist_mode_scales_the_linear_velocity_and_saturates_at_f_bar(system) -> None:
+    """What teleop_twist_keyboard, joystick teleop and Foxglove's teleop panel publish."""
+    from geometry_msgs.msg import Twist
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(DEFAULT_SCENARIO), mode='twist', twist_scale=4.0,
+                 twist_topic='/teleop/cmd_vel', input_timeout=0.3)
+    ticker = Ticker(system)
+    device = system.probe.publisher('/teleop/cmd_vel', Twist)
+
+    def send(vx: float, vy: float):
+        def publish() -> None:
+            msg = Twist()
+            msg.linear.x, msg.linear.y = vx, vy
+            device.publish(msg)
+        return publish
+    np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(send(0.5, 0.25)), [2.0, 1.0]), 10,
+                            'f = twist_scale * v')
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(send(3.0, 4.0)), [3.0, 4.0]), 10,
+                            'the force saturated at f_bar = 5')
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(), 0.0), 10, 'the input timeout')

@@ -3,6 +3,9 @@
 Modes:
 - ``profile``: the scenario's piecewise-constant force segments, evaluated at sim time;
 - ``topic``: geometry_msgs/WrenchStamped on ``/master/wrench_input`` (joystick, haptic driver);
+- ``twist``: geometry_msgs/Twist on ``twist_topic`` (default ``/cmd_vel``: what
+  teleop_twist_keyboard, joystick teleop nodes, Foxglove's teleop panel and this package's
+  ``teleop_keyboard`` publish), f = ``twist_scale`` * linear velocity;
 - ``spring``: f = k_s (p_handle - x_1) - b_s xdot_1, a virtual spring-damper between the master
   handle pose (``/master/handle_pose``, scaled and offset into the slave workspace) and slave 1.
 
@@ -16,7 +19,7 @@ from __future__ import annotations
 import sys
 import time
 
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
@@ -27,7 +30,7 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.world.inbox import clip_force
 
-MODES = ('profile', 'topic', 'spring')
+MODES = ('profile', 'topic', 'twist', 'spring')
 
 
 class MasterBridge(Node):
@@ -36,7 +39,7 @@ class MasterBridge(Node):
     def __init__(self) -> None:
         super().__init__('master_bridge')
         self.scenario = s = load_scenario_param(self)
-        self.mode = declare(self, 'mode', 'profile', 'profile | topic | spring')
+        self.mode = declare(self, 'mode', 'profile', ' | '.join(MODES))
         self.input_timeout = declare(self, 'input_timeout', 0.5,
                                      'Wall seconds after which operator input is stale (f = 0)')
         self.spring_stiffness = declare(self, 'spring_stiffness', 10.0,
@@ -47,6 +50,11 @@ class MasterBridge(Node):
                                     'spring mode: slave-workspace metres per handle metre')
         offset = declare(self, 'handle_offset', [0.0, 0.0, 0.0],
                          'spring mode: handle origin in the slave workspace')
+        self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
+                                   'twist mode: the geometry_msgs/Twist topic to follow')
+        self.twist_scale = declare(self, 'twist_scale', 5.0,
+                                   'twist mode: newtons of operator force per m/s of linear '
+                                   'velocity (then saturated at f_bar)')
         self.tick_source = declare(self, 'tick_source', 'clock',
                                    'clock: one force per /clock tick; timer: own wall timer')
         if self.mode not in MODES:
@@ -69,6 +77,8 @@ class MasterBridge(Node):
         if self.mode == 'topic':
             self.create_subscription(WrenchStamped, topics.MASTER_WRENCH_INPUT, self._on_wrench,
                                      CONTROL_QOS)
+        elif self.mode == 'twist':
+            self.create_subscription(Twist, self.twist_topic, self._on_twist, CONTROL_QOS)
         elif self.mode == 'spring':
             self.create_subscription(PoseStamped, topics.MASTER_HANDLE_POSE, self._on_handle,
                                      CONTROL_QOS)
@@ -81,6 +91,9 @@ class MasterBridge(Node):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         self._store_input(vector(msg.wrench.force, self.scenario.dim), 'wrench input')
+
+    def _on_twist(self, msg: Twist) -> None:
+        self._store_input(vector(msg.linear, self.scenario.dim), 'twist input')
 
     def _on_handle(self, msg: PoseStamped) -> None:
         self._store_input(vector(msg.pose.position, self.scenario.dim), 'handle pose')
@@ -111,6 +124,8 @@ class MasterBridge(Node):
             return zero
         if self.mode == 'topic':
             return value
+        if self.mode == 'twist':
+            return self.twist_scale * value
         if self.slave1 is None:
             return zero
         x1, v1 = self.slave1

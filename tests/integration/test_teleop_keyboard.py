@@ -1,0 +1,61 @@
+"""teleop_keyboard under a pseudo-terminal: keys in, Twist commands out, clean exit."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+
+from geometry_msgs.msg import Twist
+import numpy as np
+from swarm_bringup.processes import executable, ros_environment
+
+from master_bridge_node.teleop_keyboard import command_for
+
+
+def test_keys_set_direction_and_speed() -> None:
+    d, speed, done = command_for('w', np.zeros(3), 0.5)
+    assert list(d) == [1, 0, 0] and speed == 0.5 and not done
+    d, speed, _ = command_for('+', d, speed)
+    assert speed == 0.625 and list(d) == [1, 0, 0]
+    d, _, _ = command_for('d', d, speed)
+    assert list(d) == [0, -1, 0]
+    d, _, _ = command_for(' ', d, speed)
+    assert not d.any()
+    assert command_for('q', d, speed)[2] and command_for('\x03', d, speed)[2]
+    assert list(command_for('x', np.array([0.0, 1.0, 0.0]), 1.0)[0]) == [0, 1, 0]  # ignored
+
+
+def test_teleop_keyboard_in_a_terminal(system) -> None:
+    commands = system.probe.subscribe('/cmd_vel', Twist)
+    master, slave = os.openpty()
+    proc = subprocess.Popen([str(executable('master_bridge_node', 'teleop_keyboard')),
+                             '--ros-args', '-p', 'speed:=0.5', '-p', 'rate:=20.0'],
+                            stdin=slave, stdout=slave, stderr=slave,
+                            env=ros_environment(system.domain_id, dict(os.environ)))
+    os.close(slave)
+    try:
+        def latest() -> tuple[float, float]:
+            return (commands[-1].linear.x, commands[-1].linear.y) if commands else (None, None)
+        system.probe.spin_until(lambda: latest() == (0.0, 0.0), 30, 'the first (zero) command')
+        os.write(master, b'w')
+        system.probe.spin_until(lambda: latest() == (0.5, 0.0), 10, '+x at 0.5 m/s')
+        os.write(master, b'+a')
+        system.probe.spin_until(lambda: latest() == (0.0, 0.625), 10, '+y, 25 % faster')
+        os.write(master, b' ')
+        system.probe.spin_until(lambda: latest() == (0.0, 0.0), 10, 'stop')
+        os.write(master, b'q')
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        output = b''
+        try:
+            while True:
+                chunk = os.read(master, 4096)
+                if not chunk:
+                    break
+                output += chunk
+        except OSError:
+            pass
+        os.close(master)
+    assert b'w / s' in output and b'velocity [0.0, 0.625, 0.0]' in output
