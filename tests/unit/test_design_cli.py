@@ -46,7 +46,7 @@ def test_bad_scenario_exits_2_without_traceback(tmp_path: Path) -> None:
     out = _run(str(bad), '--json')
     assert out.returncode == 2
     assert 'Traceback' not in out.stderr
-    assert 'bad.yaml: slaves[0].mass: must be positive' in out.stderr
+    assert 'bad.yaml: slaves[1].mass: must be positive' in out.stderr
 
 
 def test_infeasible_design_exits_2_with_condition(tmp_path: Path) -> None:

@@ -55,7 +55,7 @@ def _set(path: list, value):
 
 BAD_INPUTS = [
     (_set(['bogus'], 1), r'bogus: unknown key'),
-    (_set(['slaves', 0, 'colour'], 'red'), r'slaves\[0\]\.colour: unknown key'),
+    (_set(['slaves', 0, 'colour'], 'red'), r'slaves\[1\]\.colour: unknown key'),
     (_set(['dim'], 4), r'dim: must be 2 or 3'),
     (_set(['dim'], 2.5), r'dim: must be an integer'),
     (_set(['radius'], 'one'), r'radius: must be a number, got str'),
@@ -63,29 +63,29 @@ BAD_INPUTS = [
     (_set(['radius'], -1.0), r'radius: must be positive'),
     (_set(['epsilon'], 0.0), r'epsilon: must be positive'),
     (_set(['epsilon'], 1.5), r'epsilon: must be smaller than radius'),
-    (_set(['slaves', 1, 'mass'], 0.0), r'slaves\[1\]\.mass: must be positive'),
-    (_set(['slaves', 1, 'mass'], True), r'slaves\[1\]\.mass: must be a number'),
+    (_set(['slaves', 1, 'mass'], 0.0), r'slaves\[2\]\.mass: must be positive'),
+    (_set(['slaves', 1, 'mass'], True), r'slaves\[2\]\.mass: must be a number'),
     (_set(['slaves', 2, 'position'], [0.0, 0.0, 0.0]),
-     r'slaves\[2\]\.position: expected 2 numbers \(dim: 2\), got 3'),
+     r'slaves\[3\]\.position: expected 2 numbers \(dim: 2\), got 3'),
     (_set(['slaves', 2, 'position'], [0.0, float('inf')]),
-     r'slaves\[2\]\.position\[1\]: must be finite'),
-    (_set(['slaves', 2, 'velocity'], [0.0]), r'slaves\[2\]\.velocity: expected 2 numbers'),
+     r'slaves\[3\]\.position\.y: must be finite'),
+    (_set(['slaves', 2, 'velocity'], [0.0]), r'slaves\[3\]\.velocity: expected 2 numbers'),
     (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [4, 5]]), r'tree: edge 4-5 closes a cycle'),
     (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5]]), r'tree: 4 edges leave the 6 slaves in 2'),
     (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [3, 3]]), r'tree: edge 3-3 is a self-loop'),
     (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [2, 1]]), r'tree: edge 2-1 is listed twice'),
     (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [3, 7]]),
-     r'tree\[4\]: unknown slave id 7 \(ids are 1..6\)'),
-    (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [3, 'six']]), r'tree\[4\]\[1\]: must be an'),
+     r'tree\[5\]: unknown slave id 7 \(ids are 1..6\)'),
+    (_set(['tree'], [[1, 2], [1, 3], [2, 4], [2, 5], [3, 'six']]), r'tree\[5\]\[2\]: must be an'),
     (_set(['slaves', 1, 'position'], [0.72, 0.0]),
      r'tree: initial link 1-2 has length 0.72, which is not strictly shorter than radius - '
      r'epsilon = 0.72 \(Assumption 1\)'),
     (_set(['operator', 'f_bar'], 0), r'operator\.f_bar: must be positive'),
     (_set(['operator', 'profile'], [{'until': 1.0, 'force': [6.0, 0.0]}]),
-     r'operator\.profile\[0\]\.force: \|f\| = 6 exceeds f_bar = 5 \(Assumption 2\)'),
+     r'operator\.profile\[1\]\.force: \|f\| = 6 exceeds f_bar = 5 \(Assumption 2\)'),
     (_set(['operator', 'profile'], [{'until': 2.0, 'force': [1.0, 0.0]},
                                     {'until': 1.0, 'force': [0.0, 0.0]}]),
-     r'operator\.profile\[1\]\.until: must be later'),
+     r'operator\.profile\[2\]\.until: must be later'),
     (_set(['operator', 'profile'], []), r'operator\.profile: must be a non-empty list'),
     (_set(['control', 'period'], 0.0), r'control\.period: must be positive'),
     (_set(['control', 'design'], 'magic'), r'control\.design: must be "auto" or a mapping'),
@@ -128,3 +128,24 @@ def test_missing_file_is_reported(tmp_path: Path) -> None:
 def test_top_level_must_be_mapping() -> None:
     with pytest.raises(ScenarioError, match=r'x\.yaml: the top level must be a mapping, got list'):
         parse_scenario([1, 2], 'x.yaml')
+
+
+def test_every_problem_is_listed_at_once_with_1_based_slave_ids(raw: dict) -> None:
+    """Six mistakes, one run: each is named with its field; slaves[k] is slave k."""
+    data = copy.deepcopy(raw)
+    data['slaves'][0]['mass'] = -1.0
+    data['slaves'][3]['position'] = [0.0, 'x']
+    data['operator']['f_bar'] = 0
+    data['control']['period'] = -0.02
+    data['sim']['timestep'] = 'fast'
+    data['bogus'] = 1
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, 'many.yaml')
+    text = str(info.value)
+    for expected in ('bogus: unknown key', 'slaves[1].mass: must be positive',
+                     'slaves[4].position.y: must be a number', 'operator.f_bar: must be positive',
+                     'control.period: must be positive', 'sim.timestep: must be a number',
+                     '(6 problems)'):
+        assert expected in text, (expected, text)
+    assert all(line.lstrip().startswith('many.yaml: ') for line in text.splitlines()[:-1])
+    assert len(info.value.more) == 5

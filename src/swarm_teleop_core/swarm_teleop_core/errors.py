@@ -8,14 +8,23 @@ class SwarmTeleopError(Exception):
 
 
 class ScenarioError(SwarmTeleopError):
-    """A scenario file is invalid: names the file, the field and the reason."""
+    """A scenario file is invalid: names the file, the field and the reason, then any further
+    problems (``more``: (field, reason) pairs), one per line."""
 
-    def __init__(self, source: str, field: str, reason: str) -> None:
+    def __init__(self, source: str, field: str, reason: str,
+                 more: list[tuple[str, str]] | None = None) -> None:
         self.source = source
         self.field = field
         self.reason = reason
-        where = f'{source}: {field}' if field else source
-        super().__init__(f'{where}: {reason}')
+        self.more = list(more or [])
+
+        def line(where: str, why: str) -> str:
+            return f'{source}: {where}: {why}' if where else f'{source}: {why}'
+        text = line(field, reason)
+        if self.more:
+            text += ''.join(f'\n  {line(w, r)}' for w, r in self.more)
+            text += f'\n  ({1 + len(self.more)} problems)'
+        super().__init__(text)
 
 
 class DesignError(SwarmTeleopError):

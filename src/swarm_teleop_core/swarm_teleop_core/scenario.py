@@ -125,73 +125,148 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
-    """Validate an already-parsed scenario mapping."""
-    top = _mapping(source, '', data, TOP_KEYS)
-    dim = _integer(source, 'dim', top['dim'])
-    if dim not in (2, 3):
-        raise ScenarioError(source, 'dim', f'must be 2 or 3, got {dim}')
-    radius = _positive(source, 'radius', top['radius'])
-    epsilon = _positive(source, 'epsilon', top['epsilon'])
-    if epsilon >= radius:
-        raise ScenarioError(source, 'epsilon',
-                            f'must be smaller than radius {radius:g}, got {epsilon:g}')
+    """Validate an already-parsed scenario mapping; every problem found is reported at once
+    (checks that depend on a field already found wrong are skipped)."""
+    found = _Problems(source)
+    if not isinstance(data, dict):
+        raise ScenarioError(source, '', f'the top level must be a mapping, got {_type(data)}')
+    top = found.mapping('', data, TOP_KEYS)
+    dim = found.take(lambda: _dim(source, top['dim'])) if 'dim' in top else None
+    radius = found.take(lambda: _positive(source, 'radius', top['radius'])) \
+        if 'radius' in top else None
+    epsilon = found.take(lambda: _positive(source, 'epsilon', top['epsilon'])) \
+        if 'epsilon' in top else None
+    if radius is not None and epsilon is not None and epsilon >= radius:
+        found.add('epsilon', f'must be smaller than radius {radius:g}, got {epsilon:g}')
     name = top.get('name', Path(source).stem)
     if not isinstance(name, str):
-        raise ScenarioError(source, 'name', f'must be a string, got {_type(name)}')
+        found.add('name', f'must be a string, got {_type(name)}')
 
-    slaves = top['slaves']
-    if not isinstance(slaves, list) or len(slaves) < 2:
-        raise ScenarioError(source, 'slaves', 'must be a list of at least 2 slaves')
-    masses, positions, velocities = [], [], []
-    for k, entry in enumerate(slaves):
-        where = f'slaves[{k}]'
-        slave = _mapping(source, where, entry, SLAVE_KEYS)
-        masses.append(_positive(source, f'{where}.mass', slave['mass']))
-        positions.append(_vector(source, f'{where}.position', slave['position'], dim))
-        velocities.append(_vector(source, f'{where}.velocity', slave.get('velocity', [0.0] * dim),
-                                  dim))
-    n_slaves = len(slaves)
+    masses, positions, velocities, n_slaves = _slaves(found, top.get('slaves'), dim)
+    tree = found.take(lambda: _tree(source, top['tree'], n_slaves)) \
+        if 'tree' in top and n_slaves else None
+    if tree is not None and positions is not None and radius is not None and \
+            epsilon is not None:
+        max_link = radius - epsilon
+        for (i, j), length in zip(tree.edges, tree.link_lengths(positions)):
+            if not length < max_link:
+                found.add('tree', f'initial link {i + 1}-{j + 1} has length {length:.6g}, which '
+                          f'is not strictly shorter than radius - epsilon = {max_link:.6g} '
+                          '(Assumption 1)')
 
-    tree = _tree(source, top['tree'], n_slaves)
-    positions_arr = np.array(positions)
-    max_link = radius - epsilon
-    for (i, j), length in zip(tree.edges, tree.link_lengths(positions_arr)):
-        if not length < max_link:
-            raise ScenarioError(
-                source, 'tree',
-                f'initial link {i + 1}-{j + 1} has length {length:.6g}, which is not strictly '
-                f'shorter than radius - epsilon = {max_link:.6g} (Assumption 1)')
+    f_bar, profile = None, None
+    operator = found.mapping('operator', top['operator'], OPERATOR_KEYS) \
+        if 'operator' in top else {}
+    if 'f_bar' in operator:
+        f_bar = found.take(lambda: _positive(source, 'operator.f_bar', operator['f_bar']))
+    if 'profile' in operator and dim is not None and f_bar is not None:
+        profile = found.take(lambda: _profile(source, operator['profile'], dim, f_bar))
 
-    operator = _mapping(source, 'operator', top['operator'], OPERATOR_KEYS)
-    f_bar = _positive(source, 'operator.f_bar', operator['f_bar'])
-    profile = _profile(source, operator['profile'], dim, f_bar)
+    control = found.mapping('control', top['control'], CONTROL_KEYS) \
+        if 'control' in top else {}
+    period = found.take(lambda: _positive(source, 'control.period', control['period'])) \
+        if 'period' in control else None
+    design = found.take(lambda: _design(source, control['design'], n_slaves)) \
+        if 'design' in control and n_slaves else None
+    relay_delay = found.take(lambda: _delay_steps(source, control.get('relay_delay_steps', 0)))
 
-    control = _mapping(source, 'control', top['control'], CONTROL_KEYS)
-    period = _positive(source, 'control.period', control['period'])
-    design = _design(source, control['design'], n_slaves)
-    relay_delay = _integer(source, 'control.relay_delay_steps',
-                           control.get('relay_delay_steps', 0))
-    if relay_delay < 0:
-        raise ScenarioError(source, 'control.relay_delay_steps',
-                            f'must be non-negative, got {relay_delay}')
-
-    sim = _mapping(source, 'sim', top['sim'], SIM_KEYS)
-    duration = _positive(source, 'sim.duration', sim['duration'])
-    timestep = _positive(source, 'sim.timestep', sim['timestep'])
-    if timestep > period:
-        raise ScenarioError(source, 'sim.timestep',
-                            f'{timestep:g} s is longer than the control period {period:g} s')
-    ratio = period / timestep
-    if abs(ratio - round(ratio)) > 1e-6 * ratio:
-        raise ScenarioError(source, 'sim.timestep',
-                            f'the control period {period:g} s must be a whole number of '
-                            f'physics steps of {timestep:g} s')
-
+    sim = found.mapping('sim', top['sim'], SIM_KEYS) if 'sim' in top else {}
+    duration = found.take(lambda: _positive(source, 'sim.duration', sim['duration'])) \
+        if 'duration' in sim else None
+    timestep = found.take(lambda: _positive(source, 'sim.timestep', sim['timestep'])) \
+        if 'timestep' in sim else None
+    if timestep is not None and period is not None:
+        ratio = period / timestep
+        if timestep > period:
+            found.add('sim.timestep',
+                      f'{timestep:g} s is longer than the control period {period:g} s')
+        elif abs(ratio - round(ratio)) > 1e-6 * ratio:
+            found.add('sim.timestep', f'the control period {period:g} s must be a whole number '
+                      f'of physics steps of {timestep:g} s')
+    found.raise_if_any()
     return Scenario(name=name, dim=dim, radius=radius, epsilon=epsilon,
-                    masses=np.array(masses), positions=positions_arr,
+                    masses=np.array(masses), positions=positions,
                     velocities=np.array(velocities), tree=tree, f_bar=f_bar,
                     profile=profile, period=period, design=design, duration=duration,
                     timestep=timestep, relay_delay_steps=relay_delay, source=source, raw=top)
+
+
+class _Problems:
+    """Collects (field, reason) pairs while validation goes on."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.items: list[tuple[str, str]] = []
+
+    def add(self, where: str, reason: str) -> None:
+        self.items.append((where, reason))
+
+    def take(self, check: Any) -> Any:
+        """``check()``, or None with its problem recorded."""
+        try:
+            return check()
+        except ScenarioError as exc:
+            self.items.append((exc.field, exc.reason))
+            self.items.extend(exc.more)
+            return None
+
+    def mapping(self, where: str, value: Any, keys: Mapping[str, bool]) -> dict[str, Any]:
+        """The mapping with every unknown and missing key recorded ({} if not a mapping)."""
+        if not isinstance(value, dict):
+            what = 'must be a mapping' if where else 'the top level must be a mapping'
+            self.add(where, f'{what}, got {_type(value)}')
+            return {}
+        for key in sorted(str(k) for k in value if k not in keys):
+            self.add(_join(where, key), f'unknown key (allowed: {", ".join(keys)})')
+        for key, required in keys.items():
+            if required and key not in value:
+                self.add(_join(where, key), 'required key is missing')
+        return {k: v for k, v in value.items() if k in keys}
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            (field, reason), *more = self.items
+            raise ScenarioError(self.source, field, reason, more)
+
+
+def _dim(source: str, value: Any) -> int:
+    dim = _integer(source, 'dim', value)
+    if dim not in (2, 3):
+        raise ScenarioError(source, 'dim', f'must be 2 or 3, got {dim}')
+    return dim
+
+
+def _delay_steps(source: str, value: Any) -> int:
+    steps = _integer(source, 'control.relay_delay_steps', value)
+    if steps < 0:
+        raise ScenarioError(source, 'control.relay_delay_steps',
+                            f'must be non-negative, got {steps}')
+    return steps
+
+
+def _slaves(found: _Problems, value: Any, dim: int | None):
+    """(masses, positions array or None, velocities, count); slaves[k] is slave k (1-based)."""
+    if not isinstance(value, list) or len(value) < 2:
+        if value is not None:
+            found.add('slaves', 'must be a list of at least 2 slaves')
+        return [], None, [], 0
+    source = found.source
+    masses, positions, velocities, complete = [], [], [], True
+    for k, entry in enumerate(value, start=1):
+        where = f'slaves[{k}]'
+        slave = found.mapping(where, entry, SLAVE_KEYS)
+        mass = found.take(lambda: _positive(source, f'{where}.mass', slave['mass'])) \
+            if 'mass' in slave else None
+        position = found.take(lambda: _vector(source, f'{where}.position', slave['position'],
+                                              dim)) if 'position' in slave and dim else None
+        velocity = found.take(lambda: _vector(source, f'{where}.velocity',
+                                              slave.get('velocity', [0.0] * dim), dim)) \
+            if dim else None
+        complete = complete and None not in (mass, position, velocity)
+        masses.append(mass)
+        positions.append(position)
+        velocities.append(velocity)
+    return masses, (np.array(positions) if complete else None), velocities, len(value)
 
 
 def _type(value: Any) -> str:
@@ -251,18 +326,18 @@ def _vector(source: str, where: str, value: Any, dim: int) -> list[float]:
     if len(value) != dim:
         raise ScenarioError(source, where,
                             f'expected {dim} numbers (dim: {dim}), got {len(value)}')
-    return [_number(source, f'{where}[{k}]', v) for k, v in enumerate(value)]
+    return [_number(source, f'{where}.{axis}', v) for axis, v in zip('xyz', value)]
 
 
 def _tree(source: str, value: Any, n_slaves: int) -> Tree:
     if not isinstance(value, list):
         raise ScenarioError(source, 'tree', f'must be a list of [i, j] pairs, got {_type(value)}')
     edges = []
-    for k, pair in enumerate(value):
+    for k, pair in enumerate(value, start=1):
         where = f'tree[{k}]'
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise ScenarioError(source, where, f'must be a pair [i, j], got {pair!r}')
-        i, j = (_integer(source, f'{where}[{m}]', v) for m, v in enumerate(pair))
+        i, j = (_integer(source, f'{where}[{m}]', v) for m, v in enumerate(pair, start=1))
         for slave_id in (i, j):
             if not 1 <= slave_id <= n_slaves:
                 raise ScenarioError(source, where,
@@ -278,7 +353,7 @@ def _profile(source: str, value: Any, dim: int, f_bar: float) -> tuple[ForceSegm
     if not isinstance(value, list) or not value:
         raise ScenarioError(source, 'operator.profile', 'must be a non-empty list of segments')
     segments, previous = [], 0.0
-    for k, entry in enumerate(value):
+    for k, entry in enumerate(value, start=1):
         where = f'operator.profile[{k}]'
         segment = _mapping(source, where, entry, SEGMENT_KEYS)
         until = _positive(source, f'{where}.until', segment['until'])
@@ -312,7 +387,8 @@ def _design(source: str, value: Any, n_slaves: int) -> str | dict[str, Any]:
                 raise ScenarioError(source, field_name,
                                     f'expected a scalar or {n_slaves} values (one per slave), '
                                     f'got {len(raw)}')
-            checked[key] = [check(source, f'{field_name}[{k}]', v) for k, v in enumerate(raw)]
+            checked[key] = [check(source, f'{field_name}[{k}]', v)
+                            for k, v in enumerate(raw, start=1)]
         else:
             checked[key] = check(source, field_name, raw)
     if 'q_fraction' in checked and not checked['q_fraction'] < 1.0:
