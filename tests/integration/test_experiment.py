@@ -40,6 +40,18 @@ def test_metrics_recomputed_from_the_mcap_match(short_run) -> None:
     assert 'every link kept' in stdout and f'results in {out}' in stdout
 
 
+def test_metrics_carry_definitions_and_provenance(short_run) -> None:
+    out, _ = short_run
+    m = json.loads((out / 'metrics.json').read_text())
+    figures = set(m) - {'definitions', 'provenance', 'controller', 'mode', 'complete',
+                        'end_reason', 'scenario', 'design'}
+    assert figures <= set(m['definitions']), figures - set(m['definitions'])
+    provenance = m['provenance']
+    assert provenance['commit'] is None or len(provenance['commit']) == 40
+    assert provenance['packages']['numpy'] and provenance['date'].startswith('20')
+    assert any('experiment' in part for part in provenance['command'])
+
+
 def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     out, _ = short_run
     from mcap.reader import make_reader

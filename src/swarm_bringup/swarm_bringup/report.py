@@ -9,11 +9,39 @@ import sys
 from typing import Any
 
 from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.metrics import DEFINITIONS
 from swarm_teleop_core.scenario import Scenario
 
 from .rundata import metrics, RunData
 
 OVERLOAD_FRACTION = 0.8  # realtime: warn below this share of the nominal control rate
+PACKAGES = ('numpy', 'scipy', 'mujoco', 'mcap', 'matplotlib')
+
+
+def provenance() -> dict[str, Any]:
+    """What produced a run: date, command, source commit (when run from a git checkout),
+    Python and package versions."""
+    import datetime
+    from importlib import metadata
+    import platform
+    import subprocess
+    commit = None
+    try:
+        done = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
+                              timeout=5, cwd=Path(__file__).resolve().parent)
+        if done.returncode == 0:
+            commit = done.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {'date': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
+            'command': sys.argv, 'commit': commit, 'python': platform.python_version(),
+            'packages': versions}
 
 
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
@@ -28,7 +56,8 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                               'relay_delay_steps': args.relay_delay or 0,
                               'fault_seed': args.fault_seed},
                    'design_relay_delay_steps': design.relay_delay_steps,
-                   'design_compute_delay_steps': design.compute_delay_steps})
+                   'design_compute_delay_steps': design.compute_delay_steps,
+                   'provenance': provenance(), 'definitions': DEFINITIONS})
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not args.no_plots:

@@ -63,3 +63,44 @@ def link_report(positions: np.ndarray, tree: Tree, r: float) -> dict[str, Any]:
         'min_margin': float(r - max_d.max()),
         'sync_error_final': float(np.linalg.norm(last[e[:, 0]] - last[e[:, 1]], axis=-1).max()),
     }
+
+
+# Units and definitions of the figures in metrics.json (written next to them as "definitions").
+DEFINITIONS = {
+    'connectivity_preserved': 'bool: every initial tree link stayed shorter than r in every '
+                              'recorded step',
+    'links': 'per tree edge (1-based ids): max_distance [m], min_margin = r - max_distance [m], '
+             'broken (max_distance >= r)',
+    'max_link_distance': 'm: the longest any tree link got',
+    'min_margin': 'm: r - max_link_distance (negative once a link broke)',
+    'sync_error_final': 'm: the longest tree link at the last step (0 when synchronised)',
+    'samples': 'count: steps at which every slave state was recorded',
+    'incomplete_samples': 'count: steps left out because some slave state was not recorded',
+    'final_positions': 'm: positions of the slaves (1..N) at the last step',
+    'centroid_displacement': 'm: centroid at the end minus centroid at the start',
+    'centroid_displacement_along_f': 'm: centroid_displacement projected on push_direction',
+    'push_direction': 'unit vector: mean direction of the operator force over the run',
+    'Vp_max': 'J: the largest V_p(t) of (3) over the run',
+    'Vp_bound': 'J: V_p(0) + Delta of Theorem 1 (Prop. 2: V_p below it keeps every link)',
+    'Vp_bound_held': 'bool: Vp_max <= Vp_bound',
+    'psi_max': 'J: P r^2 / Q, the barrier value at |x_ij| = r (Prop. 1)',
+    'K_max': 'the largest K_i(t) reported by any slave (null for linear_consensus)',
+    'speed_final_max': 'm/s: the fastest slave at the last step',
+    'missed_steps': 'count: lockstep steps taken without some input (timed out)',
+    'latency_median_ms': 'ms (wall): state published -> first force for it, median',
+    'latency_p99_ms': 'ms (wall): the same, 99th percentile',
+    'relays_dropped': 'count: relayed poses dropped by fault injection',
+    'sim_time': 's (sim): the last recorded step',
+    'wall_time': 's (wall): the whole run, start-up included',
+    'control_rate_median_hz': 'Hz (wall): control steps per wall second, median over the '
+                              'slaves; in lockstep this is how fast the machine ran, not 1/h',
+    'control_rate_min_hz': 'Hz (wall): the slowest slave',
+    'nominal_control_rate_hz': 'Hz (sim): 1/h',
+    'real_time_factor': 'sim seconds per wall second while stepping',
+    'neighbour_reports': 'what slaves said of their neighbours: lost (silent beyond hold_time) '
+                         'or back, at sim time [s]',
+    'events': 'nodes that died (sim_time: last step answered) and interruptions',
+    'faults': 'injected relay drop probability, relay delay [periods] and seed',
+    'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
+    'design_compute_delay_steps': 'periods: the compute delay the design was validated for',
+}
