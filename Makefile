@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 # Every ROS process started from here stays on this host (see README, "Network rule").
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-SOURCES := $(shell find src -type f ! -path '*/__pycache__/*')
+SOURCES := $(shell find src config -type f ! -path '*/__pycache__/*')
 SCENARIO ?= config/scenarios/default.yaml
 OUT ?= results/default
 PYTEST_ARGS ?=

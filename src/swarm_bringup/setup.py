@@ -1,6 +1,11 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'swarm_bringup'
+# The repository's config/ (scenarios, node parameters) is installed with this package, so
+# `ros2 run ... -p scenario_file:=default.yaml` works from any directory.
+CONFIG = '../../config'
 
 setup(
     name=package_name,
@@ -9,6 +14,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config/scenarios',
+         sorted(glob(CONFIG + '/scenarios/*.yaml'))),
+        ('share/' + package_name + '/config/params', sorted(glob(CONFIG + '/params/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

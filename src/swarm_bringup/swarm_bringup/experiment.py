@@ -21,6 +21,7 @@ import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from swarm_ros_common import installed_config
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -185,6 +186,7 @@ def _say(progress: Progress, text: str) -> None:
 
 def _scenario(args: argparse.Namespace) -> Scenario:
     """The scenario as the flags change it: duration, and the relay delay to design for."""
+    args.scenario = installed_config(args.scenario)
     scenario = load_scenario(args.scenario)
     if args.duration is not None:
         if not args.duration > 0:

@@ -81,7 +81,25 @@ def load_scenario_param(node: Node) -> Scenario:
     if not path:
         raise ScenarioError('scenario_file', '', 'parameter is empty: pass '
                             '-p scenario_file:=PATH')
-    return load_scenario(path)
+    return load_scenario(installed_config(path))
+
+
+def installed_config(path: str, kind: str = 'scenarios') -> str:
+    """``path`` itself when it exists; else the file of that name installed with
+    swarm_bringup (share/swarm_bringup/config/KIND/), so a node finds ``default.yaml`` or
+    ``config/scenarios/default.yaml`` from any directory; else ``path`` unchanged."""
+    if not path or Path(path).exists() or Path(path).is_absolute():
+        return path
+    from ament_index_python.packages import get_package_share_directory, \
+        PackageNotFoundError
+    try:
+        share = Path(get_package_share_directory('swarm_bringup'))
+    except PackageNotFoundError:
+        return path
+    for candidate in (share / path, share / 'config' / kind / path):
+        if candidate.is_file():
+            return str(candidate)
+    return path
 
 
 def load_design_param(node: Node, scenario: Scenario) -> Design:
