@@ -64,7 +64,7 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     schemas = {s.id: s for s in summary.schemas.values()}
     for topic in (topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
                   topics.controller_state(6), topics.OPERATOR_FORCE, topics.WORLD_LINKS,
-                  topics.WORLD_MARKERS):
+                  topics.WORLD_MARKERS, '/rosout'):
         assert topic in channels, topic
         assert channels[topic].message_encoding == 'cdr'
         assert schemas[channels[topic].schema_id].encoding == 'ros2msg'
@@ -73,6 +73,8 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     assert b'MSG: geometry_msgs/PoseWithCovariance' in odom_schema.data
     counts = summary.statistics.channel_message_counts
     assert counts[channels[topics.odom(1)].id] >= 101
+    assert counts[channels['/rosout'].id] > 0  # the nodes' log lines reach a viewer
+    assert {chunk.compression for chunk in summary.chunk_indexes} == {'lz4'}
     meta = read_metadata(out / 'run.mcap')
     assert json.loads(meta['design']['json'])['feasible'] is True
     assert 'default_six_planar' in meta['scenario']['text']

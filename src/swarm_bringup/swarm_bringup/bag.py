@@ -91,13 +91,16 @@ def message_class(type_name: str) -> Any:
 
 
 class BagWriter:
-    """Append-only ROS 2 MCAP writer; data is flushed chunk by chunk so a crash loses little."""
+    """Append-only ROS 2 MCAP writer; data is flushed chunk by chunk so a crash loses little.
 
-    def __init__(self, path: str | Path, chunk_size: int = 64 * 1024) -> None:
+    Chunks are LZ4-compressed (what rosbag2's MCAP storage offers too; every MCAP reader
+    decodes it)."""
+
+    def __init__(self, path: str | Path, chunk_size: int = 64 * 1024,
+                 compression: CompressionType = CompressionType.LZ4) -> None:
         self.path = Path(path)
         self._file: BinaryIO = open(self.path, 'wb')
-        self._writer = Writer(self._file, chunk_size=chunk_size,
-                              compression=CompressionType.NONE)
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile='ros2', library='swarm_bringup')
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}

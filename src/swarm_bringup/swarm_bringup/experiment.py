@@ -48,7 +48,8 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
              topics.OPERATOR_FEEDBACK: 'geometry_msgs/msg/WrenchStamped',
              topics.WORLD_LINKS: 'std_msgs/msg/Float64MultiArray',
              topics.WORLD_STATUS: 'std_msgs/msg/Float64MultiArray',
-             topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray'}
+             topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
+             '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
     for i in range(1, scenario.n_slaves + 1):
         known[topics.odom(i)] = 'nav_msgs/msg/Odometry'
         known[topics.cmd_force(i)] = 'geometry_msgs/msg/WrenchStamped'

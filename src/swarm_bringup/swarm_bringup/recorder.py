@@ -23,7 +23,7 @@ OFFERED_QOS = (f'- history: 1\n  depth: {RECORD_QOS.depth}\n  reliability: 1\n  
                '  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n'
                '  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n'
                '    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n')
-IGNORED = {'/rosout', '/parameter_events'}
+IGNORED = {'/parameter_events'}
 
 
 class Recorder(Node):
