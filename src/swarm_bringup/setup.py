@@ -27,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'experiment = swarm_bringup.experiment:main',
+            'replot = swarm_bringup.replot:main',
         ],
     },
 )

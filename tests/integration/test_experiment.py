@@ -52,6 +52,34 @@ def test_metrics_carry_definitions_and_provenance(short_run) -> None:
     assert any('experiment' in part for part in provenance['command'])
 
 
+def test_replot_rebuilds_every_figure_and_the_metrics_from_the_bag_alone(short_run,
+                                                                         tmp_path) -> None:
+    import subprocess
+    from PIL import Image
+    from swarm_bringup.processes import executable
+    out, _ = short_run
+    recorded = json.loads((out / 'metrics.json').read_text())
+    bag = tmp_path / 'shared.mcap'
+    bag.write_bytes((out / 'run.mcap').read_bytes())  # nothing else of the run is at hand
+    done = subprocess.run([str(executable('swarm_bringup', 'replot')), str(bag), '--out',
+                           str(tmp_path / 'figs')], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    again = json.loads((tmp_path / 'figs' / 'metrics.json').read_text())
+    for key in ('samples', 'final_positions', 'max_link_distance', 'links', 'Vp_max'):
+        assert again[key] == recorded[key], key
+    for name in ('links', 'energy', 'gains', 'effort', 'speeds', 'trajectories'):
+        for fmt in ('png', 'svg', 'pdf'):
+            assert (tmp_path / 'figs' / f'{name}.{fmt}').stat().st_size > 1000, (name, fmt)
+    with Image.open(tmp_path / 'figs' / 'links.png') as image:
+        assert image.size == (2400, 1350)  # 8 x 4.5 in at 300 dpi
+    not_a_bag = tmp_path / 'notes.txt'
+    not_a_bag.write_text('hello')
+    bad = subprocess.run([str(executable('swarm_bringup', 'replot')), str(not_a_bag), '--out',
+                          str(tmp_path / 'x')], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and 'Traceback' not in bad.stderr
+    assert 'notes.txt' in bad.stderr
+
+
 def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     out, _ = short_run
     from mcap.reader import make_reader

@@ -71,3 +71,20 @@ def test_deaths_are_dated_by_the_last_step_the_slave_answered():
     sup.events.append({'event': 'node_died', 'node': 'slave_3', 'sim_time': 2.5})
     sup.date_deaths()
     assert sup.events[0]['sim_time'] == 1.96 and sup.events[0]['noticed_at_sim_time'] == 2.5
+
+
+def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
+    import threading
+    import time as clock
+    from swarm_bringup import experiment
+    release = threading.Event()
+
+    class StuckExecutor:
+        def remove_node(self, node) -> None:
+            release.wait(30)  # what a blocked DDS call looks like from here
+
+    monkeypatch.setattr(experiment, '_TEARDOWN_BLOCKED', False)
+    started = clock.monotonic()
+    experiment._shut_down_ros(StuckExecutor(), object(), None, limit=0.5)
+    assert clock.monotonic() - started < 5 and experiment._TEARDOWN_BLOCKED
+    release.set()

@@ -39,6 +39,8 @@ from .rundata import RunData
 from .supervisor import Supervisor
 
 EXIT_INTERRUPTED = 130
+TEARDOWN_LIMIT = 10.0  # wall seconds the ROS teardown may take at the end of a run
+_TEARDOWN_BLOCKED = False
 
 
 def known_topics(scenario: Scenario) -> dict[str, str]:
@@ -165,18 +167,38 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         group.stop()
-        if recorder is not None:
-            executor.remove_node(recorder)
-            recorder.destroy_node()
         supervisor.date_deaths()
+        # nothing spins any more, so no callback writes: the bag is complete and closed
+        # before the ROS teardown, which Fast DDS can block (seen once after an overloaded
+        # 48-slave realtime run, inside Publisher.destroy)
         bag.add_metadata('events', {'json': json.dumps(supervisor.events),
                                     'reason': supervisor.reason})
         bag.close()
-        rclpy.try_shutdown(context=context)
+        _shut_down_ros(executor, recorder, context)
     progress.show(data, time.monotonic() - started, force=True)
     progress.done()
     return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
                   supervisor.reason, time.monotonic() - started)
+
+
+def _shut_down_ros(executor: SingleThreadedExecutor, recorder: Recorder | None,
+                   context: rclpy.Context, limit: float = TEARDOWN_LIMIT) -> None:
+    """Destroy the recorder and the context, giving up after ``limit`` seconds: what the run
+    produced is saved by then, and a blocked teardown must not hang the runner (the process
+    then exits without waiting for it, see ``main``)."""
+    def teardown() -> None:
+        if recorder is not None:
+            executor.remove_node(recorder)
+            recorder.destroy_node()
+        rclpy.try_shutdown(context=context)
+    worker = threading.Thread(target=teardown, name='ros-teardown', daemon=True)
+    worker.start()
+    worker.join(limit)
+    if worker.is_alive():
+        global _TEARDOWN_BLOCKED
+        _TEARDOWN_BLOCKED = True
+        print(f'experiment: warning: the ROS teardown did not finish within {limit:g} s; '
+              'exiting without it (the bag and the results are complete)', file=sys.stderr)
 
 
 def _say(progress: Progress, text: str) -> None:
@@ -240,9 +262,14 @@ def main(argv: list[str] | None = None) -> int:
                         '(the world applies zero force for it); default: stop the run')
     args = parser.parse_args(argv)
     try:
-        return run(args)
+        code = run(args)
     except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+        code = EXIT_INTERRUPTED
+    if _TEARDOWN_BLOCKED:  # the interpreter's exit would wait on the blocked DDS call
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 if __name__ == '__main__':

@@ -25,6 +25,7 @@ class RunData:
     positions: dict[int, np.ndarray] = field(default_factory=dict)
     velocities: dict[int, np.ndarray] = field(default_factory=dict)
     gains: dict[int, np.ndarray] = field(default_factory=dict)
+    efforts: dict[int, np.ndarray] = field(default_factory=dict)  # |u_i| per step
     operator: dict[int, np.ndarray] = field(default_factory=dict)
     last_links: np.ndarray | None = None
     last_status: dict[str, float] = field(default_factory=dict)
@@ -62,6 +63,7 @@ class RunData:
             i, state = self._state[topic], codec.decode_controller_state(msg)
             t = int(round(state.t * 1e9))
             self._row(self.gains, t, (s.n_slaves,))[i] = state.K
+            self._row(self.efforts, t, (s.n_slaves,))[i] = float(np.linalg.norm(state.force))
             self._note_neighbours(i, state)
             self.last_step[i] = state.t
             count = self.computed.setdefault(i, [0, wall_ns, wall_ns])
@@ -108,7 +110,8 @@ class RunData:
         v = np.array([self.velocities[k] for k in times]).reshape(-1, n, d)
         gains = np.array([self.gains.get(k, np.full(n, np.nan)) for k in times]).reshape(-1, n)
         f = np.array([self.operator.get(k, np.zeros(d)) for k in times]).reshape(-1, d)
-        return {'t': t / 1e9, 'x': x, 'v': v, 'K': gains, 'f': f}
+        u = np.array([self.efforts.get(k, np.full(n, np.nan)) for k in times]).reshape(-1, n)
+        return {'t': t / 1e9, 'x': x, 'v': v, 'K': gains, 'f': f, 'u_norm': u}
 
 
 def metrics(data: RunData, design: Design) -> dict[str, Any]:
