@@ -19,9 +19,11 @@ DPI = 300
 
 
 def slave_colours(n: int) -> list:
-    """One colour per slave, slave 1 first (and always the same red)."""
+    """One colour per slave: slave 1 red, the others from a palette without red."""
     cmap = plt.get_cmap('tab10' if n <= 10 else 'tab20')
-    return ['tab:red'] + [cmap((k + 1) % cmap.N) for k in range(1, n)]
+    reds = {3} if cmap.N == 10 else {6, 7}
+    others = [cmap(k) for k in range(cmap.N) if k not in reds]
+    return ['tab:red'] + [others[k % len(others)] for k in range(n - 1)]
 
 
 def _save(fig, out: Path, name: str) -> Path:
@@ -95,8 +97,8 @@ def plot_run(series: dict[str, np.ndarray], scenario: Scenario, design: Design, 
 
 def _trajectories(x: np.ndarray, scenario: Scenario, colours: list, out: Path,
                   title: str) -> Path:
-    """Paths with ids, start (open) and end (filled) marks, the tree at both, and circles of
-    radius r around every slave at the start and at the end."""
+    """Paths with ids (at the start), start (open) and end (filled) marks, the tree at both,
+    and circles of radius r around every slave at the start and at the end."""
     tree, r, n = scenario.tree, scenario.radius, scenario.n_slaves
     projections = [(0, 1)] if scenario.dim == 2 else [(0, 1), (0, 2), (1, 2)]
     fig, axes = plt.subplots(1, len(projections), figsize=(6.5 * len(projections), 5.5),
@@ -115,8 +117,8 @@ def _trajectories(x: np.ndarray, scenario: Scenario, colours: list, out: Path,
             ax.scatter(x[0, i, a], x[0, i, b], marker='o', facecolors='none',
                        edgecolors=colours[i], zorder=3)
             ax.scatter(x[-1, i, a], x[-1, i, b], marker='o', color=colours[i], zorder=3)
-            ax.annotate(str(i + 1), (x[-1, i, a], x[-1, i, b]), textcoords='offset points',
-                        xytext=(4, 4), fontsize=8)
+            ax.annotate(str(i + 1), (x[0, i, a], x[0, i, b]), textcoords='offset points',
+                        xytext=(4, 4), fontsize=8, color=colours[i])
         ax.set(xlabel='xyz'[a] + ' [m]', ylabel='xyz'[b] + ' [m]',
                title=f'{title}: trajectories (o start, filled end; circles: radius r)')
         ax.set_aspect('equal', adjustable='datalim')
