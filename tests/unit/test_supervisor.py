@@ -79,12 +79,20 @@ def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
     from swarm_bringup import experiment
     release = threading.Event()
 
+    finished = threading.Event()
+
     class StuckExecutor:
         def remove_node(self, node) -> None:
             release.wait(30)  # what a blocked DDS call looks like from here
 
+    class Recorder:
+        def destroy_node(self) -> None:
+            finished.set()
+
     monkeypatch.setattr(experiment, '_TEARDOWN_BLOCKED', False)
+    monkeypatch.setattr(experiment.rclpy, 'try_shutdown', lambda context=None: None)
     started = clock.monotonic()
-    experiment._shut_down_ros(StuckExecutor(), object(), None, limit=0.5)
+    experiment._shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5)
     assert clock.monotonic() - started < 5 and experiment._TEARDOWN_BLOCKED
-    release.set()
+    release.set()  # the teardown then completes on its own
+    assert finished.wait(10)
