@@ -122,6 +122,9 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
                      system.group)
     first = forces[before]
     t = stamp_ns(first.header.stamp)
+    # the force can reach the probe before the state and relays it was computed from
+    probe.spin_until(lambda: t in states and len(relays.get(t, {})) == 3, 30,
+                     'the state and relays behind the first force', system.group)
     x, v = states[t]
     neighbours = np.array([relays[t][j] for j in (1, 4, 5)])
     expected = slave_law(x, v, neighbours, design.gains().slave(1)).force
