@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'slave = swarm_slave_node.slave:main',
+            'slave_group = swarm_slave_node.slave_group:main',
         ],
     },
 )

@@ -24,8 +24,8 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from swarm_ros_common import CONTROL_QOS, declare, fill_xyz, load_scenario_param, \
-    MONITOR_QOS, run_node, stamp, stamp_ns, vector
+from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, \
+    run_node, vector, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.world.inbox import clip_force
@@ -71,6 +71,7 @@ class MasterBridge(Node):
         self.last_tick = -1
         self.last_force: np.ndarray | None = None
 
+        self.force_wire = wire.wrench_template(topics.slave_name(1))  # CDR bytes, see wire
         self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
         self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
                                                   MONITOR_QOS)
@@ -84,7 +85,8 @@ class MasterBridge(Node):
                                      CONTROL_QOS)
             self.create_subscription(Odometry, topics.odom(1), self._on_slave1, CONTROL_QOS)
         if self.tick_source == 'clock':
-            self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CONTROL_QOS)
+            self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CONTROL_QOS,
+                                     raw=True)
         else:
             self.create_timer(s.period, self._on_timer)
         self.get_logger().info(f'{self.mode} mode, f_bar = {s.f_bar:g}')
@@ -132,8 +134,8 @@ class MasterBridge(Node):
         target = self.handle_scale * value + self.handle_offset
         return self.spring_stiffness * (target - x1) - self.spring_damping * v1
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        t_ns = stamp_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        t_ns = wire.read_clock(data)
         if t_ns < self.last_tick:
             return
         if t_ns == self.last_tick and self.last_force is not None:
@@ -156,12 +158,8 @@ class MasterBridge(Node):
         self._send(t_ns, force)
 
     def _send(self, t_ns: int, force: np.ndarray) -> None:
-        for pub, value in ((self.force_pub, force), (self.feedback_pub, -force)):
-            out = WrenchStamped()
-            out.header.stamp = stamp(t_ns)
-            out.header.frame_id = topics.slave_name(1)
-            fill_xyz(out.wrench.force, value)
-            pub.publish(out)
+        self.force_pub.publish(self.force_wire.fill(t_ns, force))
+        self.feedback_pub.publish(self.force_wire.fill(t_ns, -force))
 
 
 def main(args: list[str] | None = None) -> int:

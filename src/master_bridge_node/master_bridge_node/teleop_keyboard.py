@@ -19,7 +19,7 @@ import tty
 from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.node import Node
-from swarm_ros_common import CONTROL_QOS, declare, NodeExit, run_node
+from swarm_ros_common import CONTROL_QOS, declare, request_exit, run_node
 
 DIRECTIONS = {'w': (1, 0, 0), 's': (-1, 0, 0), 'a': (0, 1, 0), 'd': (0, -1, 0),
               'r': (0, 0, 1), 'f': (0, 0, -1), ' ': (0, 0, 0), 'k': (0, 0, 0)}
@@ -61,11 +61,13 @@ class TeleopKeyboard(Node):
         while select.select([self.fd], [], [], 0.0)[0]:
             key = os.read(self.fd, 1).decode(errors='ignore')
             if not key:
-                raise NodeExit(0, '')
+                request_exit(self, 0)
+                return
             self.direction, self.speed, done = command_for(key, self.direction, self.speed)
             if done:
                 self._publish(np.zeros(3))
-                raise NodeExit(0, '')
+                request_exit(self, 0)
+                return
             print(f'velocity {np.round(self.speed * self.direction, 3).tolist()} m/s',
                   flush=True)
         self._publish(self.speed * self.direction)

@@ -17,11 +17,11 @@ import signal
 import sys
 import threading
 import time
+from typing import Any
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
-from swarm_ros_common import installed_config
+from swarm_ros_common import EXECUTORS, installed_config, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -29,13 +29,15 @@ from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
+from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
-from .processes import ProcessGroup, ros_environment
+from .processes import process_usage, ProcessGroup, ros_environment, slave_chunks, \
+    slave_process_name
 from .progress import drain, Progress
 from .recorder import Recorder
 from .report import report
-from .rundata import RunData
+from .rundata import load_bag, RunData
 from .supervisor import Supervisor
 
 EXIT_INTERRUPTED = 130
@@ -63,11 +65,15 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
 
 
 def decoded_topics(scenario: Scenario) -> set[str]:
-    """Topics the runner reads live for progress and metrics."""
-    names = {topics.OPERATOR_FORCE, topics.WORLD_LINKS, topics.WORLD_STATUS}
-    for i in range(1, scenario.n_slaves + 1):
-        names |= {topics.odom(i), topics.controller_state(i)}
-    return names
+    """Topics the runner decodes live, for the progress line and the supervisor; the metrics
+    are computed from the bag once it is closed, so recording costs no decoding."""
+    return {topics.WORLD_LINKS, topics.WORLD_STATUS}
+
+
+def stamped_topics(scenario: Scenario) -> set[str]:
+    """Topics whose stamps the runner reads live from the raw bytes (when a slave last
+    answered, to date a death)."""
+    return {topics.cmd_force(i + 1) for i in range(scenario.n_slaves)}
 
 
 def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
@@ -91,24 +97,42 @@ def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> D
     return design
 
 
+def default_slaves_per_process(n_slaves: int, cores: int | None = None) -> int:
+    """Slaves per process when not given: one process per core for the slaves (fewer
+    processes, participants and wake-ups than one per slave; see README, "Large swarms")."""
+    cores = cores or os.cpu_count() or 1
+    return max(1, -(-n_slaves // cores))
+
+
 def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, scenario: Scenario,
-                args: argparse.Namespace, duration: float) -> None:
-    """The world, the N slaves and the master bridge, as separate processes."""
+                design: Design, args: argparse.Namespace, duration: float) -> None:
+    """The world, the N slaves (one process each, or composed K per ``slave_group`` process)
+    and the master bridge, as separate processes."""
     common = {'scenario_file': str(scenario_file)}
+    executor = ('--executor', args.executor)
     faults = {'relay_drop_probability': args.relay_drop,
               'relay_delay_steps': args.relay_delay or 0,
               'fault_seed': args.fault_seed}
     group.start('world_sim', 'world_sim_node', 'world_sim',
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
                  'min_subscribers': 2, 'wait_for_start_signal': True, 'linger': 2.0,
-                 **faults})  # the recorder gets the first and the last step
-    for i in range(1, scenario.n_slaves + 1):
-        group.start(f'slave_{i}', 'swarm_slave_node', 'slave',
-                    {**common, 'slave_id': i, 'design_file': str(design_file),
-                     'controller': args.controller, 'clock_mode': args.mode,
-                     'use_sim_time': True})
+                 'monitor_every': args.monitor_every, 'on_overload': args.on_overload,
+                 'design_compute_delay_steps': design.compute_delay_steps,
+                 **faults}, executor)  # the recorder gets the first and the last step
+    slave_params = {**common, 'design_file': str(design_file), 'controller': args.controller,
+                    'clock_mode': args.mode, 'use_sim_time': True,
+                    'monitor_every': args.monitor_every}
+    per_process = args.slaves_per_process or default_slaves_per_process(scenario.n_slaves)
+    for first, last in slave_chunks(scenario.n_slaves, per_process):
+        name = slave_process_name(first, last)
+        if first == last:
+            group.start(name, 'swarm_slave_node', 'slave', {**slave_params, 'slave_id': first},
+                        executor)
+        else:
+            group.start(name, 'swarm_slave_node', 'slave_group', slave_params,
+                        ('--slaves', f'{first}-{last}', *executor))
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
-                {**common, 'mode': 'profile', 'use_sim_time': True})
+                {**common, 'mode': 'profile', 'use_sim_time': True}, executor)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,14 +153,14 @@ def run(args: argparse.Namespace) -> int:
     bag.add_metadata('scenario', {'file': str(args.scenario),
                                   'text': Path(args.scenario).read_text()})
     bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
-    data = RunData(scenario)
+    live = RunData(scenario)  # what the progress line and the supervisor need
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(args.executor, context)
     group = ProcessGroup(env, out / 'logs')
     progress = Progress(scenario)
-    supervisor = Supervisor(group, data, args.timeout or 60.0 + 30.0 * scenario.duration,
+    supervisor = Supervisor(group, live, args.timeout or 60.0 + 30.0 * scenario.duration,
                             args.tolerate_slave_death, say=lambda text: _say(progress, text))
     # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
     # unrelated error; the loop below turns it into an orderly stop.
@@ -145,18 +169,23 @@ def run(args: argparse.Namespace) -> int:
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     started = time.monotonic()
+    sampled = 0.0
+    own_cpu = time.process_time()
     try:
-        recorder = Recorder(bag, known_topics(scenario), data.add, decoded_topics(scenario),
-                            context=context)
+        recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
+                            live.add_force_stamp, stamped_topics(scenario), context=context)
         executor.add_node(recorder)
-        start_nodes(group, scenario_copy, out / 'design.json', scenario, args,
+        start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
                     scenario.duration)
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
             drain(executor, recorder, 0.0)
             wall = time.monotonic() - started
-            progress.show(data, wall)
+            if wall - sampled > 0.5:
+                group.sample_usage()
+                sampled = wall
+            progress.show(live, wall)
             if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
                 break
     except KeyboardInterrupt:
@@ -175,13 +204,17 @@ def run(args: argparse.Namespace) -> int:
                                     'reason': supervisor.reason})
         bag.close()
         _shut_down_ros(executor, recorder, context)
-    progress.show(data, time.monotonic() - started, force=True)
+    usage = dict(group.usage)
+    own = process_usage(os.getpid()) or {}
+    usage['experiment (recorder)'] = {**own, 'cpu_s': time.process_time() - own_cpu}
+    progress.show(live, time.monotonic() - started, force=True)
     progress.done()
+    data = load_bag(out / 'run.mcap', scenario, args.monitor_every)
     return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
-                  supervisor.reason, time.monotonic() - started)
+                  supervisor.reason, time.monotonic() - started, usage)
 
 
-def _shut_down_ros(executor: SingleThreadedExecutor, recorder: Recorder | None,
+def _shut_down_ros(executor: Any, recorder: Recorder | None,
                    context: rclpy.Context, limit: float = TEARDOWN_LIMIT) -> None:
     """Destroy the recorder and the context, giving up after ``limit`` seconds: what the run
     produced is saved by then, and a blocked teardown must not hang the runner (the process
@@ -257,10 +290,25 @@ def main(argv: list[str] | None = None) -> int:
                         help='design for relays D periods late whatever is injected (e.g. 0 to '
                         'run the delay-blind design against --relay-delay)')
     parser.add_argument('--fault-seed', type=int, default=0, help='seed of the drops')
+    parser.add_argument('--slaves-per-process', type=int, default=None, metavar='K',
+                        help='compose K slave nodes per slave_group process (1: one `slave` '
+                        'process each; default: N / cores, rounded up)')
+    parser.add_argument('--executor', choices=EXECUTORS, default='events',
+                        help='executor of every node process (default: events)')
+    parser.add_argument('--monitor-every', type=int, default=1, metavar='M',
+                        help='publish monitoring topics (controller state, world status, '
+                        'markers) every M steps; control topics go out every step')
+    parser.add_argument('--on-overload', choices=OVERLOAD_POLICIES, default='slow',
+                        help='realtime: when forces come later than a period, slow the world '
+                        'down until they are in time (default), stop the run, or only warn')
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
     args = parser.parse_args(argv)
+    if args.slaves_per_process is not None and args.slaves_per_process < 1:
+        parser.error('--slaves-per-process must be >= 1')
+    if args.monitor_every < 1:
+        parser.error('--monitor-every must be >= 1')
     try:
         code = run(args)
     except KeyboardInterrupt:

@@ -40,6 +40,23 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
 
 
 PARAMS_FILE = 'params_file'
+_TICK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
+
+
+def process_usage(pid: int) -> dict[str, float] | None:
+    """CPU seconds (user + system), resident and peak resident memory [MiB] of a running
+    process, or None when it is gone (Linux /proc)."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(')', 1)[1].split()
+    memory = {line.split(':')[0]: float(line.split()[1]) / 1024 for line in status.splitlines()
+              if line.startswith(('VmRSS', 'VmHWM'))}
+    return {'cpu_s': (int(fields[11]) + int(fields[12])) / _TICK,
+            'rss_mib': memory.get('VmRSS', float('nan')),
+            'peak_rss_mib': memory.get('VmHWM', float('nan'))}
 
 
 def param_args(params: dict[str, Any]) -> list[str]:
@@ -61,6 +78,29 @@ def param_args(params: dict[str, Any]) -> list[str]:
     return args
 
 
+def slave_chunks(n_slaves: int, per_process: int) -> list[tuple[int, int]]:
+    """Contiguous 1-based id ranges (first, last) of at most ``per_process`` slaves each, as
+    even as possible."""
+    groups = -(-n_slaves // max(1, per_process))
+    bounds = [round(k * n_slaves / groups) for k in range(groups + 1)]
+    return [(bounds[k] + 1, bounds[k + 1]) for k in range(groups)]
+
+
+def slave_process_name(first: int, last: int) -> str:
+    """``slave_4`` for one slave (the ``slave`` executable), ``slaves_1-3`` for a group."""
+    return f'slave_{first}' if first == last else f'slaves_{first}-{last}'
+
+
+def slaves_in(process_name: str) -> list[int]:
+    """The 1-based slave ids a process of ``slave_process_name`` runs (empty otherwise)."""
+    prefix, _, ids = process_name.partition('_')
+    first, _, last = ids.partition('-')
+    if prefix not in ('slave', 'slaves') or not first.isdigit() or \
+            (last and not last.isdigit()):
+        return []
+    return list(range(int(first), int(last or first) + 1))
+
+
 @dataclass
 class NodeProcess:
     """A started node."""
@@ -78,11 +118,22 @@ class ProcessGroup:
         self.env = env
         self.log_dir = log_dir
         self.nodes: list[NodeProcess] = []
+        self.usage: dict[str, dict[str, float]] = {}
 
-    def start(self, name: str, package: str, exe: str, params: dict[str, Any]) -> NodeProcess:
+    def sample_usage(self) -> None:
+        """Keep each running process's CPU seconds and memory (from /proc; the last sample
+        before it ends is what ``usage`` reports)."""
+        for n in self.nodes:
+            sample = process_usage(n.popen.pid)
+            if sample is not None and n.popen.poll() is None:
+                self.usage[n.name] = sample
+
+    def start(self, name: str, package: str, exe: str, params: dict[str, Any],
+              arguments: tuple[str, ...] = ()) -> NodeProcess:
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
-        popen = subprocess.Popen([str(executable(package, exe)), *param_args(params)],
+        popen = subprocess.Popen([str(executable(package, exe)), *arguments,
+                                  *param_args(params)],
                                  env=self.env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True)
         node = NodeProcess(name, popen, log, log_path)

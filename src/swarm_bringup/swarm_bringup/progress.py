@@ -5,14 +5,14 @@ from __future__ import annotations
 import sys
 import time
 
-from rclpy.executors import SingleThreadedExecutor
+from typing import Any
 from swarm_teleop_core.scenario import Scenario
 
 from .recorder import Recorder
 from .rundata import RunData
 
 
-def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet: float,
+def drain(executor: Any, recorder: Recorder, quiet: float,
           limit: float = 3.0) -> None:
     """Handle every pending message; with ``quiet`` > 0, until none came for that long (at
     most ``limit`` seconds)."""

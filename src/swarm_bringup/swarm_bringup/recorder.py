@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 import time
 from typing import Any, Callable
 
@@ -34,12 +35,15 @@ class Recorder(Node):
     """
 
     def __init__(self, bag: BagWriter, known: dict[str, str],
-                 on_message: Callable[[str, Any, int], None], decode: set[str], **kwargs: Any
-                 ) -> None:
+                 on_message: Callable[[str, Any, int], None], decode: set[str],
+                 on_stamp: Callable[[str, int], None] | None = None,
+                 stamped: set[str] = frozenset(), **kwargs: Any) -> None:
         super().__init__('swarm_recorder', **kwargs)
         self.bag = bag
         self.on_message = on_message
         self.decode = decode
+        self.on_stamp = on_stamp
+        self.stamped = stamped  # topics whose header stamp is read from the raw bytes
         self.topics: set[str] = set()
         self.received = 0
         self.subscriptions_by_topic: dict[str, Any] = {}
@@ -78,3 +82,17 @@ class Recorder(Node):
         self.received += 1
         if topic in self.decode:
             self.on_message(topic, deserialize_message(data, cls), now)
+        elif topic in self.stamped and self.on_stamp is not None:
+            stamp = header_stamp_ns(data)
+            if stamp is not None:
+                self.on_stamp(topic, stamp)
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """The header stamp [ns] of a serialized message that starts with std_msgs/Header (CDR:
+    a 4-byte encapsulation header, then int32 sec and uint32 nanosec), without deserializing
+    it; None when the bytes are not little- or big-endian CDR."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        return None
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec

@@ -46,7 +46,7 @@ def provenance() -> dict[str, Any]:
 
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            events: list[dict[str, Any]], args: argparse.Namespace, code: int, reason: str,
-           wall: float) -> int:
+           wall: float, usage: dict[str, dict[str, float]] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
     result = metrics(data, design)
     result.update({'controller': args.controller, 'mode': args.mode, 'wall_time': wall,
@@ -57,6 +57,13 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                               'fault_seed': args.fault_seed},
                    'design_relay_delay_steps': design.relay_delay_steps,
                    'design_compute_delay_steps': design.compute_delay_steps,
+                   'processes': usage or {},
+                   'memory_total_mib': sum(u.get('peak_rss_mib', 0.0)
+                                           for u in (usage or {}).values()),
+                   'runtime': {'executor': getattr(args, 'executor', None),
+                               'slaves_per_process': getattr(args, 'slaves_per_process', None),
+                               'monitor_every': getattr(args, 'monitor_every', 1),
+                               'on_overload': getattr(args, 'on_overload', None)},
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []

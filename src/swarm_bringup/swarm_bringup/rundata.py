@@ -36,10 +36,14 @@ class RunData:
     computed: dict[int, list[int]] = field(default_factory=dict)
     stepping_wall: list[int] = field(default_factory=list)  # first and last state, wall ns
     last_step: dict[int, float] = field(default_factory=dict)  # per slave: last step computed
+    monitor_every: int = 1  # controller states are published every this many computed steps
+    # realtime: the world's real-time factor changes (on_overload slow), as its status said
+    pace_changes: list[dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
         self._state = {topics.controller_state(i + 1): i for i in range(self.scenario.n_slaves)}
+        self._force = {topics.cmd_force(i + 1): i for i in range(self.scenario.n_slaves)}
 
     def _row(self, table: dict[int, np.ndarray], t: int, width: tuple[int, ...]) -> np.ndarray:
         if t not in table:
@@ -74,7 +78,21 @@ class RunData:
         elif topic == topics.WORLD_LINKS:
             self.last_links = codec.decode_links(msg)
         elif topic == topics.WORLD_STATUS:
-            self.last_status = codec.decode_world_status(msg)
+            status = codec.decode_world_status(msg)
+            factor = status.get('real_time_factor', float('nan'))
+            before = self.last_status.get('real_time_factor', factor)
+            if np.isfinite(factor) and factor != before:
+                self.pace_changes.append({
+                    'event': 'real_time_factor', 'sim_time': status['sim_time'],
+                    'step': int(status['step']), 'from': before, 'to': factor,
+                    'action': 'slow' if factor < before else 'recover'})
+            self.last_status = status
+
+    def add_force_stamp(self, topic: str, t_ns: int) -> None:
+        """A slave's force for step ``t_ns`` went out (read live without decoding it)."""
+        i = self._force.get(topic)
+        if i is not None:
+            self.last_step[i] = max(self.last_step.get(i, 0.0), t_ns / 1e9)
 
     def _note_neighbours(self, i: int, state: codec.ControllerState) -> None:
         """Record transitions to and from 'lost' in slave i's controller state."""
@@ -88,8 +106,8 @@ class RunData:
 
     def rates(self) -> dict[str, Any]:
         """Achieved rates over the run, in wall-clock terms."""
-        per_slave = [(c - 1) / ((last - first) / 1e9) for c, first, last in self.computed.values()
-                     if c > 1 and last > first]
+        per_slave = [(c - 1) * self.monitor_every / ((last - first) / 1e9)
+                     for c, first, last in self.computed.values() if c > 1 and last > first]
         nominal = 1.0 / self.scenario.period
         result: dict[str, Any] = {'nominal_control_rate_hz': nominal}
         if per_slave:
@@ -145,15 +163,18 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'latency_median_ms': data.last_status.get('latency_median_ms'),
         'latency_p99_ms': data.last_status.get('latency_p99_ms'),
         'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
+        'late_steps': int(data.last_status.get('late_steps', 0)),
+        'worst_lateness_periods': int(data.last_status.get('worst_lateness', 0)),
+        'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.neighbour_reports,
         **data.rates(),
     }
 
 
-def load_bag(path: str | Path, scenario: Scenario) -> RunData:
+def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1) -> RunData:
     """RunData read back from a recorded MCAP."""
-    data = RunData(scenario)
+    data = RunData(scenario, monitor_every=monitor_every)
     for topic, _type, log_time, msg in read_messages(path):
         data.add(topic, msg, log_time)
     return data

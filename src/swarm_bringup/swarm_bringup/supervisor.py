@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import sys
 from typing import Any, Callable
 
-from .processes import ProcessGroup
+from .processes import ProcessGroup, slaves_in
 from .rundata import RunData
 
 EXIT_NODE_DIED = 1
@@ -40,7 +40,7 @@ class Supervisor:
                   and n not in self.tolerated]
         if self.tolerate_slave_death:
             for name, rc in failed:
-                if name.startswith('slave_'):
+                if slaves_in(name):
                     sim = self.data.last_status.get('sim_time', 0.0)
                     self.events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
                                         'sim_time': sim, 'wall_time': wall})
@@ -69,8 +69,8 @@ class Supervisor:
         """A dead slave's time is the last step it answered; the runner's live view of the sim
         time when it noticed (kept as ``noticed_at_sim_time``) can lag behind the world."""
         for event in self.events:
-            if event['event'] == 'node_died' and event['node'].startswith('slave_'):
-                last = self.data.last_step.get(int(event['node'].split('_')[1]) - 1)
-                if last is not None:
-                    event['noticed_at_sim_time'] = event['sim_time']
-                    event['sim_time'] = last
+            ids = slaves_in(event['node']) if event['event'] == 'node_died' else []
+            steps = [self.data.last_step[i - 1] for i in ids if i - 1 in self.data.last_step]
+            if steps:
+                event['noticed_at_sim_time'] = event['sim_time']
+                event['sim_time'] = max(steps)

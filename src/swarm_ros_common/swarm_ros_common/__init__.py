@@ -34,11 +34,18 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 
 
 class NodeExit(Exception):
-    """Raised from a callback to end the process with an exit code."""
+    """Ends the process with an exit code: raised while a node is built, or handed to
+    ``request_exit`` from a callback."""
 
     def __init__(self, code: int, message: str = '') -> None:
         super().__init__(message)
         self.code = code
+
+
+def request_exit(node: Node, code: int, message: str = '') -> None:
+    """Ask ``run_nodes`` to end the process after this callback (an exception raised inside a
+    callback would be logged as a fatal error with a traceback by the EventsExecutor)."""
+    node.exit_request = NodeExit(code, message)  # type: ignore[attr-defined]
 
 
 def declare(node: Node, name: str, default: Any, description: str) -> Any:
@@ -102,6 +109,9 @@ def installed_config(path: str, kind: str = 'scenarios') -> str:
     return path
 
 
+_DESIGNS: dict[tuple[str, bytes], Design] = {}
+
+
 def load_design_param(node: Node, scenario: Scenario) -> Design:
     """The design from ``design_file`` (``design --json`` output), else from the scenario."""
     path = declare(node, 'design_file', '',
@@ -111,23 +121,78 @@ def load_design_param(node: Node, scenario: Scenario) -> Design:
         if len(design.B) != scenario.n_slaves:
             raise ScenarioError(path, 'B', f'design is for {len(design.B)} slaves, the '
                                 f'scenario has {scenario.n_slaves}')
-    else:
-        design = make_design(scenario)
+    else:  # slaves composed in one process share the (slow) automatic design
+        key = (str(scenario.source), Path(scenario.source).read_bytes()
+               if Path(str(scenario.source)).is_file() else b'')
+        if key not in _DESIGNS:
+            _DESIGNS[key] = make_design(scenario)
+        design = _DESIGNS[key]
     if not design.runnable:
         raise SwarmTeleopError(f'{Path(path).name if path else scenario.source}: '
                                f'infeasible design: {design.failure}')
     return design
 
 
+EXECUTORS = ('events', 'single')
+EXECUTOR_ENV = 'SWARM_EXECUTOR'
+
+
+def make_executor(kind: str, context: Any = None) -> Any:
+    """``events``: rclpy's EventsExecutor (callbacks dispatched from C++, several times less
+    overhead per message); ``single``: the SingleThreadedExecutor."""
+    if kind not in EXECUTORS:
+        raise SwarmTeleopError(f'executor: must be one of {", ".join(EXECUTORS)}, got {kind!r}')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def executor_kind(argv: list[str]) -> tuple[str, list[str]]:
+    """``--executor KIND`` taken out of the command line (default ``$SWARM_EXECUTOR`` or
+    ``events``); returns it and the rest."""
+    import os
+    kind = os.environ.get(EXECUTOR_ENV, 'events')
+    rest = []
+    words = iter(argv)
+    for word in words:
+        if word == '--executor':
+            kind = next(words, '')
+        elif word.startswith('--executor='):
+            kind = word.split('=', 1)[1]
+        else:
+            rest.append(word)
+    return kind, rest
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Jazzy-style process entry: spin until Ctrl-C or shutdown; user errors exit 2."""
+    """Jazzy-style process entry for one node (see ``run_nodes``)."""
+    return run_nodes(lambda: [factory()], args)
+
+
+def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None) -> int:
+    """Jazzy-style process entry: create the nodes, spin them in one executor until Ctrl-C or
+    shutdown; user errors exit 2. ``--executor events|single`` picks the executor."""
     prog = Path(sys.argv[0]).name
-    rclpy.init(args=args)
-    node = None
+    kind, args = executor_kind(list(sys.argv if args is None else args))
+    nodes: list[Node] = []
     code = 0
+    if kind not in EXECUTORS:
+        print(f'{prog}: error: --executor: must be one of {", ".join(EXECUTORS)}, got '
+              f'{kind!r}', file=sys.stderr)
+        return 2
+    rclpy.init(args=args)
     try:
-        node = factory()
-        rclpy.spin(node)
+        executor = make_executor(kind)
+        nodes = factory()
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+            for node in nodes:
+                if getattr(node, 'exit_request', None) is not None:
+                    raise node.exit_request
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except NodeExit as done:
@@ -138,7 +203,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f'{prog}: error: {exc}', file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -24,7 +24,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 STATUS_LEGEND = 'length,status(0 fresh 1 held 2 lost)'
 WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'absent_slaves',
-                       'latency_median_ms', 'latency_p99_ms', 'relays_dropped')
+                       'latency_median_ms', 'latency_p99_ms', 'relays_dropped',
+                       'real_time_factor', 'late_steps', 'worst_lateness')
 
 
 @dataclass(frozen=True)

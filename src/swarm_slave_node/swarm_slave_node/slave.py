@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections import deque
 import sys
 import time
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -21,8 +22,8 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
-from swarm_ros_common import codec, CONTROL_QOS, declare, fill_xyz, load_design_param, \
-    load_scenario_param, MONITOR_QOS, run_node, stamp, stamp_ns, to_ns, vector
+from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
+    load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -67,22 +68,39 @@ class LockstepSchedule:
 
 
 class RealtimeSchedule:
-    """Compute on an own timer at the control period from the newest state and relays; a
-    relay is fresh while at most ``stale_after`` old."""
+    """Event-driven: compute as soon as a new own state is in and the relays of that step from
+    every neighbour that was fresh have come (as a sensor callback would), or ``relay_wait``
+    wall seconds after the state, with the newest relays there are. A relay is fresh while at
+    most ``stale_after`` old."""
 
     def __init__(self, slave: 'SwarmSlave') -> None:
         self.slave = slave
         self.fresh_age = to_ns(slave.stale_after)
-        slave.create_timer(slave.scenario.period, self._tick, clock=STEADY)
+        self.waiting = False
+        self.timer = slave.create_timer(max(1e-4, slave.relay_wait), self._waited,
+                                        clock=STEADY)
+        self.timer.cancel()
 
     def on_input(self) -> None:
-        pass
+        slave = self.slave
+        if not slave.pending:
+            return
+        t, x, v = slave.pending[-1]
+        if slave.neighbours.ready(t, slave.last_computed):
+            self.timer.cancel()
+            self.waiting = False
+            slave.compute(t, x, v)
+        elif not self.waiting:
+            self.waiting = True
+            self.timer.reset()
 
     def on_resent(self) -> None:
         pass
 
-    def _tick(self) -> None:
-        if self.slave.pending:  # only on new data
+    def _waited(self) -> None:
+        self.timer.cancel()
+        self.waiting = False
+        if self.slave.pending:
             self.slave.compute(*self.slave.pending[-1])
 
 
@@ -92,8 +110,8 @@ SCHEDULES = {'lockstep': LockstepSchedule, 'realtime': RealtimeSchedule}
 class SwarmSlave(Node):
     """Slave ``slave_id`` (1-based)."""
 
-    def __init__(self, name: str = 'slave') -> None:
-        super().__init__(name)
+    def __init__(self, name: str = 'slave', **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
         self.slave_id = declare(self, 'slave_id', 0, 'This slave\'s id, 1-based (1: informed)')
         self.scenario = s = load_scenario_param(self)
         if not 1 <= self.slave_id <= s.n_slaves:
@@ -103,17 +121,27 @@ class SwarmSlave(Node):
         controller = declare(self, 'controller', 'tree_connectivity',
                              'Law: ' + ' | '.join(CONTROLLERS))
         mode = declare(self, 'clock_mode', 'lockstep',
-                       'lockstep: compute on each new own state; realtime: own timer')
+                       'lockstep: wait for every relay of a step; realtime: compute on '
+                       'each new own state')
         self.lockstep_wait = declare(self, 'lockstep_wait', 1.0,
                                      'lockstep: wall seconds to wait for the relays of a step')
         self.stale_after = declare(self, 'stale_after', 2.0 * s.period,
                                    'realtime: sim seconds after which a relay is not fresh')
+        self.relay_wait = declare(self, 'relay_wait', 0.25 * s.period,
+                                  'realtime: wall seconds to wait, after a new own state, for '
+                                  'the relays of its step before computing without them')
+        self.monitor_every = declare(self, 'monitor_every', 1,
+                                     'Publish the controller state every this many steps '
+                                     '(the force: every step)')
         self.hold_time = declare(self, 'hold_time', 0.5,
                                  'Sim seconds a silent neighbour\'s last position is held '
                                  'before its link is treated as lost')
         if controller not in CONTROLLERS:
             raise SwarmTeleopError(f'parameter controller: must be one of '
                                    f'{", ".join(CONTROLLERS)}, got {controller!r}')
+        if self.monitor_every < 1:
+            raise SwarmTeleopError(f'parameter monitor_every: must be >= 1, got '
+                                   f'{self.monitor_every}')
         if mode not in topics.CLOCK_MODES:
             raise SwarmTeleopError(f'parameter clock_mode: must be lockstep or realtime, '
                                    f'got {mode!r}')
@@ -126,7 +154,8 @@ class SwarmSlave(Node):
         # queues start at different steps)
         self.pending: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=HISTORY)
         self.last_computed = -1
-        self.last_command: WrenchStamped | None = None
+        self.computed = 0
+        self.last_command: bytes | None = None
         self.pending_since = 0.0
 
         self.force_pub = self.create_publisher(WrenchStamped, topics.cmd_force(self.slave_id),
@@ -134,28 +163,36 @@ class SwarmSlave(Node):
         self.state_pub = self.create_publisher(Float64MultiArray,
                                                topics.controller_state(self.slave_id),
                                                MONITOR_QOS)
+        # the control loop reads and writes CDR bytes (swarm_ros_common.wire)
+        self.frame = topics.slave_name(self.slave_id)
+        self.force_wire = wire.wrench_template(self.frame)
         self.create_subscription(Odometry, topics.odom(self.slave_id), self._on_own_state,
-                                 CONTROL_QOS)
+                                 CONTROL_QOS, raw=True)
         for j in self.neighbours.neighbours:
             self.create_subscription(PoseStamped, topics.relay(self.slave_id, j + 1),
-                                     lambda msg, j=j: self._on_relay(j, msg), CONTROL_QOS)
+                                     lambda data, j=j: self._on_relay(j, data), CONTROL_QOS,
+                                     raw=True)
         self.schedule = SCHEDULES[mode](self)
         nb = ', '.join(topics.slave_name(j + 1) for j in self.neighbours.neighbours)
         self.get_logger().info(f'{topics.slave_name(self.slave_id)}: {controller} law, '
                                f'neighbours {nb}, K_i(0) = {self.design.K0[i]:.4g}')
 
     # --- inputs -----------------------------------------------------------------------------
-    def _on_own_state(self, msg: Odometry) -> None:
-        if msg.child_frame_id != topics.slave_name(self.slave_id):
-            self.get_logger().warning(f'own state with child_frame_id {msg.child_frame_id!r} '
+    def _on_own_state(self, data: bytes) -> None:
+        try:
+            t, child, x, v = wire.read_odometry(data)
+        except wire.WireError as exc:
+            self.get_logger().warning(f'malformed own state ignored ({exc})',
+                                      throttle_duration_sec=5.0)
+            return
+        if child != self.frame:
+            self.get_logger().warning(f'own state with child_frame_id {child!r} '
                                       'ignored', throttle_duration_sec=5.0)
             return
-        x = vector(msg.pose.pose.position, self.dim)
-        v = vector(msg.twist.twist.linear, self.dim)
+        x, v = x[:self.dim], v[:self.dim]
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             self.get_logger().warning('non-finite own state ignored', throttle_duration_sec=5.0)
             return
-        t = stamp_ns(msg.header.stamp)
         if t <= self.last_computed:
             if t == self.last_computed and self.last_command is not None:
                 self.force_pub.publish(self.last_command)  # the world re-sent this step
@@ -169,13 +206,16 @@ class SwarmSlave(Node):
         self.pending.append((t, x, v))
         self.schedule.on_input()
 
-    def _on_relay(self, j: int, msg: PoseStamped) -> None:
-        t = stamp_ns(msg.header.stamp)
-        if msg.header.frame_id == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost
+    def _on_relay(self, j: int, data: bytes) -> None:
+        try:
+            t, frame, position = wire.read_pose_stamped(data)
+        except wire.WireError:
+            return
+        if frame == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost
             self.neighbours.on_dropped(j, t)
             self.schedule.on_input()
             return
-        if self.neighbours.on_relay(j, t, vector(msg.pose.position, self.dim)):
+        if self.neighbours.on_relay(j, t, position[:self.dim]):
             self.schedule.on_input()
 
     # --- computing --------------------------------------------------------------------------
@@ -194,12 +234,12 @@ class SwarmSlave(Node):
                                                 to_ns(self.hold_time)):
             self._log_transition(j, status, t)
         command = self.law(x, v, self.neighbours.usable())
-        msg = WrenchStamped()
-        msg.header.stamp = stamp(t)
-        msg.header.frame_id = topics.slave_name(self.slave_id)
-        fill_xyz(msg.wrench.force, command.force)
-        self.force_pub.publish(msg)
-        self.last_command, self.last_computed = msg, t
+        data = self.force_wire.fill(t, command.force)
+        self.force_pub.publish(data)
+        self.last_command, self.last_computed = data, t
+        self.computed += 1
+        if (self.computed - 1) % self.monitor_every:
+            return
         self.state_pub.publish(codec.encode_controller_state(codec.ControllerState(
             t=t / 1e9, K=command.K, s_norm=float(np.linalg.norm(command.s)),
             theta_norm=float(np.linalg.norm(command.theta)), force=command.force,

@@ -103,4 +103,14 @@ DEFINITIONS = {
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
     'design_compute_delay_steps': 'periods: the compute delay the design was validated for',
+    'late_steps': 'count (realtime): steps at whose end some live slave\'s newest force was '
+                  'not the one for that step',
+    'worst_lateness_periods': 'periods (realtime): the most late a force was when applied',
+    'real_time_factor_changes': 'realtime, on_overload slow: each change of the world\'s '
+                                'real-time factor (sim time, step, from, to, slow/recover)',
+    'processes': 'per process: cpu_s (user + system CPU seconds while it ran), rss_mib and '
+                 'peak_rss_mib (resident memory, MiB)',
+    'memory_total_mib': 'MiB: the sum of every process\'s peak resident memory',
+    'runtime': 'executor, slaves per process (null: N / cores), monitor decimation, overload '
+               'policy of the run',
 }

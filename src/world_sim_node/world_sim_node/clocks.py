@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from swarm_ros_common import to_ns
+from swarm_ros_common import request_exit, to_ns
 from swarm_teleop_core.world.barrier import Action, StepBarrier
+from swarm_teleop_core.world.pacer import OverloadPacer, PaceChange
 
 if TYPE_CHECKING:
     from .world_sim import WorldSim
@@ -67,14 +68,19 @@ class LockstepClock:
 
 
 class RealtimeClock:
-    """Step on a wall-clock timer (period / real_time_factor) with the newest fresh forces."""
+    """Step on a wall-clock timer (period / real-time factor) with the newest fresh forces;
+    the ``OverloadPacer`` watches how late the forces are and applies ``on_overload``."""
 
     announce_drops = False
 
     def __init__(self, world: 'WorldSim') -> None:
         self.world = world
-        world.create_timer(world.scenario.period / world.config.real_time_factor, self._tick,
-                           clock=STEADY)
+        c = world.config
+        self.pacer = OverloadPacer(c.on_overload, c.real_time_factor,
+                                   covered_delay=world.design_compute_delay)
+        self.timer = world.create_timer(world.scenario.period / self.pacer.factor, self._tick,
+                                        clock=STEADY)
+        self.retired: list = []
 
     def on_input(self) -> None:
         pass
@@ -87,12 +93,44 @@ class RealtimeClock:
 
     def _tick(self) -> None:
         w = self.world
+        while self.retired and self.retired[0] is not self.timer:
+            w.destroy_timer(self.retired.pop(0))
         if not w.started:
             w.try_start()
         elif not w.finished:
             for i in w.barrier.silent(w.t_ns, w.inbox.stamps, to_ns(w.config.silent_after)):
                 w.mark_absent(i, f'no force for {w.config.silent_after:g} s')
+            live = ~w.barrier.absent[:w.n]
+            lateness = OverloadPacer.lateness(w.inbox.stamps[:w.n], live, w.t_ns, w.h_ns)
+            change = self.pacer.observe(w.k, lateness)
+            if change is not None:
+                self._apply(change)
+                if change.action == 'stop':
+                    return
             w.advance()
+
+    def _apply(self, change: PaceChange) -> None:
+        w = self.world
+        at = f't = {w.t_ns / 1e9:.3f} s'
+        if change.action == 'stop':
+            w.get_logger().error(f'{at}: overloaded ({change.reason}); stopping '
+                                 '(on_overload stop)')
+            w.finished = True
+            request_exit(w, 1, f'overloaded at {at}: {change.reason} (on_overload stop)')
+        elif change.action == 'warn':
+            w.get_logger().warning(f'{at}: overloaded ({change.reason}); links may break '
+                                   '(on_overload warn)')
+        else:
+            w.get_logger().warning(f'{at}: real-time factor {change.factor:.3g} '
+                                   f'({"slowed: " if change.action == "slow" else "back up: "}'
+                                   f'{change.reason})')
+            # a timer must not be destroyed inside its own callback: the old one is
+            # cancelled now and destroyed at the first tick of the new one
+            self.timer.cancel()
+            self.retired.append(self.timer)
+            self.timer = w.create_timer(w.scenario.period / change.factor, self._tick,
+                                        clock=STEADY)
+        w.publish_status()  # every change reaches the record, whatever the decimation
 
 
 CLOCKS = {'lockstep': LockstepClock, 'realtime': RealtimeClock}

@@ -9,6 +9,7 @@ from swarm_ros_common import declare
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import Scenario
+from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 from swarm_teleop_core.world.relays import LinkFaults, parse_link_faults
 
 PHYSICS = ('mujoco', 'point_mass')
@@ -34,6 +35,8 @@ class WorldConfig:
     marker_every: int
     republish_period: float
     real_time_factor: float
+    monitor_every: int
+    on_overload: str
     link_faults: LinkFaults
     fault_seed: int
 
@@ -83,7 +86,13 @@ def declare_world_config(node: Node, s: Scenario) -> WorldConfig:
                                  'lockstep: wall seconds between re-sends of the current step '
                                  'while waiting (late joiners)'),
         real_time_factor=declare(node, 'real_time_factor', 1.0,
-                                 'realtime: sim seconds per wall second'))
+                                 'realtime: sim seconds per wall second'),
+        monitor_every=declare(node, 'monitor_every', 1,
+                              'Publish /world/status every this many steps (states, relays, '
+                              '/clock and /world/links: every step)'),
+        on_overload=declare(node, 'on_overload', 'slow',
+                            'realtime, when forces come later than a period: slow (lower the '
+                            'real-time factor until they are in time) | stop (exit 1) | warn'))
     drop = declare(node, 'relay_drop_probability', 0.0,
                    'Fault injection: probability that a relayed pose is dropped')
     delay = declare(node, 'relay_delay_steps', 0,
@@ -94,6 +103,15 @@ def declare_world_config(node: Node, s: Scenario) -> WorldConfig:
     if mode not in topics.CLOCK_MODES:
         raise SwarmTeleopError(f'parameter clock_mode: must be one of '
                                f'{", ".join(topics.CLOCK_MODES)}, got {mode!r}')
+    if values['monitor_every'] < 1:
+        raise SwarmTeleopError(f'parameter monitor_every: must be >= 1, got '
+                               f'{values["monitor_every"]}')
+    if values['on_overload'] not in OVERLOAD_POLICIES:
+        raise SwarmTeleopError(f'parameter on_overload: must be one of '
+                               f'{", ".join(OVERLOAD_POLICIES)}, got {values["on_overload"]!r}')
+    if not values['real_time_factor'] > 0:
+        raise SwarmTeleopError(f'parameter real_time_factor: must be positive, got '
+                               f'{values["real_time_factor"]:g}')
     if physics not in PHYSICS:
         raise SwarmTeleopError(f'parameter physics: must be one of {", ".join(PHYSICS)}, '
                                f'got {physics!r}')

@@ -1,45 +1,16 @@
-"""Messages world_sim publishes, built from arrays (no state, no node)."""
+"""Monitoring messages world_sim publishes, built from arrays (no state, no node); the
+control-loop messages go out as CDR bytes (``swarm_ros_common.wire``)."""
 
 from __future__ import annotations
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Point
 import numpy as np
 from std_msgs.msg import ColorRGBA
 from swarm_ros_common import fill_xyz
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import Scenario
 from visualization_msgs.msg import Marker, MarkerArray
-
-
-def odometry(now: Time, slave: int, position: np.ndarray, velocity: np.ndarray) -> Odometry:
-    """Own state of ``slave`` (0-based) in the world frame."""
-    msg = Odometry()
-    msg.header.stamp = now
-    msg.header.frame_id = topics.WORLD_FRAME
-    msg.child_frame_id = topics.slave_name(slave + 1)
-    fill_xyz(msg.pose.pose.position, position)
-    msg.pose.pose.orientation.w = 1.0
-    fill_xyz(msg.twist.twist.linear, velocity)
-    return msg
-
-
-def pose(now: Time, position: np.ndarray) -> PoseStamped:
-    """A relayed position."""
-    msg = PoseStamped()
-    msg.header.stamp = now
-    msg.header.frame_id = topics.WORLD_FRAME
-    fill_xyz(msg.pose.position, position)
-    msg.pose.orientation.w = 1.0
-    return msg
-
-
-def dropped_notice(now: Time, dim: int) -> PoseStamped:
-    """In place of a dropped relay: no position (NaN), only "nothing for this step"."""
-    msg = pose(now, np.full(dim, np.nan))
-    msg.header.frame_id = topics.DROPPED_FRAME
-    return msg
 
 
 def margin_colour(fraction: float) -> ColorRGBA:

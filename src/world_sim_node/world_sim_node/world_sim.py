@@ -23,8 +23,8 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Empty, Float64MultiArray
-from swarm_ros_common import codec, CONTROL_QOS, LATCHED_QOS, load_scenario_param, \
-    MONITOR_QOS, NodeExit, run_node, stamp, stamp_ns, to_ns, vector
+from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
+    MONITOR_QOS, request_exit, run_node, stamp, to_ns, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.physics import PointMassBackend
@@ -47,6 +47,9 @@ class WorldSim(Node):
         super().__init__('world_sim')
         self.scenario = s = load_scenario_param(self)
         self.config = c = declare_world_config(self, s)
+        self.design_compute_delay = declare(
+            self, 'design_compute_delay_steps', 1,
+            'realtime: periods of force lateness the design covers (beyond: overloaded)')
         backend_cls = MujocoBackend if c.physics == 'mujoco' else PointMassBackend
         self.backend = backend_cls(s.masses, s.dim, s.timestep)
         self.backend.reset(s.positions, s.velocities)
@@ -83,11 +86,18 @@ class WorldSim(Node):
         self.status_pub = self.create_publisher(Float64MultiArray, topics.WORLD_STATUS,
                                                 MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
+        # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
+        self.odom_wire = [wire.odometry_template(topics.WORLD_FRAME, topics.slave_name(i + 1))
+                          for i in range(self.n)]
+        self.relay_wire = wire.pose_template(topics.WORLD_FRAME)
+        self.dropped_wire = wire.pose_template(topics.DROPPED_FRAME)
+        self.clock_wire = wire.clock_template()
         for i in range(self.n):
             self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
-                                     lambda msg, i=i: self._on_force(i, msg), CONTROL_QOS)
+                                     lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
+                                     raw=True)
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
-                                 CONTROL_QOS)
+                                 CONTROL_QOS, raw=True)
         self.create_subscription(Empty, topics.WORLD_START, self._on_start_signal, LATCHED_QOS)
         self.publisher_counts: dict[str, int] = {}
         self.create_timer(2.0, self._check_publishers, clock=STEADY)
@@ -118,31 +128,41 @@ class WorldSim(Node):
             raise SwarmTeleopError(f'physics inertia bounds {lam1}..{lam2} differ from the '
                                    f'masses {m} the design assumes (P.1)')
 
-    def _offer(self, sender: int, msg: WrenchStamped) -> bool:
+    def _read_force(self, sender: int, data: bytes) -> tuple[int, str, np.ndarray] | None:
+        try:
+            return wire.read_wrench_stamped(data)
+        except wire.WireError as exc:
+            self._warn['frame'](f'{self.inbox.names[sender]}: ignored a malformed force ({exc})')
+            return None
+
+    def _offer(self, sender: int, t: int, force: np.ndarray) -> bool:
         """Hand a force to the inbox; log what it said; True when it was kept."""
-        t = stamp_ns(msg.header.stamp)
-        received = self.inbox.offer(sender, t, vector(msg.wrench.force, self.scenario.dim),
-                                    self.t_ns)
+        received = self.inbox.offer(sender, t, force[:self.scenario.dim], self.t_ns)
         for kind, text in received.warnings:
             self._warn[kind](text)
         if received.valid and sender != self.operator:
             self.latency.answered_by(sender, t, time.monotonic_ns())
         return received.kept
 
-    def _on_force(self, i: int, msg: WrenchStamped) -> None:
-        if topics.parse_slave_frame(msg.header.frame_id) != i + 1:
-            self._warn['frame'](f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
-                                f'{msg.header.frame_id!r} is not {topics.slave_name(i + 1)!r}')
+    def _on_force(self, i: int, data: bytes) -> None:
+        force = self._read_force(i, data)
+        if force is None:
             return
-        if not self._offer(i, msg):
+        t, frame, vector_ = force
+        if topics.parse_slave_frame(frame) != i + 1:
+            self._warn['frame'](f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
+                                f'{frame!r} is not {topics.slave_name(i + 1)!r}')
+            return
+        if not self._offer(i, t, vector_):
             return
         if self.barrier.arrived(i):
             self.get_logger().info(f't = {self.t_ns / 1e9:.3f} s: {topics.slave_name(i + 1)} '
                                    'is publishing again; relaying its pose again')
         self.clock.on_input()
 
-    def _on_operator(self, msg: WrenchStamped) -> None:
-        if not self._offer(self.operator, msg):
+    def _on_operator(self, data: bytes) -> None:
+        force = self._read_force(self.operator, data)
+        if force is None or not self._offer(self.operator, force[0], force[2]):
             return
         self.barrier.arrived(self.operator)
         self.clock.on_input()
@@ -228,7 +248,7 @@ class WorldSim(Node):
                                           f'{pub.topic_name} (ack_timeout '
                                           f'{self.config.ack_timeout:g} s)')
                 break
-        raise NodeExit(0, 'finished')
+        request_exit(self, 0, 'finished')
 
     # --- outputs ----------------------------------------------------------------------------
     def _relay_messages(self, now, x: np.ndarray, lengths: np.ndarray) -> None:
@@ -237,37 +257,46 @@ class WorldSim(Node):
         deliveries = self.relays.step(self.k, x, lengths, s.radius,
                                       self.barrier.gone(self.inbox.stamps),
                                       self.clock.announce_drops)
+        nowhere = np.full(s.dim, np.nan)
         self.delivered = [
             (self.relay_pubs[(d.receiver, d.sender)],
-             messages.dropped_notice(now, s.dim) if d.position is None else
-             messages.pose(stamp(d.step * self.h_ns), d.position)) for d in deliveries]
+             self.dropped_wire.fill(now, nowhere) if d.position is None else
+             self.relay_wire.fill(d.step * self.h_ns, d.position)) for d in deliveries]
 
     def publish_step(self, new_step: bool = True) -> None:
         s = self.scenario
         x, v = self.backend.positions, self.backend.velocities
-        now = stamp(self.t_ns)
+        now = self.t_ns
         self.latency.published(self.t_ns, self.k, time.monotonic_ns())
         lengths = s.tree.link_lengths(x)
         if new_step:
             self._relay_messages(now, x, lengths)
-        for pub, msg in self.delivered:  # a re-send of the current step: the same relays again
-            pub.publish(msg)
-        for i in range(self.n):
-            self.odom_pubs[i].publish(messages.odometry(now, i, x[i], v[i]))
-        self.clock_pub.publish(ClockMsg(clock=now))
+        for pub, data in self.delivered:  # a re-send of the current step: the same relays
+            pub.publish(data)
+        for pub, template, xi, vi in zip(self.odom_pubs, self.odom_wire, x, v):
+            pub.publish(template.fill(now, xi, vi))
+        self.clock_pub.publish(self.clock_wire.fill(now))
         self.links_pub.publish(codec.encode_links(s.tree.edges, lengths, s.radius))
         if self.k % 25 == 0 and self.latency.latencies:
             self.latency_summary = self.latency.percentiles()
+        if self.k % self.config.monitor_every == 0 or self.finished:
+            self.publish_status()
+        if self.k % max(1, self.config.marker_every) == 0 or self.finished:
+            self.marker_pub.publish(messages.markers(stamp(now), s, x, lengths))
+        self.last_publish = time.monotonic()
+
+    def publish_status(self) -> None:
+        pacer = getattr(self.clock, 'pacer', None)
         self.status_pub.publish(codec.encode_world_status({
             'step': self.k, 'sim_time': self.t_ns / 1e9,
             'missed_steps': self.barrier.missed_steps, 'step_wall_time': self.step_wall_time,
             'absent_slaves': int(self.barrier.absent[:self.n].sum()),
             'latency_median_ms': self.latency_summary[0],
             'latency_p99_ms': self.latency_summary[1],
-            'relays_dropped': self.relays.dropped}))
-        if self.k % max(1, self.config.marker_every) == 0 or self.finished:
-            self.marker_pub.publish(messages.markers(now, s, x, lengths))
-        self.last_publish = time.monotonic()
+            'relays_dropped': self.relays.dropped,
+            'real_time_factor': pacer.factor if pacer else float('nan'),
+            'late_steps': pacer.late_steps if pacer else 0,
+            'worst_lateness': pacer.worst_lateness if pacer else 0}))
 
 
 def main(args: list[str] | None = None) -> int:

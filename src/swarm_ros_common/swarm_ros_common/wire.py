@@ -1,0 +1,177 @@
+"""The control-loop messages as CDR bytes: pre-serialized templates patched in place, and
+direct reads of the few fields a node needs.
+
+rclpy converts every Python message to C and back, which costs more than the DDS write itself
+on the hot path (Odometry: about 30 us per publish against 8 us for its bytes, see
+bench/results/runtime.md). The world, the slaves and the recorder therefore publish and read
+states, relays, forces and /clock as serialized CDR (``publish(bytes)``, ``raw=True``
+subscriptions). The bytes are exactly what rclpy would produce: the templates come from
+``serialize_message`` and the tests check every read against ``deserialize_message``.
+
+CDR layout (little-endian XCDR1 as Fast DDS writes it for ROS 2): a 4-byte encapsulation
+header, then fields aligned to their size relative to the end of that header; strings are a
+uint32 length (including the NUL) followed by the bytes.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+
+_ORIGIN = 4  # CDR alignment counts from the end of the encapsulation header
+_STAMP = struct.Struct('<iI')
+_XYZ = struct.Struct('<3d')
+
+
+class WireError(ValueError):
+    """Bytes that are not the expected message."""
+
+
+def _align(offset: int, size: int) -> int:
+    return _ORIGIN + -(-(offset - _ORIGIN) // size) * size
+
+
+def _string(buf: bytes, offset: int) -> tuple[str, int]:
+    """A CDR string at ``offset``: (text, offset after it)."""
+    offset = _align(offset, 4)
+    if offset + 4 > len(buf):
+        raise WireError('truncated string')
+    (length,) = struct.unpack_from('<I', buf, offset)
+    end = offset + 4 + length
+    if length < 1 or end > len(buf):
+        raise WireError('bad string length')
+    return buf[offset + 4:end - 1].decode('utf-8', 'replace'), end
+
+
+def _header(buf: bytes) -> tuple[int, str, int]:
+    """std_msgs/Header at the start: (stamp ns, frame_id, offset after it)."""
+    if len(buf) < 16 or buf[0] != 0 or buf[1] != 1:
+        raise WireError('not little-endian CDR')
+    sec, nanosec = _STAMP.unpack_from(buf, _ORIGIN)
+    frame, offset = _string(buf, _ORIGIN + 8)
+    return sec * 1_000_000_000 + nanosec, frame, offset
+
+
+def _xyz(buf: bytes, offset: int) -> tuple[np.ndarray, int]:
+    offset = _align(offset, 8)
+    if offset + 24 > len(buf):
+        raise WireError('truncated vector')
+    return np.array(_XYZ.unpack_from(buf, offset)), offset + 24
+
+
+def read_odometry(buf: bytes) -> tuple[int, str, np.ndarray, np.ndarray]:
+    """nav_msgs/Odometry: (stamp ns, child_frame_id, position xyz, linear velocity xyz)."""
+    stamp, _frame, offset = _header(buf)
+    child, offset = _string(buf, offset)
+    position, offset = _xyz(buf, offset)
+    # orientation (4 doubles) and the pose covariance (36) come before the twist
+    velocity, _ = _xyz(buf, _align(offset, 8) + 8 * (4 + 36))
+    return stamp, child, position, velocity
+
+
+def read_pose_stamped(buf: bytes) -> tuple[int, str, np.ndarray]:
+    """geometry_msgs/PoseStamped: (stamp ns, frame_id, position xyz)."""
+    stamp, frame, offset = _header(buf)
+    position, _ = _xyz(buf, offset)
+    return stamp, frame, position
+
+
+def read_wrench_stamped(buf: bytes) -> tuple[int, str, np.ndarray]:
+    """geometry_msgs/WrenchStamped: (stamp ns, frame_id, force xyz)."""
+    stamp, frame, offset = _header(buf)
+    force, _ = _xyz(buf, offset)
+    return stamp, frame, force
+
+
+def read_clock(buf: bytes) -> int:
+    """rosgraph_msgs/Clock: the time [ns]."""
+    if len(buf) < 12 or buf[0] != 0 or buf[1] != 1:
+        raise WireError('not little-endian CDR')
+    sec, nanosec = _STAMP.unpack_from(buf, _ORIGIN)
+    return sec * 1_000_000_000 + nanosec
+
+
+class Template:
+    """A serialized message whose stamp and vectors are rewritten in place.
+
+    ``vectors`` name the Point/Vector3 fields to patch (dotted paths); their offsets are
+    found by serializing the prototype with marker values, so any frame_id works.
+    """
+
+    def __init__(self, prototype: Any, vectors: tuple[str, ...] = (),
+                 stamp: str = 'header.stamp') -> None:
+        markers = {}
+        for k, path in enumerate(vectors):
+            target = _field(prototype, path)
+            values = tuple(float(f'{k + 1}.{c + 1}e-301') for c in range(3))
+            target.x, target.y, target.z = values
+            markers[path] = struct.pack('<3d', *values)
+        stamp_msg = _field(prototype, stamp)
+        stamp_msg.sec, stamp_msg.nanosec = 1_234_567_891, 987_654_321
+        self.buffer = bytearray(serialize_message(prototype))
+        self.stamp_at = self._find(_STAMP.pack(1_234_567_891, 987_654_321))
+        self.vector_at = [self._find(markers[path]) for path in vectors]
+        for at in self.vector_at:
+            _XYZ.pack_into(self.buffer, at, 0.0, 0.0, 0.0)
+
+    def _find(self, pattern: bytes) -> int:
+        at = self.buffer.find(pattern)
+        if at < 0 or self.buffer.find(pattern, at + 1) >= 0:
+            raise WireError('template field not found once')
+        return at
+
+    def fill(self, stamp_ns: int, *vectors: np.ndarray) -> bytes:
+        """The message stamped ``stamp_ns`` with the given vectors (missing components: 0)."""
+        buf = self.buffer
+        _STAMP.pack_into(buf, self.stamp_at, stamp_ns // 1_000_000_000,
+                         stamp_ns % 1_000_000_000)
+        for at, v in zip(self.vector_at, vectors):
+            _XYZ.pack_into(buf, at, *_padded(v))
+        return bytes(buf)
+
+
+def _padded(v: np.ndarray) -> tuple[float, float, float]:
+    n = len(v)
+    return (float(v[0]) if n > 0 else 0.0, float(v[1]) if n > 1 else 0.0,
+            float(v[2]) if n > 2 else 0.0)
+
+
+def _field(msg: Any, path: str) -> Any:
+    for name in path.split('.'):
+        msg = getattr(msg, name)
+    return msg
+
+
+def odometry_template(frame_id: str, child_frame_id: str) -> Template:
+    """Odometry with identity orientation: ``fill(t, position, velocity)``."""
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = frame_id, child_frame_id
+    msg.pose.pose.orientation.w = 1.0
+    return Template(msg, ('pose.pose.position', 'twist.twist.linear'))
+
+
+def pose_template(frame_id: str) -> Template:
+    """PoseStamped with identity orientation: ``fill(t, position)``."""
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    msg.pose.orientation.w = 1.0
+    return Template(msg, ('pose.position',))
+
+
+def wrench_template(frame_id: str) -> Template:
+    """WrenchStamped: ``fill(t, force)`` (zero torque)."""
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    return Template(msg, ('wrench.force',))
+
+
+def clock_template() -> Template:
+    """rosgraph_msgs/Clock: ``fill(t)``."""
+    return Template(Clock(clock=Time()), stamp='clock')

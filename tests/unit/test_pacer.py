@@ -1,0 +1,72 @@
+"""The realtime overload policy (slow / stop / warn) without ROS or a clock."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm_teleop_core.world.pacer import OverloadPacer
+
+H = 20_000_000
+
+
+def test_lateness_counts_the_periods_the_oldest_live_answer_trails():
+    stamps = np.array([10 * H, 9 * H, 7 * H, -1])
+    live = np.array([True, True, True, True])
+    assert OverloadPacer.lateness(stamps, live, 10 * H, H) == 3  # never answered: left out
+    live[2] = False  # absent slaves are not waited for
+    assert OverloadPacer.lateness(stamps, live, 10 * H, H) == 1
+    assert OverloadPacer.lateness(stamps[:1], live[:1], 10 * H, H) == 0
+    assert OverloadPacer.lateness(stamps, np.zeros(4, bool), 10 * H, H) == 0
+
+
+def _feed(pacer: OverloadPacer, lateness: list[int], start: int = 0) -> list:
+    changes = [pacer.observe(start + k, a) for k, a in enumerate(lateness)]
+    return [c for c in changes if c is not None]
+
+
+def test_slow_lowers_the_factor_when_answers_come_late_and_raises_it_back():
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1, window=10, late_fraction=0.1,
+                          recover_after=30)
+    assert _feed(pacer, [0] * 50) == []  # in time: nothing to do
+    late = _feed(pacer, [1, 0] * 10, start=50)  # half the steps one period late
+    assert late and all(c.action == 'slow' for c in late)
+    assert pacer.factor == pytest.approx(0.7 ** len(late)) and pacer.factor < 1.0
+    back = _feed(pacer, [0] * 400, start=70)
+    # once a whole window has been in time, the factor only goes back up, to the nominal one
+    recovering = [c for c in back if c.step >= 70 + 10]
+    assert recovering and {c.action for c in recovering} == {'recover'}
+    assert [c.factor for c in recovering] == sorted(c.factor for c in recovering)
+    assert pacer.factor == 1.0
+    assert pacer.changes == late + back  # every change is kept for the record
+
+
+def test_an_answer_beyond_the_design_slows_at_once():
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1, window=25)
+    change = pacer.observe(3, 2)
+    assert change.action == 'slow' and '2 periods late' in change.reason
+    assert pacer.observe(4, 2) is None  # the answers get a few steps to catch up
+    assert pacer.worst_lateness == 2 and pacer.late_steps == 2
+
+
+def test_the_factor_does_not_fall_below_its_floor():
+    pacer = OverloadPacer('slow', 1.0, min_factor=0.1)
+    _feed(pacer, [5] * 500)
+    assert pacer.factor == pytest.approx(0.1)
+
+
+def test_stop_ends_at_the_first_overload_and_warn_only_reports():
+    stop = OverloadPacer('stop', 1.0)
+    assert _feed(stop, [0] * 30) == []
+    (change,) = _feed(stop, [3] * 30)
+    assert change.action == 'stop' and stop.stopped and stop.factor == 1.0
+    warn = OverloadPacer('warn', 1.0, window=10)
+    changes = _feed(warn, [1] * 100)
+    assert changes and {c.action for c in changes} == {'warn'} and warn.factor == 1.0
+
+
+def test_bad_policies_are_refused():
+    with pytest.raises(ValueError, match='on_overload: must be one of slow, stop, warn'):
+        OverloadPacer('faster', 1.0)
+    with pytest.raises(ValueError, match='real_time_factor: must be positive'):
+        OverloadPacer('slow', 0.0)

@@ -1,0 +1,100 @@
+"""The CDR bytes of the control loop are exactly rclpy's: templates against
+``deserialize_message``, reads against ``serialize_message``, for any frame ids and values."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from hypothesis import given, settings, strategies as st
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+from swarm_bringup.recorder import header_stamp_ns
+from swarm_ros_common import wire
+
+frames = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/0123456789', min_size=0, max_size=17)
+stamps = st.integers(min_value=0, max_value=2**31 * 1_000_000_000 - 1)
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+vectors = st.lists(finite, min_size=1, max_size=3).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(frames, frames, stamps, vectors, vectors)
+def test_an_odometry_template_serializes_what_rclpy_would(frame, child, t, x, v):
+    data = wire.odometry_template(frame, child).fill(t, x, v)
+    msg = deserialize_message(data, Odometry)
+    assert (msg.header.frame_id, msg.child_frame_id) == (frame, child)
+    assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == t
+    p, w = msg.pose.pose.position, msg.twist.twist.linear
+    np.testing.assert_array_equal([p.x, p.y, p.z][:len(x)], x)
+    np.testing.assert_array_equal([w.x, w.y, w.z][:len(v)], v)
+    assert msg.pose.pose.orientation.w == 1.0 and [p.x, p.y, p.z][len(x):] == [0.0] * (3 - len(x))
+    reference = Odometry()
+    reference.header, reference.child_frame_id = msg.header, child
+    reference.pose.pose, reference.twist.twist.linear = msg.pose.pose, msg.twist.twist.linear
+    assert data == serialize_message(reference)  # byte for byte
+
+
+@settings(max_examples=60, deadline=None)
+@given(frames, frames, stamps, vectors, vectors)
+def test_reading_an_odometry_gives_rclpys_fields(frame, child, t, x, v):
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = frame, child
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
+    p, w = msg.pose.pose.position, msg.twist.twist.linear
+    p.x, p.y, p.z = np.resize(x, 3)
+    w.x, w.y, w.z = np.resize(v, 3)
+    msg.pose.covariance = np.arange(36.0)  # fields between the two must be skipped
+    stamp, got_child, position, velocity = wire.read_odometry(serialize_message(msg))
+    assert (stamp, got_child) == (t, child)
+    np.testing.assert_array_equal(position, np.resize(x, 3))
+    np.testing.assert_array_equal(velocity, np.resize(v, 3))
+
+
+@settings(max_examples=60, deadline=None)
+@given(frames, stamps, vectors)
+def test_poses_and_wrenches_round_trip(frame, t, x):
+    pose = wire.pose_template(frame).fill(t, x)
+    msg = deserialize_message(pose, PoseStamped)
+    assert msg.header.frame_id == frame and msg.pose.orientation.w == 1.0
+    got = wire.read_pose_stamped(pose)
+    assert got[:2] == (t, frame)
+    np.testing.assert_array_equal(got[2][:len(x)], x)
+    wrench = wire.wrench_template(frame).fill(t, x)
+    f = deserialize_message(wrench, WrenchStamped).wrench.force
+    np.testing.assert_array_equal([f.x, f.y, f.z][:len(x)], x)
+    assert wire.read_wrench_stamped(wrench)[:2] == (t, frame)
+    assert header_stamp_ns(wrench) == t  # the recorder's stamp read without decoding
+
+
+@given(stamps)
+def test_the_clock_template_and_read(t):
+    data = wire.clock_template().fill(t)
+    c = deserialize_message(data, Clock).clock
+    assert c.sec * 1_000_000_000 + c.nanosec == t == wire.read_clock(data)
+
+
+def test_a_template_is_reused_without_leaking_the_previous_values():
+    template = wire.pose_template('world')
+    first = template.fill(1, np.array([1.0, 2.0, 3.0]))
+    second = template.fill(2, np.array([4.0]))
+    assert wire.read_pose_stamped(first)[0] == 1  # the bytes handed out are a copy
+    np.testing.assert_array_equal(wire.read_pose_stamped(second)[2], [4.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize('data, reason', [
+    (b'', 'not little-endian CDR'),
+    (b'\x00\x00\x00\x00' + bytes(20), 'not little-endian CDR'),  # big-endian
+    (b'\x00\x01\x00\x00' + bytes(8) + b'\xff\xff\x00\x00' + bytes(4), 'bad string length'),
+])
+def test_malformed_bytes_are_refused_with_a_reason(data, reason):
+    with pytest.raises(wire.WireError, match=reason):
+        wire.read_pose_stamped(data)
+
+
+def test_a_truncated_message_is_refused():
+    data = wire.odometry_template('world', 'slave_1').fill(5, np.ones(3), np.ones(3))
+    with pytest.raises(wire.WireError, match='truncated'):
+        wire.read_odometry(data[:60])
