@@ -1,8 +1,8 @@
 """Overload: 48 slave processes on this machine, in lockstep and in realtime.
 
 Lockstep must hold progress (every step simulated and recorded, missed steps counted);
-realtime cannot keep 50 Hz here, and the runner must say what rate it achieved and whether the
-links held, instead of passing the run off as the law at its design period.
+realtime may not keep 50 Hz here: the world slows down (on_overload slow) rather than let late
+forces break links, and says so.
 """
 
 from __future__ import annotations
@@ -54,15 +54,26 @@ def test_lockstep_holds_progress_with_48_slaves_and_counts_missed_steps(tmp_path
     assert 'overloaded' not in done.stderr
 
 
-def test_realtime_reports_the_achieved_rate_and_the_links_with_48_slaves(
-        tmp_path: Path) -> None:
+def test_realtime_with_48_slaves_slows_down_instead_of_losing_links(tmp_path: Path) -> None:
+    """What the product guarantees whatever the load: with ``on_overload slow`` (the default)
+    the world lowers its real-time factor while forces come late, so every link is kept and
+    every step recorded; each change is logged and in metrics.json."""
     done, m = _run(tmp_path, 'realtime')
     # the start gate and the acknowledged exit: the bag holds every step, even overloaded
     assert m['complete'] and m['sim_time'] == DURATION
     assert m['samples'] == int(round(DURATION / 0.02)) + 1 and m['incomplete_samples'] == 0
+    assert m['runtime']['on_overload'] == 'slow'
+    assert m['connectivity_preserved'] and m['max_link_distance'] < 1.0
+    summary = done.stdout.splitlines()[-2]
+    assert 'every link kept' in summary
     rate, nominal = m['control_rate_median_hz'], m['nominal_control_rate_hz']
     assert nominal == 50.0 and 0 < m['control_rate_min_hz'] <= rate
-    assert ('overloaded: the slaves computed at' in done.stderr) == (rate < 0.8 * nominal)
-    assert m['connectivity_preserved'] == (m['max_link_distance'] < 1.0)
-    summary = done.stdout.splitlines()[-2]
-    assert ('every link kept' in summary) == m['connectivity_preserved']
+    changes = m['real_time_factor_changes']
+    assert ('the world slowed down' in done.stderr) == bool(changes)
+    world = (tmp_path / 'realtime' / 'logs' / 'world_sim.log').read_text()
+    assert len(re.findall(r'real-time factor [0-9.]+ \((slowed|back up)', world)) >= \
+        len(changes)  # the bag may miss none, the log says each
+    for change in changes:
+        assert 0 < change['to'] <= 1.0 and change['action'] in ('slow', 'recover')
+    if m['worst_lateness_periods'] > 1:  # beyond the design: it must have slowed down
+        assert changes and changes[0]['action'] == 'slow'

@@ -26,7 +26,7 @@ from tests.integration.harness import child_pid, DEFAULT_SCENARIO, fresh_domain_
 def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path) -> None:
     args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO), '--out',
             str(tmp_path), '--no-plots', '--duration', '20', '--tolerate-slave-death',
-            '--domain-id', str(fresh_domain_id())]
+            '--slaves-per-process', '1', '--domain-id', str(fresh_domain_id())]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=ros_environment(fresh_domain_id(), dict(os.environ)))
     try:

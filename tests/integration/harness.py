@@ -90,8 +90,8 @@ class System:
         self.group = ProcessGroup(ros_environment(self.domain_id), tmp_path)
         self.probe = Probe(self.domain_id)
 
-    def start(self, name: str, package: str, exe: str, **params: Any) -> None:
-        self.group.start(name, package, exe, params)
+    def start(self, name: str, package: str, exe: str, *arguments: str, **params: Any) -> None:
+        self.group.start(name, package, exe, params, arguments)
 
     def close(self) -> None:
         self.group.stop(grace=3.0)

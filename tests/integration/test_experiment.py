@@ -109,7 +109,9 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
 
 
 def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:
-    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30')
+    # one process per slave, so one slave can die alone
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30', '--slaves-per-process',
+                        '1')
     try:
         wait_for_progress(tmp_path, 1.0, proc)
         victim = child_pid(proc.pid, 'slave_id:=3')

@@ -7,6 +7,7 @@ import os
 import subprocess
 
 import numpy as np
+import pytest
 from swarm_bringup.processes import executable, ros_environment
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
@@ -17,17 +18,27 @@ from .harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 INFRASTRUCTURE = {'/parameter_events', '/clock'}
 
 
-def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, tmp_path):
+@pytest.mark.parametrize('composed', [False, True], ids=['process_per_slave', 'slave_groups'])
+def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, tmp_path,
+                                                                       composed):
+    """Also when composed: slaves 1-4 in one slave_group process, 5-6 in another, each
+    still its own node with its own name and neighbour-only subscriptions."""
     scenario = load_scenario(DEFAULT_SCENARIO)
     design = tmp_path / 'design.json'
     out = subprocess.run([str(executable('swarm_teleop_core', 'design')), str(DEFAULT_SCENARIO),
                           '--json'], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     design.write_text(out.stdout)
-    for i in range(1, scenario.n_slaves + 1):
-        system.start(f'slave_{i}', 'swarm_slave_node', 'slave', slave_id=i,
-                     scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
-                     use_sim_time=True)
+    if composed:
+        for ids in ('1-4', '5-6'):
+            system.start(f'slaves_{ids}', 'swarm_slave_node', 'slave_group', '--slaves', ids,
+                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
+                         use_sim_time=True)
+    else:
+        for i in range(1, scenario.n_slaves + 1):
+            system.start(f'slave_{i}', 'swarm_slave_node', 'slave', slave_id=i,
+                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
+                         use_sim_time=True)
     node = system.probe.node
     expected = {}
     for i in range(scenario.n_slaves):
@@ -61,6 +72,19 @@ def test_lockstep_runs_are_deterministic(tmp_path) -> None:
     assert first['samples'] == second['samples'] == 151
     assert first['final_positions'] == second['final_positions']  # bit for bit
     assert first['missed_steps'] == second['missed_steps'] == 0
+
+
+def test_composed_and_per_process_lockstep_runs_are_bit_identical(tmp_path) -> None:
+    runs = {k: run_experiment(tmp_path / f'k{k}', '--no-plots', '--slaves-per-process',
+                              str(k), duration=2.0) for k in (1, 4)}
+    one, four = runs[1], runs[4]
+    assert one['runtime']['slaves_per_process'] == 1 and four['runtime']['slaves_per_process'] == 4
+    assert set(one['processes']) >= {f'slave_{i}' for i in range(1, 7)}
+    assert set(four['processes']) >= {'slaves_1-3', 'slaves_4-6'}  # 6 slaves, at most 4 each
+    assert one['samples'] == four['samples'] == 101
+    for key in ('final_positions', 'Vp_max', 'K_max', 'max_link_distance'):
+        assert one[key] == four[key], key  # bit for bit
+    assert one['missed_steps'] == four['missed_steps'] == 0
 
 
 def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> None:
@@ -97,6 +121,10 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     predicted = displacement_along(offline.x, np.array([1.0, 0.0]))
     assert predicted > 0 and m['centroid_displacement_along_f'] > 0.5 * predicted
     assert 0 < m['latency_median_ms'] <= m['latency_p99_ms']
+    # event-driven slaves answer a state when it comes, not on a timer of their own: the
+    # typical answer is in well within the period (the world applies it at the next tick)
+    assert m['latency_median_ms'] < 1000 * scenario.period
+    assert m['memory_total_mib'] > 0 and all(p['cpu_s'] > 0 for p in m['processes'].values())
     assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer
 
 
@@ -144,5 +172,7 @@ def test_a_link_that_breaks_is_reported_held_then_lost_by_its_slaves(tmp_path) -
     lost = [r for r in m['neighbour_reports'] if r['status'] == 'lost']
     assert lost
     reporter, neighbour = lost[0]['reporter'], lost[0]['neighbour']
-    log = (out / 'logs' / f'{reporter}.log').read_text()
+    # composed slaves share a log file; each line names its node
+    log = '\n'.join(line for path in (out / 'logs').glob('slave*.log')
+                    for line in path.read_text().splitlines() if f'[{reporter}]' in line)
     assert f'no data from {neighbour}' in log and f'link to {neighbour} lost' in log

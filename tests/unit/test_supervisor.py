@@ -73,6 +73,14 @@ def test_deaths_are_dated_by_the_last_step_the_slave_answered():
     assert sup.events[0]['sim_time'] == 1.96 and sup.events[0]['noticed_at_sim_time'] == 2.5
 
 
+def test_a_dead_slave_group_is_dated_by_the_last_step_any_of_its_slaves_answered():
+    _, _, sup = _supervisor(tolerate=True)
+    sup.data.last_step.update({3: 1.90, 4: 1.94, 5: 1.92})
+    sup.events.append({'event': 'node_died', 'node': 'slaves_4-6', 'sim_time': 2.5})
+    sup.date_deaths()
+    assert sup.events[0]['sim_time'] == 1.94
+
+
 def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
     import threading
     import time as clock

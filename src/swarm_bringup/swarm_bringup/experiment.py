@@ -122,8 +122,7 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
     slave_params = {**common, 'design_file': str(design_file), 'controller': args.controller,
                     'clock_mode': args.mode, 'use_sim_time': True,
                     'monitor_every': args.monitor_every}
-    per_process = args.slaves_per_process or default_slaves_per_process(scenario.n_slaves)
-    for first, last in slave_chunks(scenario.n_slaves, per_process):
+    for first, last in slave_chunks(scenario.n_slaves, args.slaves_per_process):
         name = slave_process_name(first, last)
         if first == last:
             group.start(name, 'swarm_slave_node', 'slave', {**slave_params, 'slave_id': first},
@@ -140,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     compute_delay = 1 if args.mode == 'realtime' else 0
+    args.slaves_per_process = args.slaves_per_process or \
+        default_slaves_per_process(scenario.n_slaves)
     print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
           f'{scenario.relay_delay_steps} period(s) late'
           f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)

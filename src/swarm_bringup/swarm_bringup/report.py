@@ -72,7 +72,14 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
         figures = plot_run(data.series(), scenario, design, out,
                            f'{scenario.name} ({args.controller})')
     rate = result.get('control_rate_median_hz')
-    if args.mode == 'realtime' and rate is not None and \
+    changes = result.get('real_time_factor_changes') or []
+    if args.mode == 'realtime' and changes:
+        lowest = min(c['to'] for c in changes)
+        print(f'experiment: note: overloaded: the world slowed down {len(changes)} time(s), '
+              f'to a real-time factor of {lowest:.3g} at the lowest, so that the forces '
+              'came in time (on_overload slow; the changes are in metrics.json)',
+              file=sys.stderr)
+    elif args.mode == 'realtime' and rate is not None and \
             rate < OVERLOAD_FRACTION * result['nominal_control_rate_hz']:
         print(f'experiment: warning: overloaded: the slaves computed at {rate:.3g} Hz (median) '
               f'instead of {result["nominal_control_rate_hz"]:g} Hz; this realtime run does not '

@@ -111,6 +111,5 @@ DEFINITIONS = {
     'processes': 'per process: cpu_s (user + system CPU seconds while it ran), rss_mib and '
                  'peak_rss_mib (resident memory, MiB)',
     'memory_total_mib': 'MiB: the sum of every process\'s peak resident memory',
-    'runtime': 'executor, slaves per process (null: N / cores), monitor decimation, overload '
-               'policy of the run',
+    'runtime': 'executor, slaves per process, monitor decimation, overload policy of the run',
 }

@@ -1,0 +1,236 @@
+"""The runtime at swarm scale: each lever against the runtime before it, side by side.
+
+For N = 6, 12, 24, 48 (random planar trees, h = 20 ms) the experiment runner runs the real
+system in lockstep and in realtime, under these configurations:
+
+- ``before``: the runtime before this work (git commit ``BASELINE``: one process per slave,
+  SingleThreadedExecutor, messages converted by rclpy, timer-driven realtime slaves), built
+  into a worktree of its own;
+- ``wire, 1/proc, single``: today's nodes (CDR templates and raw reads on the control loop,
+  event-driven realtime slaves), still one process per slave and the SingleThreadedExecutor;
+- ``wire, 1/proc, events``: the same with the EventsExecutor;
+- ``default``: slaves composed, one slave_group process per core, EventsExecutor;
+- ``default, monitor 5``: the same with monitoring topics every 5 steps.
+
+Every process's CPU time and peak memory are sampled from /proc while it runs; the CPU per
+control step of each role (world, slaves, master bridge, runner with its recorder) is the
+slope between the 5th and the last step (start-up excluded), the steps' wall times coming
+from the world's status messages in the bag.
+
+Run (idle machine): source install/setup.bash && .venv/bin/python bench/bench_runtime.py
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+from _common import markdown, ROOT, save, write_random_scenario
+import numpy as np
+from swarm_bringup.bag import read_messages
+from swarm_bringup.processes import process_usage, ros_environment
+from swarm_teleop_core import topics
+
+BASELINE = 'c55746b'
+BASE_DIR = Path(tempfile.gettempdir()) / 'swarm_runtime_baseline'
+SIZES = (6, 12, 24, 48)
+CONFIGS = {
+    'before': None,
+    'wire, 1/proc, single': ['--slaves-per-process', '1', '--executor', 'single'],
+    'wire, 1/proc, events': ['--slaves-per-process', '1', '--executor', 'events'],
+    'default': [],
+    'default, monitor 5': ['--monitor-every', '5'],
+}
+LOCKSTEP_CONFIGS = {6: list(CONFIGS), 12: ['before', 'default'], 24: ['before', 'default'],
+                    48: list(CONFIGS)}
+REALTIME_CONFIGS = {6: ['before', 'default'], 12: ['before', 'default'],
+                    24: ['before', 'default'], 48: ['before', 'default', 'default, warn']}
+DURATION = {'lockstep': 4.0, 'realtime': 4.0}
+
+
+def build_baseline() -> Path:
+    """The baseline commit's install/ (built once, kept in the temp directory)."""
+    install = BASE_DIR / 'install'
+    if (install / '.built').exists():
+        return install
+    if not BASE_DIR.exists():
+        subprocess.run(['git', 'worktree', 'add', '--detach', str(BASE_DIR), BASELINE],
+                       cwd=ROOT, check=True, capture_output=True)
+    venv = ROOT / '.venv' / 'bin' / 'activate'
+    subprocess.run(['bash', '-c', f'source {venv} && colcon --log-base log build --base-paths '
+                    'src --build-base build --install-base install --metas colcon.meta'],
+                   cwd=BASE_DIR, check=True, capture_output=True)
+    (install / '.built').touch()
+    return install
+
+
+def role(cmdline: str) -> str | None:
+    if 'world_sim' in cmdline:
+        return 'world'
+    if 'slave_group' in cmdline or '/swarm_slave_node/slave' in cmdline:
+        return 'slaves'
+    if 'master_bridge' in cmdline:
+        return 'bridge'
+    if 'swarm_bringup/experiment' in cmdline:
+        return 'runner'
+    return None
+
+
+def descendants(root: int) -> dict[int, str]:
+    """pid -> command line of ``root`` and every process below it."""
+    parents, commands = {}, {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / 'stat').read_text()
+                commands[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(
+                    b'\0', b' ').decode(errors='replace')
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
+    found, frontier = {root}, [root]
+    while frontier:
+        pid = frontier.pop()
+        children = [p for p, parent in parents.items() if parent == pid and p not in found]
+        found.update(children)
+        frontier += children
+    return {pid: commands.get(pid, '') for pid in found}
+
+
+def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
+    """One experiment; per-role CPU samples and the bag's step times."""
+    domain = 1 + (os.getpid() + int(time.time())) % 100
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'out'
+        command = (f'source {install}/setup.bash && exec {install}/swarm_bringup/lib/'
+                   f'swarm_bringup/experiment {scenario} --out {out} --no-plots --mode {mode} '
+                   f'--domain-id {domain} --timeout 900 ' + ' '.join(extra))
+        proc = subprocess.Popen(['bash', '-c', command], env=ros_environment(domain),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        samples: list[tuple[float, dict[str, float]]] = []
+        peak: dict[int, float] = {}
+        while proc.poll() is None:
+            cpu: dict[str, float] = {}
+            for pid, cmd in descendants(proc.pid).items():
+                name, usage = role(cmd), process_usage(pid)
+                if name and usage:
+                    cpu[name] = cpu.get(name, 0.0) + usage['cpu_s']
+                    peak[pid] = max(peak.get(pid, 0.0), usage['peak_rss_mib'])
+            samples.append((time.time(), cpu))
+            time.sleep(0.25)
+        stderr = proc.stderr.read()
+        if proc.returncode != 0:
+            raise SystemExit(f'{scenario.name} {mode} {extra}: run failed:\n{stderr[-2000:]}')
+        metrics = json.loads((out / 'metrics.json').read_text())
+        steps, walls = [], []
+        counts: dict[str, int] = {}
+        for topic, _type, log_time, msg in read_messages(out / 'run.mcap'):
+            counts[topic] = counts.get(topic, 0) + 1
+            if topic == topics.WORLD_STATUS:
+                steps.append(msg.data[0])
+                walls.append(log_time / 1e9)
+    return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
+            'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values())}
+
+
+def summarise(result: dict, n: int) -> dict:
+    m, steps, walls = result['metrics'], result['steps'], result['walls']
+    first = int(np.searchsorted(steps, 5))
+    t0, t1, k0, k1 = walls[first], walls[-1], steps[first], steps[-1]
+    times = np.array([t for t, _ in result['samples']])
+    cpu = {}
+    for name in ('world', 'slaves', 'bridge', 'runner'):
+        series = np.array([c.get(name, np.nan) for _, c in result['samples']])
+        ok = np.isfinite(series)
+        if ok.sum() < 2 or k1 <= k0:
+            continue
+        a, b = np.interp([t0, t1], times[ok], series[ok])
+        cpu[name] = 1e3 * (b - a) / (k1 - k0)  # CPU ms per step
+    total_steps = max(1, int(steps.max()))
+    published = {'world': sum(v for k, v in result['counts'].items()
+                              if k.startswith(('/slave_', '/world', '/clock')) and
+                              ('odom' in k or 'relay' in k or k.startswith(('/world', '/clock')))),
+                 'slaves': sum(v for k, v in result['counts'].items()
+                               if k.endswith(('cmd_force', 'controller_state')))}
+    per_step_messages = {
+        'world': (published['world'] + n + 1) / total_steps,  # + the forces it reads
+        'slaves': (published['slaves'] + n + 2 * (n - 1)) / total_steps,  # + states, relays
+        'runner': sum(result['counts'].values()) / total_steps}
+    return {
+        'N': n, 'real_time_factor': m.get('real_time_factor'),
+        'wall_per_step_ms': 1e3 * (t1 - t0) / (k1 - k0),
+        'cpu_ms_per_step': cpu,
+        'cpu_us_per_message': {k: 1e3 * cpu[k] / per_step_messages[k]
+                               for k in per_step_messages if k in cpu},
+        'control_rate_median_hz': m.get('control_rate_median_hz'),
+        'latency_median_ms': m.get('latency_median_ms'),
+        'latency_p99_ms': m.get('latency_p99_ms'),
+        'links_kept': m.get('connectivity_preserved'),
+        'max_link': m.get('max_link_distance'),
+        'rtf_changes': len(m.get('real_time_factor_changes', [])),
+        'min_rtf': min([c['to'] for c in m.get('real_time_factor_changes', [])] or [1.0]),
+        'memory_mib': result['memory_mib'],
+        'memory_per_slave_mib': result['memory_mib'] / n}
+
+
+def main() -> None:
+    baseline = build_baseline()
+    current = ROOT / 'install'
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode, plan in (('lockstep', LOCKSTEP_CONFIGS), ('realtime', REALTIME_CONFIGS)):
+            for n in SIZES:
+                scenario = write_random_scenario(tmp, n, n, duration=DURATION[mode],
+                                                 push_time=DURATION[mode] / 2)
+                for name in plan[n]:
+                    if name == 'default, warn':
+                        install, extra = current, ['--on-overload', 'warn']
+                    elif CONFIGS[name] is None:
+                        install, extra = baseline, []
+                    else:
+                        install, extra = current, CONFIGS[name]
+                    row = {'mode': mode, 'config': name,
+                           **summarise(run(install, scenario, mode, extra), n)}
+                    rows.append(row)
+                    print(json.dumps(row), flush=True)
+    lock = [r for r in rows if r['mode'] == 'lockstep']
+    before = {r['N']: r for r in lock if r['config'] == 'before'}
+
+    def cpu(r: dict, k: str) -> str:
+        return f"{r['cpu_ms_per_step'].get(k, float('nan')):.2f}"
+
+    table = '### Lockstep\n\n' + markdown(
+        ['N', 'configuration', 'real-time factor', 'x before', 'wall/step [ms]',
+         'CPU ms/step world', 'slaves', 'bridge', 'runner+recorder', 'memory [MiB]',
+         'per slave [MiB]', 'links kept'],
+        [(r['N'], r['config'], r['real_time_factor'],
+          f"{r['real_time_factor'] / before[r['N']]['real_time_factor']:.2f}",
+          r['wall_per_step_ms'], cpu(r, 'world'), cpu(r, 'slaves'), cpu(r, 'bridge'),
+          cpu(r, 'runner'), r['memory_mib'], r['memory_per_slave_mib'], r['links_kept'])
+         for r in lock])
+    table += '\n\nCPU per message [us] (lockstep, CPU per step / messages handled per step)\n\n'
+    table += markdown(['N', 'configuration', 'world', 'slaves', 'runner+recorder'],
+                      [(r['N'], r['config'],
+                        *(f"{r['cpu_us_per_message'].get(k, float('nan')):.1f}"
+                          for k in ('world', 'slaves', 'runner'))) for r in lock])
+    real = [r for r in rows if r['mode'] == 'realtime']
+    table += '\n\n### Realtime\n\n' + markdown(
+        ['N', 'configuration', 'control rate median [Hz]', 'of 50 Hz', 'real-time factor',
+         'lowest factor (slow)', 'factor changes', 'latency median / p99 [ms]', 'links kept',
+         'max link [m]', 'memory [MiB]'],
+        [(r['N'], r['config'], r['control_rate_median_hz'],
+          f"{100 * (r['control_rate_median_hz'] or 0) / 50:.0f}%", r['real_time_factor'],
+          r['min_rtf'], r['rtf_changes'],
+          f"{r['latency_median_ms']:.3g} / {r['latency_p99_ms']:.3g}", r['links_kept'],
+          r['max_link'], r['memory_mib']) for r in real])
+    save('runtime', rows, table,
+         'source install/setup.bash && .venv/bin/python bench/bench_runtime.py')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
