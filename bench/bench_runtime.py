@@ -135,7 +135,26 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
                 steps.append(msg.data[0])
                 walls.append(log_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
-            'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values())}
+            'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values()),
+            'extra': extra}
+
+
+def handled_per_step(n: int, monitor: int) -> dict[str, float]:
+    """Messages each role sends or receives per control step (N slaves, monitoring every
+    ``monitor`` steps): states, relays, /clock, links, status, markers every 5, forces."""
+    world_out = n + 2 * (n - 1) + 2 + 1 / monitor + 1 / 5
+    slaves_out = n + n / monitor
+    bridge_out = 2
+    return {'world': world_out + n + 1,
+            'slaves': n + 2 * (n - 1) + n + slaves_out,  # + one /clock per node (sim time)
+            'runner': world_out + slaves_out + bridge_out}
+
+
+def per_message(row: dict) -> dict[str, float]:
+    """CPU us per message handled, per role."""
+    counts = handled_per_step(row['N'], 5 if 'monitor 5' in row['config'] else 1)
+    return {k: 1e3 * row['cpu_ms_per_step'][k] / counts[k] for k in counts
+            if k in row['cpu_ms_per_step']}
 
 
 def summarise(result: dict, n: int) -> dict:
@@ -151,22 +170,10 @@ def summarise(result: dict, n: int) -> dict:
             continue
         a, b = np.interp([t0, t1], times[ok], series[ok])
         cpu[name] = 1e3 * (b - a) / (k1 - k0)  # CPU ms per step
-    total_steps = max(1, int(steps.max()))
-    published = {'world': sum(v for k, v in result['counts'].items()
-                              if k.startswith(('/slave_', '/world', '/clock')) and
-                              ('odom' in k or 'relay' in k or k.startswith(('/world', '/clock')))),
-                 'slaves': sum(v for k, v in result['counts'].items()
-                               if k.endswith(('cmd_force', 'controller_state')))}
-    per_step_messages = {
-        'world': (published['world'] + n + 1) / total_steps,  # + the forces it reads
-        'slaves': (published['slaves'] + n + 2 * (n - 1)) / total_steps,  # + states, relays
-        'runner': sum(result['counts'].values()) / total_steps}
     return {
         'N': n, 'real_time_factor': m.get('real_time_factor'),
         'wall_per_step_ms': 1e3 * (t1 - t0) / (k1 - k0),
         'cpu_ms_per_step': cpu,
-        'cpu_us_per_message': {k: 1e3 * cpu[k] / per_step_messages[k]
-                               for k in per_step_messages if k in cpu},
         'control_rate_median_hz': m.get('control_rate_median_hz'),
         'latency_median_ms': m.get('latency_median_ms'),
         'latency_p99_ms': m.get('latency_p99_ms'),
@@ -198,8 +205,18 @@ def main() -> None:
                            **summarise(run(install, scenario, mode, extra), n)}
                     rows.append(row)
                     print(json.dumps(row), flush=True)
+    save('runtime', rows, tables(rows),
+         'source install/setup.bash && .venv/bin/python bench/bench_runtime.py')
+
+
+def tables(rows: list[dict]) -> str:
+    """The markdown tables of the README (also: ``bench_runtime.py --tables`` from the JSON).
+    Real-time factors are steady-state ones: h / wall time per step, start-up excluded."""
     lock = [r for r in rows if r['mode'] == 'lockstep']
     before = {r['N']: r for r in lock if r['config'] == 'before'}
+
+    def rtf(r: dict) -> float:
+        return 20.0 / r['wall_per_step_ms']
 
     def cpu(r: dict, k: str) -> str:
         return f"{r['cpu_ms_per_step'].get(k, float('nan')):.2f}"
@@ -208,29 +225,33 @@ def main() -> None:
         ['N', 'configuration', 'real-time factor', 'x before', 'wall/step [ms]',
          'CPU ms/step world', 'slaves', 'bridge', 'runner+recorder', 'memory [MiB]',
          'per slave [MiB]', 'links kept'],
-        [(r['N'], r['config'], r['real_time_factor'],
-          f"{r['real_time_factor'] / before[r['N']]['real_time_factor']:.2f}",
+        [(r['N'], r['config'], rtf(r), f"{rtf(r) / rtf(before[r['N']]):.2f}",
           r['wall_per_step_ms'], cpu(r, 'world'), cpu(r, 'slaves'), cpu(r, 'bridge'),
           cpu(r, 'runner'), r['memory_mib'], r['memory_per_slave_mib'], r['links_kept'])
          for r in lock])
-    table += '\n\nCPU per message [us] (lockstep, CPU per step / messages handled per step)\n\n'
+    table += ('\n\nCPU per message handled [us] (lockstep: CPU per step / messages sent and '
+              'received per step)\n\n')
     table += markdown(['N', 'configuration', 'world', 'slaves', 'runner+recorder'],
                       [(r['N'], r['config'],
-                        *(f"{r['cpu_us_per_message'].get(k, float('nan')):.1f}"
+                        *(f"{per_message(r).get(k, float('nan')):.1f}"
                           for k in ('world', 'slaves', 'runner'))) for r in lock])
     real = [r for r in rows if r['mode'] == 'realtime']
     table += '\n\n### Realtime\n\n' + markdown(
-        ['N', 'configuration', 'control rate median [Hz]', 'of 50 Hz', 'real-time factor',
-         'lowest factor (slow)', 'factor changes', 'latency median / p99 [ms]', 'links kept',
-         'max link [m]', 'memory [MiB]'],
+        ['N', 'configuration', 'control rate median [Hz]', 'of 50 Hz', 'run real-time factor',
+         'lowest factor (slow)', 'factor changes', 'latency median / p99 [ms]',
+         'CPU ms/step world / slaves / runner', 'links kept', 'max link [m]', 'memory [MiB]'],
         [(r['N'], r['config'], r['control_rate_median_hz'],
           f"{100 * (r['control_rate_median_hz'] or 0) / 50:.0f}%", r['real_time_factor'],
           r['min_rtf'], r['rtf_changes'],
-          f"{r['latency_median_ms']:.3g} / {r['latency_p99_ms']:.3g}", r['links_kept'],
+          f"{r['latency_median_ms']:.3g} / {r['latency_p99_ms']:.3g}",
+          f"{cpu(r, 'world')} / {cpu(r, 'slaves')} / {cpu(r, 'runner')}", r['links_kept'],
           r['max_link'], r['memory_mib']) for r in real])
-    save('runtime', rows, table,
-         'source install/setup.bash && .venv/bin/python bench/bench_runtime.py')
+    return table
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    if sys.argv[1:] == ['--tables']:  # rebuild the tables from the saved rows
+        saved = json.loads((ROOT / 'bench' / 'results' / 'runtime.json').read_text())
+        save('runtime', saved['rows'], tables(saved['rows']), saved['command'])
+    else:
+        sys.exit(main())

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 HERE = Path(__file__).resolve().parent
-for script in ('bench_core.py', 'bench_suite.py', 'bench_period.py', 'bench_lockstep.py',
-               'bench_latency.py', 'bench_faults.py', 'bench_overload.py', 'bench_delay.py'):
+for script in ('bench_core.py', 'bench_suite.py', 'bench_period.py', 'bench_latency.py',
+               'bench_faults.py', 'bench_delay.py', 'bench_runtime.py'):
     print(f'== {script}', flush=True)
     subprocess.run([sys.executable, str(HERE / script)], check=True)
