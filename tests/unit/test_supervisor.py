@@ -71,6 +71,9 @@ def test_deaths_are_dated_by_the_last_step_the_slave_answered():
     sup.events.append({'event': 'node_died', 'node': 'slave_3', 'sim_time': 2.5})
     sup.date_deaths()
     assert sup.events[0]['sim_time'] == 1.96 and sup.events[0]['noticed_at_sim_time'] == 2.5
+    sup.data.last_step[2] = 1.5
+    sup.date_deaths()  # dated once: a second source does not re-date it
+    assert sup.events[0]['sim_time'] == 1.96 and sup.events[0]['noticed_at_sim_time'] == 2.5
 
 
 def test_a_dead_slave_group_is_dated_by_the_last_step_any_of_its_slaves_answered():

@@ -211,6 +211,8 @@ def run(args: argparse.Namespace) -> int:
     progress.show(live, time.monotonic() - started, force=True)
     progress.done()
     data = load_bag(out / 'run.mcap', scenario, args.monitor_every)
+    supervisor.data = data  # the bag's controller states date a death the live view missed
+    supervisor.date_deaths()
     return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
                   supervisor.reason, time.monotonic() - started, usage)
 

@@ -69,6 +69,8 @@ class Supervisor:
         """A dead slave's time is the last step it answered; the runner's live view of the sim
         time when it noticed (kept as ``noticed_at_sim_time``) can lag behind the world."""
         for event in self.events:
+            if 'noticed_at_sim_time' in event:  # dated already
+                continue
             ids = slaves_in(event['node']) if event['event'] == 'node_died' else []
             steps = [self.data.last_step[i - 1] for i in ids if i - 1 in self.data.last_step]
             if steps:
