@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from hypothesis import find, given, HealthCheck, settings, strategies as st
+from hypothesis import example, find, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -85,8 +85,22 @@ def _rk4_state(scenario, design, x, v, f, dt):
             v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
 
 
+STIFF_PAIR = {  # found by hypothesis in CI: V' ~ -4e6, where a fixed relative tolerance failed
+    'name': 'stiff_pair', 'dim': 2, 'radius': 0.5, 'epsilon': 0.125,
+    'slaves': [{'mass': 0.5247914532927936, 'position': [0.0, 0.0]},
+               {'mass': 1.7199053588004087,
+                'position': [0.02277789852314726, -0.023932759715966433]}],
+    'tree': [[1, 2]],
+    'operator': {'f_bar': 3.0, 'profile': [{'until': 4.0, 'force': [0.8016, 2.8909]},
+                                           {'until': 8.0, 'force': [0.0, 0.0]}]},
+    'control': {'period': 0.02, 'design': 'auto'},
+    'sim': {'duration': 8.0, 'timestep': 0.0005}}
+
+
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tree_scenarios(max_n=6), heuristic_picks, st.integers(0, 2 ** 31 - 1))
+@example(STIFF_PAIR, {'rho': 1.0, 'sigma': 1.0, 'eta': 0.03125, 'gamma': 1.0, 'zeta': 1.0,
+                      'Gamma': 1.0, 'B': 1.0, 'q_fraction': 0.5}, 2)
 def test_lyapunov_rate_is_the_time_derivative_of_v_along_the_closed_loop(data, pick, seed):
     s = parse_scenario(data)
     d = _design(s, pick)
@@ -99,10 +113,18 @@ def test_lyapunov_rate_is_the_time_derivative_of_v_along_the_closed_loop(data, p
     f *= s.f_bar * rng.uniform() / np.linalg.norm(f)
     rate = cert.lyapunov_rate(x, v, f, d, s.tree, s.masses)
     dt = 1e-5 / (1.0 + np.max(np.abs(d.gains().D)) + np.max(np.abs(d.K0)))
-    forward = cert.lyapunov(*_rk4_state(s, d, x, v, f, dt), d, s.tree, s.masses)
-    backward = cert.lyapunov(*_rk4_state(s, d, x, v, f, -dt), d, s.tree, s.masses)
-    numeric = (forward - backward) / (2 * dt)
-    assert rate == pytest.approx(numeric, rel=1e-4, abs=1e-6 * (1 + abs(rate)))
+
+    def central(step: float) -> float:
+        forward = cert.lyapunov(*_rk4_state(s, d, x, v, f, step), d, s.tree, s.masses)
+        backward = cert.lyapunov(*_rk4_state(s, d, x, v, f, -step), d, s.tree, s.masses)
+        return (forward - backward) / (2 * step)
+    coarse, fine = central(dt), central(dt / 2)
+    numeric = (4 * fine - coarse) / 3  # Richardson: the dt^2 error term cancels
+    # the tolerance is the numeric derivative's own error estimate (truncation: how much
+    # halving the step moved it; round-off: V's last digits over the step), not a guess
+    v0 = abs(cert.lyapunov(x, v, d, s.tree, s.masses))
+    error = abs(coarse - fine) + 1e3 * np.finfo(float).eps * v0 / dt
+    assert abs(rate - numeric) <= 1e-6 * abs(rate) + error + 1e-9
 
 
 def test_the_quadratic_forms_are_exact_and_the_worst_force_is_worst() -> None:
