@@ -28,6 +28,7 @@ setup(
         'console_scripts': [
             'experiment = swarm_bringup.experiment:main',
             'replot = swarm_bringup.replot:main',
+            'live_view = swarm_bringup.live_view:main',
         ],
     },
 )

@@ -132,6 +132,9 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                         ('--slaves', f'{first}-{last}', *executor))
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
                 {**common, 'mode': 'profile', 'use_sim_time': True}, executor)
+    if args.live is not None:
+        group.start('live_view', 'swarm_bringup', 'live_view', {**common, 'port': args.live},
+                    executor)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -259,6 +262,11 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
     """design.json and a copy of the scenario in ``out`` (what the nodes read)."""
     (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
+    try:
+        from .layout import layout_json
+        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file)))
+    except ImportError:  # foxglove-sdk is not installed (apt set-up without it): no layout
+        pass
     (out / 'logs').mkdir(exist_ok=True)
     scenario_copy = out / 'scenario.yaml'
     if Path(scenario_file).resolve() != scenario_copy.resolve():
@@ -304,6 +312,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--on-overload', choices=OVERLOAD_POLICIES, default='slow',
                         help='realtime: when forces come later than a period, slow the world '
                         'down until they are in time (default), stop the run, or only warn')
+    parser.add_argument('--live', type=int, nargs='?', const=8765, default=None,
+                        metavar='PORT', help='serve the run live to Foxglove on '
+                        'ws://localhost:PORT (default 8765; see README, "Viewing a run")')
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
@@ -312,6 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('--slaves-per-process must be >= 1')
     if args.monitor_every < 1:
         parser.error('--monitor-every must be >= 1')
+    if args.live is not None and not 0 <= args.live <= 65535:
+        parser.error('--live: the port must be in 0..65535')
     try:
         code = run(args)
     except KeyboardInterrupt:

@@ -21,30 +21,61 @@ def margin_colour(fraction: float) -> ColorRGBA:
     return ColorRGBA(r=1.0 - c, g=c, b=0.0, a=1.0)
 
 
-def markers(now: Time, s: Scenario, x: np.ndarray, lengths: np.ndarray) -> MarkerArray:
-    """Slaves as spheres (slave 1 in yellow) and the tree links coloured by margin."""
+def _marker(now: Time, ns: str, marker_id: int, kind: int) -> Marker:
+    m = Marker()
+    m.header.stamp, m.header.frame_id = now, topics.WORLD_FRAME
+    m.ns, m.id, m.type, m.action = ns, marker_id, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def _point(values: np.ndarray) -> Point:
+    p = Point()
+    fill_xyz(p, values)
+    return p
+
+
+CIRCLE = np.linspace(0.0, 2.0 * np.pi, 33)
+
+
+def markers(now: Time, s: Scenario, x: np.ndarray, lengths: np.ndarray,
+            operator_force: np.ndarray | None = None) -> MarkerArray:
+    """The scene of a viewer (RViz, Foxglove): slaves as spheres (slave 1 in yellow) with their
+    ids, the communication radius r around each, the tree links coloured by margin, and the
+    operator force on slave 1 as an arrow (1 m per f_bar)."""
     out = []
     for i in range(s.n_slaves):
-        m = Marker()
-        m.header.stamp, m.header.frame_id = now, topics.WORLD_FRAME
-        m.ns, m.id, m.type, m.action = 'slaves', i, Marker.SPHERE, Marker.ADD
+        m = _marker(now, 'slaves', i, Marker.SPHERE)
         fill_xyz(m.pose.position, x[i])
-        m.pose.orientation.w = 1.0
         m.scale.x = m.scale.y = m.scale.z = 0.1
         m.color = ColorRGBA(r=1.0, g=0.8, b=0.1, a=1.0) if i == 0 else \
             ColorRGBA(r=0.2, g=0.4, b=1.0, a=1.0)
         out.append(m)
-    links = Marker()
-    links.header.stamp, links.header.frame_id = now, topics.WORLD_FRAME
-    links.ns, links.id, links.type, links.action = 'links', 0, Marker.LINE_LIST, Marker.ADD
-    links.pose.orientation.w = 1.0
+        label = _marker(now, 'ids', i, Marker.TEXT_VIEW_FACING)
+        fill_xyz(label.pose.position, np.r_[x[i][:2] + 0.08, x[i][2:3] if s.dim > 2 else 0.0])
+        label.scale.z = 0.12
+        label.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
+        label.text = str(i + 1)
+        out.append(label)
+        ring = _marker(now, 'radius', i, Marker.LINE_STRIP)  # in the plane z = x_i's z
+        ring.scale.x = 0.005
+        ring.color = ColorRGBA(r=0.6, g=0.6, b=0.6, a=0.5)
+        centre = np.resize(np.r_[x[i], np.zeros(3)][:3], 3)
+        ring.points = [_point(centre + s.radius * np.array([np.cos(a), np.sin(a), 0.0]))
+                       for a in CIRCLE]
+        out.append(ring)
+    links = _marker(now, 'links', 0, Marker.LINE_LIST)
     links.scale.x = 0.02
     for (i, j), length in zip(s.tree.edges, lengths):
         colour = margin_colour((s.radius - length) / s.radius)
         for k in (i, j):
-            p = Point()
-            fill_xyz(p, x[k])
-            links.points.append(p)
+            links.points.append(_point(x[k]))
             links.colors.append(colour)
     out.append(links)
+    if operator_force is not None:
+        arrow = _marker(now, 'operator_force', 0, Marker.ARROW)
+        arrow.points = [_point(x[0]), _point(x[0] + operator_force / s.f_bar)]
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.02, 0.05, 0.08
+        arrow.color = ColorRGBA(r=1.0, g=0.2, b=0.2, a=1.0)
+        out.append(arrow)
     return MarkerArray(markers=out)

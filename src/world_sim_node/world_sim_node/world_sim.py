@@ -282,7 +282,9 @@ class WorldSim(Node):
         if self.k % self.config.monitor_every == 0 or self.finished:
             self.publish_status()
         if self.k % max(1, self.config.marker_every) == 0 or self.finished:
-            self.marker_pub.publish(messages.markers(stamp(now), s, x, lengths))
+            operator = self.inbox.forces[self.operator] if \
+                self.inbox.stamps[self.operator] >= 0 else None  # the last one applied
+            self.marker_pub.publish(messages.markers(stamp(now), s, x, lengths, operator))
         self.last_publish = time.monotonic()
 
     def publish_status(self) -> None:

@@ -1,0 +1,40 @@
+"""The Foxglove layout of a run: the 3-D scene, link margins, K_i(t) and the nodes' messages.
+
+It reads only topics that are both recorded in ``run.mcap`` and served live by ``live_view``,
+with their ROS 2 names, so the same layout works on a bag and on a live run.
+``experiment`` writes it next to the bag (``foxglove_layout.json``, for the run's scenario);
+``config/foxglove/default_layout.json`` is the one of the default scenario.
+"""
+
+from __future__ import annotations
+
+from swarm_teleop_core import topics
+from swarm_teleop_core.scenario import Scenario
+
+
+def layout_json(scenario: Scenario) -> str:
+    """The layout as Foxglove's JSON (built with the Foxglove SDK's layout types)."""
+    import foxglove.layouts as fl
+    edges = scenario.tree.edges
+    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.data[{3 * k + 1}]',
+                             label=f'r - |x_{i + 1} - x_{j + 1}|')
+               for k, (i, j) in enumerate(edges)]
+    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.data[1]', label=f'K_{i + 1}')
+             for i in range(scenario.n_slaves)]
+    plots = fl.SplitContainer(direction='column', items=[
+        fl.SplitItem(content=fl.PlotPanel(
+            title='Link margins [m] (0: a link at r)',
+            config=fl.PlotConfig(paths=margins, min_y_value=0.0, show_legend=True))),
+        fl.SplitItem(content=fl.PlotPanel(
+            title='Coupling gains K_i(t), eq. (22)',
+            config=fl.PlotConfig(paths=gains, show_legend=True))),
+        fl.SplitItem(content=fl.LogPanel(title='Node messages (/rosout)'))])
+    scene = fl.ThreeDeePanel(title=f'{scenario.name}: slaves, radius r, links by margin, '
+                                   'operator force',
+                             config=fl.ThreeDeeConfig(
+                                 follow_tf=topics.WORLD_FRAME,
+                                 topics={topics.WORLD_MARKERS:
+                                         fl.BaseRendererRosMarkerTopicSettings(visible=True)}))
+    return fl.Layout(content=fl.SplitContainer(direction='row', items=[
+        fl.SplitItem(proportion=3, content=scene),
+        fl.SplitItem(proportion=2, content=plots)])).to_json()

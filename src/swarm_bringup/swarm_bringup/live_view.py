@@ -1,0 +1,83 @@
+"""``live_view``: the run, live in Foxglove (WebSocket on localhost, subprotocol foxglove.sdk.v1).
+
+Relays the monitoring topics as they are on the wire (CDR with their ros2msg schemas, as in
+``run.mcap``), so one Foxglove layout (``config/foxglove/swarm_layout.json``) shows a live run
+and a recorded bag alike:
+
+- ``/world/markers``: the 3-D scene (slaves with ids, the radius r around each, links coloured
+  by margin, the operator force on slave 1);
+- ``/world/links`` (length, margin, in range per link), ``/world/status``,
+  ``/slave_K/controller_state`` (K_i, |s_i|, |theta_i|, u_i), ``/operator/force``, ``/rosout``.
+
+``ros2 run swarm_bringup live_view --ros-args -p scenario_file:=S [-p port:=8765]``, then open
+Foxglove on ws://localhost:8765 and import the layout.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import foxglove
+from rclpy.node import Node
+from swarm_ros_common import declare, load_scenario_param, MONITOR_QOS, run_node
+from swarm_teleop_core import topics
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.scenario import Scenario
+
+from .bag import message_class, message_definition
+
+
+def live_topics(scenario: Scenario) -> dict[str, str]:
+    """The topics the live view relays, with their types."""
+    relayed = {topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
+               topics.WORLD_LINKS: 'std_msgs/msg/Float64MultiArray',
+               topics.WORLD_STATUS: 'std_msgs/msg/Float64MultiArray',
+               topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
+               '/rosout': 'rcl_interfaces/msg/Log'}
+    for i in range(1, scenario.n_slaves + 1):
+        relayed[topics.controller_state(i)] = 'std_msgs/msg/Float64MultiArray'
+    return relayed
+
+
+class LiveView(Node):
+    """Subscribes raw to the monitoring topics and logs the bytes to Foxglove channels."""
+
+    def __init__(self) -> None:
+        super().__init__('live_view')
+        scenario = load_scenario_param(self)
+        host = declare(self, 'host', '127.0.0.1', 'Address the WebSocket server binds to')
+        port = declare(self, 'port', 8765, 'WebSocket port (0: any free port, logged)')
+        if not 0 <= port <= 65535:
+            raise SwarmTeleopError(f'parameter port: must be in 0..65535, got {port}')
+        try:
+            self.server = foxglove.start_server(name='swarm_teleop', host=host, port=port)
+        except Exception as exc:  # the SDK raises its own error types for a busy port
+            raise SwarmTeleopError(f'live view: cannot serve on {host}:{port}: {exc}') from None
+        self.channels: dict[str, Any] = {}
+        for topic, type_name in live_topics(scenario).items():
+            schema = foxglove.Schema(name=type_name, encoding='ros2msg',
+                                     data=message_definition(type_name).encode())
+            self.channels[topic] = foxglove.Channel(topic, schema=schema,
+                                                    message_encoding='cdr')
+            self.create_subscription(message_class(type_name), topic,
+                                     lambda data, t=topic: self._relay(t, data), MONITOR_QOS,
+                                     raw=True)
+        self.get_logger().info(f'live view on ws://{host}:{self.server.port} '
+                               f'({len(self.channels)} channels)')
+
+    def _relay(self, topic: str, data: bytes) -> None:
+        self.channels[topic].log(data, log_time=time.time_ns())
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(LiveView, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

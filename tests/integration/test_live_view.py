@@ -1,0 +1,103 @@
+"""The live view: a Foxglove WebSocket client connects to a running experiment, gets the
+advertised channels and decodes the scene and the link margins; the layout matches them."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import struct
+import time
+
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
+from swarm_bringup.experiment import known_topics
+from swarm_bringup.layout import layout_json
+from swarm_bringup.live_view import live_topics
+from swarm_teleop_core import topics
+from swarm_teleop_core.scenario import load_scenario
+from visualization_msgs.msg import MarkerArray
+from websockets.sync.client import connect
+
+from .harness import DEFAULT_SCENARIO, ROOT, start_runner, wait_for_progress
+
+SUBPROTOCOL = 'foxglove.sdk.v1'
+MESSAGE_DATA = 0x01  # binary opcode of a message on a subscription
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def _connect(port: int, deadline: float):
+    while True:
+        try:
+            return connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                           open_timeout=5)
+        except OSError:
+            if time.monotonic() > deadline:
+                raise AssertionError(f'no live view on port {port}') from None
+            time.sleep(0.2)
+
+
+def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(tmp_path):
+    port = _free_port()
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '60', '--live', str(port))
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    try:
+        wait_for_progress(tmp_path, 0.5, proc)
+        deadline = time.monotonic() + 60
+        with _connect(port, deadline) as ws:
+            assert ws.subprotocol == SUBPROTOCOL
+            channels = {}
+            while not {topics.WORLD_MARKERS, topics.WORLD_LINKS} <= set(channels):
+                message = ws.recv(timeout=30)
+                if isinstance(message, str) and json.loads(message).get('op') == 'advertise':
+                    for channel in json.loads(message)['channels']:
+                        channels[channel['topic']] = channel
+            assert set(channels) == set(live_topics(scenario))
+            markers = channels[topics.WORLD_MARKERS]
+            assert (markers['encoding'], markers['schemaName'], markers['schemaEncoding']) == \
+                ('cdr', 'visualization_msgs/msg/MarkerArray', 'ros2msg')
+            ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                {'id': 1, 'channelId': markers['id']},
+                {'id': 2, 'channelId': channels[topics.WORLD_LINKS]['id']}]}))
+            got = {}
+            while len(got) < 2:
+                message = ws.recv(timeout=30)
+                if isinstance(message, bytes) and message[0] == MESSAGE_DATA:
+                    subscription, _log_time = struct.unpack_from('<IQ', message, 1)
+                    got.setdefault(subscription, message[13:])
+        scene = deserialize_message(got[1], MarkerArray)
+        by_ns = {}
+        for marker in scene.markers:
+            by_ns.setdefault(marker.ns, []).append(marker)
+        assert len(by_ns['slaves']) == len(by_ns['radius']) == scenario.n_slaves
+        assert sorted(m.text for m in by_ns['ids']) == [str(i) for i in range(1, 7)]
+        ring = by_ns['radius'][0].points
+        centre = by_ns['slaves'][0].pose.position
+        assert abs(((ring[5].x - centre.x) ** 2 + (ring[5].y - centre.y) ** 2) ** 0.5
+                   - scenario.radius) < 1e-9
+        assert len(by_ns['links'][0].points) == 2 * len(scenario.tree.edges)
+        links = deserialize_message(got[2], Float64MultiArray)
+        assert len(links.data) == 3 * len(scenario.tree.edges)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 130  # interrupted: the run still ends cleanly with its bag
+    assert (tmp_path / 'run.mcap').stat().st_size > 0
+    assert json.loads((tmp_path / 'foxglove_layout.json').read_text()) == \
+        json.loads(layout_json(scenario))
+
+
+def test_the_layout_reads_only_topics_that_are_recorded_and_served_live():
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    committed = (ROOT / 'config' / 'foxglove' / 'default_layout.json').read_text()
+    assert json.loads(committed) == json.loads(layout_json(scenario))  # regenerated, not stale
+    text = json.dumps(json.loads(committed))
+    used = {topic for topic in known_topics(scenario) if f'"{topic}' in text}
+    assert topics.WORLD_MARKERS in used and topics.WORLD_LINKS in used
+    assert used <= set(live_topics(scenario)) and used <= set(known_topics(scenario))
+    assert all(topics.controller_state(i) in used for i in range(1, 7))
