@@ -29,6 +29,7 @@ setup(
             'experiment = swarm_bringup.experiment:main',
             'replot = swarm_bringup.replot:main',
             'live_view = swarm_bringup.live_view:main',
+            'compare = swarm_bringup.compare:main',
         ],
     },
 )

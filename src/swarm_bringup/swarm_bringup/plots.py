@@ -125,3 +125,25 @@ def _trajectories(x: np.ndarray, scenario: Scenario, colours: list, out: Path,
         ax.autoscale_view()
         ax.legend(fontsize=7, ncol=2 if n > 6 else 1)
     return _save(fig, out, 'trajectories')
+
+
+def comparison_figure(runs: list[tuple[str, dict[str, np.ndarray]]], radius: float,
+                      out: Path) -> Path:
+    """Several runs side by side: largest link length against r, displacement along f and the
+    largest K_i(t) (``compare``)."""
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.5), sharex=True)
+    for label, c in runs:
+        axes[0].plot(c['t'], c['max_link'], label=label)
+        axes[1].plot(c['t'], c['along_f'], label=label)
+        if np.isfinite(c['max_K']).any():
+            axes[2].plot(c['t'], c['max_K'], label=label)
+    axes[0].axhline(radius, color='k', linestyle='--', linewidth=1, label='r')
+    axes[0].set_ylabel('max link length [m]')
+    axes[1].set_ylabel('centroid along f [m]')
+    axes[2].set_ylabel('max K_i(t)')
+    axes[2].set_xlabel('t [s]')
+    axes[2].set_yscale('log')
+    axes[0].legend(fontsize='small')
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    return _save(fig, out, 'comparison')

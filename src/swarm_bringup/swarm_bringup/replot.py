@@ -12,15 +12,11 @@ from pathlib import Path
 import sys
 
 from swarm_teleop_core.cli.common import friendly_errors
-from swarm_teleop_core.design import Design, jsonable
-from swarm_teleop_core.errors import ScenarioError
+from swarm_teleop_core.design import jsonable
 from swarm_teleop_core.metrics import DEFINITIONS
-from swarm_teleop_core.scenario import parse_scenario
-import yaml
 
-from .bag import read_metadata
 from .report import provenance
-from .rundata import load_bag, metrics
+from .rundata import load_recorded_run, metrics
 
 
 @friendly_errors
@@ -31,19 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', required=True, help='directory for the figures and metrics')
     parser.add_argument('--title', default=None, help='figure title (default: the scenario)')
     args = parser.parse_args(argv)
-    if not Path(args.bag).is_file():
-        raise ScenarioError(args.bag, '', 'no such bag file')
-    try:
-        meta = read_metadata(args.bag)
-    except Exception as exc:  # the mcap reader raises several kinds on a damaged file
-        raise ScenarioError(args.bag, '', f'not a readable MCAP file ({exc})') from None
-    if 'scenario' not in meta or 'design' not in meta:
-        raise ScenarioError(args.bag, 'metadata', 'no scenario or design recorded in this bag '
-                            '(was it written by the experiment runner?)')
-    scenario = parse_scenario(yaml.safe_load(meta['scenario']['text']),
-                              f'{args.bag} (recorded scenario)')
-    design = Design.from_dict(json.loads(meta['design']['json']))
-    data = load_bag(args.bag, scenario)
+    scenario, design, data = load_recorded_run(args.bag)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result = metrics(data, design)

@@ -178,3 +178,26 @@ def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1) -> Ru
     for topic, _type, log_time, msg in read_messages(path):
         data.add(topic, msg, log_time)
     return data
+
+
+def load_recorded_run(path: str | Path) -> tuple[Scenario, Design, RunData]:
+    """A bag written by the runner, read alone: the scenario and design from its metadata,
+    the run data from its messages. Errors name the file and what is wrong."""
+    import json
+    from swarm_teleop_core.errors import ScenarioError
+    from swarm_teleop_core.scenario import parse_scenario
+    import yaml
+    from .bag import read_metadata
+    if not Path(path).is_file():
+        raise ScenarioError(str(path), '', 'no such bag file')
+    try:
+        meta = read_metadata(path)
+    except Exception as exc:  # the mcap reader raises several kinds on a damaged file
+        raise ScenarioError(str(path), '', f'not a readable MCAP file ({exc})') from None
+    if 'scenario' not in meta or 'design' not in meta:
+        raise ScenarioError(str(path), 'metadata', 'no scenario or design recorded in this bag '
+                            '(was it written by the experiment runner?)')
+    scenario = parse_scenario(yaml.safe_load(meta['scenario']['text']),
+                              f'{path} (recorded scenario)')
+    design = Design.from_dict(json.loads(meta['design']['json']))
+    return scenario, design, load_bag(path, scenario)

@@ -1,0 +1,96 @@
+"""``compare RUN ... --out DIR``: several runs (controllers, designs, faults) in one figure.
+
+Each RUN is a run directory (with ``run.mcap``) or a bag. The runs are read from their bags
+alone (scenario and design from the metadata). Writes ``comparison.png/.svg/.pdf`` with the
+largest tree-link length against r, the centroid's displacement along the operator force and
+the largest K_i(t), and ``comparison.json`` and a table of the headline metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+from swarm_teleop_core.cli.common import friendly_errors
+from swarm_teleop_core.design import jsonable
+from swarm_teleop_core.errors import ScenarioError
+from swarm_teleop_core.metrics import link_lengths, push_direction
+
+from .rundata import load_recorded_run, metrics
+
+
+def _bag_of(run: str) -> tuple[Path, str]:
+    """(bag path, label): the label is the run's controller when its metrics.json says it."""
+    path = Path(run)
+    bag = path / 'run.mcap' if path.is_dir() else path
+    label = path.name if path.is_dir() else path.parent.name or path.stem
+    saved = bag.parent / 'metrics.json'
+    if saved.is_file():
+        try:
+            controller = json.loads(saved.read_text()).get('controller')
+            label = f'{label} ({controller})' if controller and controller not in label \
+                else label
+        except json.JSONDecodeError:
+            pass
+    if not bag.is_file():
+        raise ScenarioError(run, '', 'neither a run directory with run.mcap nor a bag')
+    return bag, label
+
+
+def curves(series: dict[str, np.ndarray], scenario) -> dict[str, np.ndarray]:
+    """The compared signals of one run: max link length, displacement along f, max K_i."""
+    x = series['x']
+    direction = push_direction(series['f'])
+    centroid = x.mean(axis=1)
+    gains = series['K']
+    return {'t': series['t'],
+            'max_link': np.nanmax(link_lengths(x, scenario.tree), axis=1),
+            'along_f': (centroid - centroid[0]) @ direction,
+            'max_K': np.where(np.isfinite(gains).any(axis=1),
+                              np.nanmax(np.where(np.isfinite(gains), gains, -np.inf), axis=1),
+                              np.nan)}
+
+
+@friendly_errors
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='compare', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('runs', nargs='+', help='run directories or run.mcap files')
+    parser.add_argument('--out', required=True, help='directory for the figure and the table')
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, drawn = [], []
+    radius = None
+    for run in args.runs:
+        bag, label = _bag_of(run)
+        scenario, design, data = load_recorded_run(bag)
+        series = data.series()
+        if len(series['t']) < 2:
+            raise ScenarioError(str(bag), '', 'fewer than two recorded steps to compare')
+        radius = scenario.radius if radius is None else radius
+        m = metrics(data, design)
+        rows.append({'run': label, 'bag': str(bag), 'scenario': scenario.name,
+                     'connectivity_preserved': m['connectivity_preserved'],
+                     'max_link_distance': m['max_link_distance'], 'min_margin': m['min_margin'],
+                     'centroid_displacement_along_f': m['centroid_displacement_along_f'],
+                     'sync_error_final': m['sync_error_final'], 'K_max': m['K_max']})
+        drawn.append((label, curves(series, scenario)))
+    from .plots import comparison_figure
+    figure = comparison_figure(drawn, radius, out)
+    (out / 'comparison.json').write_text(json.dumps(jsonable(rows), indent=1))
+    print('| run | links kept | max link [m] | moved along f [m] | final sync [m] | K max |')
+    print('|---|---|---|---|---|---|')
+    for r in rows:
+        k = f'{r["K_max"]:.4g}' if r['K_max'] is not None else '-'
+        print(f'| {r["run"]} | {r["connectivity_preserved"]} | {r["max_link_distance"]:.4f} | '
+              f'{r["centroid_displacement_along_f"]:.3f} | {r["sync_error_final"]:.2e} | {k} |')
+    print(f'results in {out}/: {figure.name} (.svg, .pdf), comparison.json')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""``compare``: several recorded runs in one figure and one table, from their bags alone."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+from swarm_bringup.processes import executable
+
+from .harness import run_experiment
+
+
+def test_compare_draws_two_controllers_from_their_bags(tmp_path):
+    for controller in ('tree_connectivity', 'linear_consensus'):
+        run_experiment(tmp_path / controller, '--no-plots', '--controller', controller,
+                       duration=3.0)
+    out = tmp_path / 'comparison'
+    done = subprocess.run([str(executable('swarm_bringup', 'compare')),
+                           str(tmp_path / 'tree_connectivity'),
+                           str(tmp_path / 'linear_consensus' / 'run.mcap'), '--out', str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads((out / 'comparison.json').read_text())
+    assert [r['run'] for r in rows] == ['tree_connectivity', 'linear_consensus']
+    saved = json.loads((tmp_path / 'tree_connectivity' / 'metrics.json').read_text())
+    assert rows[0]['max_link_distance'] == saved['max_link_distance']  # the same analysis
+    assert rows[1]['K_max'] is None  # linear consensus has no K_i(t)
+    for fmt in ('png', 'svg', 'pdf'):
+        assert (out / f'comparison.{fmt}').stat().st_size > 10_000
+    assert '| tree_connectivity | True |' in done.stdout
+
+
+def test_compare_names_a_run_it_cannot_read(tmp_path):
+    missing = tmp_path / 'nowhere'
+    done = subprocess.run([str(executable('swarm_bringup', 'compare')), str(missing), '--out',
+                           str(tmp_path / 'out')], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and 'Traceback' not in done.stderr
+    assert str(missing) in done.stderr and 'neither a run directory' in done.stderr
