@@ -101,3 +101,40 @@ def test_the_layout_reads_only_topics_that_are_recorded_and_served_live():
     assert topics.WORLD_MARKERS in used and topics.WORLD_LINKS in used
     assert used <= set(live_topics(scenario)) and used <= set(known_topics(scenario))
     assert all(topics.controller_state(i) in used for i in range(1, 7))
+
+
+def test_a_client_twist_reaches_ros_and_a_malformed_one_does_not(system):
+    """Foxglove's Teleop panel path: the client advertises /cmd_vel (geometry_msgs/msg/Twist,
+    JSON) and publishes; live_view publishes it to ROS, where the master bridge in twist mode
+    reads it."""
+    from geometry_msgs.msg import Twist
+    port = _free_port()
+    received = system.probe.subscribe('/cmd_vel', Twist)
+    system.start('live_view', 'swarm_bringup', 'live_view',
+                 scenario_file=str(DEFAULT_SCENARIO), port=port)
+    deadline = time.monotonic() + 60
+    with _connect(port, deadline) as ws:
+        info = json.loads(ws.recv(timeout=30))
+        assert info['op'] == 'serverInfo' and 'clientPublish' in info['capabilities']
+        ws.send(json.dumps({'op': 'advertise', 'channels': [
+            {'id': 7, 'topic': '/cmd_vel', 'encoding': 'json',
+             'schemaName': 'geometry_msgs/msg/Twist'}]}))
+        good = json.dumps({'linear': {'x': 0.4, 'y': -0.1, 'z': 0.0},
+                           'angular': {'x': 0.0, 'y': 0.0, 'z': 0.2}}).encode()
+        bad = b'{"linear": {"x": "fast"}}'
+
+        def send(payload: bytes) -> None:
+            ws.send(struct.pack('<BI', MESSAGE_DATA, 7) + payload)
+        sent = [0.0]
+
+        def resend_until_heard() -> bool:  # discovery of the probe may take a moment
+            if not received and time.monotonic() - sent[0] > 0.2:
+                send(bad)
+                send(good)
+                sent[0] = time.monotonic()
+            return bool(received)
+        system.probe.spin_until(resend_until_heard, 30, 'the client twist on /cmd_vel',
+                                system.group)
+    first = received[0]  # the malformed one was dropped, not turned into zeros
+    assert (first.linear.x, first.linear.y, first.angular.z) == (0.4, -0.1, 0.2)
+    assert all(m.linear.x == 0.4 for m in received)

@@ -9,19 +9,27 @@ and a recorded bag alike:
 - ``/world/links`` (length, margin, in range per link), ``/world/status``,
   ``/slave_K/controller_state`` (K_i, |s_i|, |theta_i|, u_i), ``/operator/force``, ``/rosout``.
 
+A client may also publish geometry_msgs/Twist (JSON) on ``twist_topic`` (default /cmd_vel,
+Foxglove's Teleop panel): it is published to ROS, where the master bridge in ``twist`` mode
+turns it into the bounded operator force.
+
 ``ros2 run swarm_bringup live_view --ros-args -p scenario_file:=S [-p port:=8765]``, then open
 Foxglove on ws://localhost:8765 and import the layout.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 import time
 from typing import Any
 
 import foxglove
+from foxglove.websocket import Capability
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
-from swarm_ros_common import declare, load_scenario_param, MONITOR_QOS, run_node
+from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, run_node
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import Scenario
@@ -51,8 +59,17 @@ class LiveView(Node):
         port = declare(self, 'port', 8765, 'WebSocket port (0: any free port, logged)')
         if not 0 <= port <= 65535:
             raise SwarmTeleopError(f'parameter port: must be in 0..65535, got {port}')
+        self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
+                                   'Where a client\'s geometry_msgs/Twist (Foxglove\'s Teleop '
+                                   'panel) is published; empty: the view is read-only')
+        self.twist_pub = self.create_publisher(Twist, self.twist_topic, CONTROL_QOS) \
+            if self.twist_topic else None
+        self.client_channels: dict[tuple[int, int], Any] = {}
+        publish = [Capability.ClientPublish] if self.twist_pub else []
         try:
-            self.server = foxglove.start_server(name='swarm_teleop', host=host, port=port)
+            self.server = foxglove.start_server(
+                name='swarm_teleop', host=host, port=port, capabilities=publish,
+                server_listener=self, supported_encodings=['json'])
         except Exception as exc:  # the SDK raises its own error types for a busy port
             raise SwarmTeleopError(f'live view: cannot serve on {host}:{port}: {exc}') from None
         self.channels: dict[str, Any] = {}
@@ -67,12 +84,54 @@ class LiveView(Node):
         self.get_logger().info(f'live view on ws://{host}:{self.server.port} '
                                f'({len(self.channels)} channels)')
 
+    # --- what a client publishes (ServerListener; called from the server's thread) ------------
+    def on_client_advertise(self, client: Any, channel: Any) -> None:
+        self.client_channels[(client.id, channel.id)] = channel
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
+        self.client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
+        channel = self.client_channels.get((client.id, client_channel_id))
+        if channel is None or self.twist_pub is None or channel.topic != self.twist_topic:
+            return
+        twist = twist_from_json(data) if channel.encoding == 'json' and \
+            channel.schema_name in TWIST_SCHEMAS else None
+        if twist is None:
+            self.get_logger().warning(f'{channel.topic}: ignored a client message that is not '
+                                      'a finite geometry_msgs/Twist in JSON',
+                                      throttle_duration_sec=5.0)
+            return
+        self.twist_pub.publish(twist)
+
     def _relay(self, topic: str, data: bytes) -> None:
         self.channels[topic].log(data, log_time=time.time_ns())
 
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+TWIST_SCHEMAS = ('geometry_msgs/msg/Twist', 'geometry_msgs/Twist')
+
+
+def twist_from_json(data: bytes) -> Twist | None:
+    """A Twist from Foxglove's JSON (``{"linear": {"x": ..}, "angular": {..}}``); None unless
+    every given component is a finite number."""
+    try:
+        fields = json.loads(data)
+        twist = Twist()
+        for part in ('linear', 'angular'):
+            values = fields.get(part, {})
+            target = getattr(twist, part)
+            for axis in ('x', 'y', 'z'):
+                value = float(values.get(axis, 0.0))
+                if not math.isfinite(value):
+                    return None
+                setattr(target, axis, value)
+        return twist
+    except (ValueError, TypeError, AttributeError):
+        return None
 
 
 def main(args: list[str] | None = None) -> int:
