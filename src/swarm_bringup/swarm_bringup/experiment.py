@@ -121,7 +121,10 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                  **faults}, executor)  # the recorder gets the first and the last step
     slave_params = {**common, 'design_file': str(design_file), 'controller': args.controller,
                     'clock_mode': args.mode, 'use_sim_time': True,
-                    'monitor_every': args.monitor_every}
+                    'monitor_every': args.monitor_every,
+                    # the world and the recorder; the recorder and the live view
+                    'min_force_subscribers': 2,
+                    'min_state_subscribers': 1 + (args.live is not None)}
     for first, last in slave_chunks(scenario.n_slaves, args.slaves_per_process):
         name = slave_process_name(first, last)
         if first == last:

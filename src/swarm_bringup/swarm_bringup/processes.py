@@ -54,9 +54,10 @@ def process_usage(pid: int) -> dict[str, float] | None:
     fields = stat.rsplit(')', 1)[1].split()
     memory = {line.split(':')[0]: float(line.split()[1]) / 1024 for line in status.splitlines()
               if line.startswith(('VmRSS', 'VmHWM'))}
+    if 'VmRSS' not in memory or 'VmHWM' not in memory:
+        return None  # a zombie (ended, not reaped yet): keep the last sample of it
     return {'cpu_s': (int(fields[11]) + int(fields[12])) / _TICK,
-            'rss_mib': memory.get('VmRSS', float('nan')),
-            'peak_rss_mib': memory.get('VmHWM', float('nan'))}
+            'rss_mib': memory['VmRSS'], 'peak_rss_mib': memory['VmHWM']}
 
 
 def param_args(params: dict[str, Any]) -> list[str]:

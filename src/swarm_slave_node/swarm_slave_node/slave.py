@@ -133,6 +133,17 @@ class SwarmSlave(Node):
         self.monitor_every = declare(self, 'monitor_every', 1,
                                      'Publish the controller state every this many steps '
                                      '(the force: every step)')
+        # before its first step, wait (at most startup_wait) until its outputs are matched, so
+        # that nothing it publishes is lost to a subscriber still being matched (a recorder)
+        self.min_subscribers = (
+            declare(self, 'min_force_subscribers', 0,
+                    'Matched subscribers of cmd_force to wait for before the first step'),
+            declare(self, 'min_state_subscribers', 0,
+                    'Matched subscribers of controller_state to wait for before the first '
+                    'step'))
+        self.startup_wait = declare(self, 'startup_wait', 1.0,
+                                    'Wall seconds from the first own state to wait for those '
+                                    'subscribers at most')
         self.hold_time = declare(self, 'hold_time', 0.5,
                                  'Sim seconds a silent neighbour\'s last position is held '
                                  'before its link is treated as lost')
@@ -173,6 +184,9 @@ class SwarmSlave(Node):
                                      lambda data, j=j: self._on_relay(j, data), CONTROL_QOS,
                                      raw=True)
         self.schedule = SCHEDULES[mode](self)
+        self.gated = max(self.min_subscribers) > 0
+        if self.gated:
+            self.gate_timer = self.create_timer(0.02, self._open_gate, clock=STEADY)
         nb = ', '.join(topics.slave_name(j + 1) for j in self.neighbours.neighbours)
         self.get_logger().info(f'{topics.slave_name(self.slave_id)}: {controller} law, '
                                f'neighbours {nb}, K_i(0) = {self.design.K0[i]:.4g}')
@@ -226,7 +240,26 @@ class SwarmSlave(Node):
                 self.compute(t, x, v)
                 return
 
+    def _open_gate(self) -> None:
+        """Start computing once the outputs are matched (or after ``startup_wait``)."""
+        matched = (self.force_pub.get_subscription_count(),
+                   self.state_pub.get_subscription_count())
+        short = matched[0] < self.min_subscribers[0] or matched[1] < self.min_subscribers[1]
+        # the wait is counted from the first state, which comes once the world has started
+        waited = time.monotonic() - self.pending_since if self.pending else 0.0
+        if short and (not self.pending or waited < self.startup_wait):
+            return
+        if short:
+            self.get_logger().warning(f'starting with {matched} matched subscribers of '
+                                      f'(force, state) instead of {self.min_subscribers} '
+                                      f'after {waited:.1f} s')
+        self.gated = False
+        self.gate_timer.cancel()  # not destroyed inside its own callback (EventsExecutor)
+        self.schedule.on_input()
+
     def compute(self, t: int, x: np.ndarray, v: np.ndarray) -> None:
+        if self.gated:
+            return  # the pending state is computed when the gate opens
         while self.pending and self.pending[0][0] <= t:
             self.pending.popleft()
         self.neighbours.take(t)
