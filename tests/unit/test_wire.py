@@ -11,7 +11,6 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from swarm_bringup.recorder import header_stamp_ns
 from swarm_ros_common import wire
 
 frames = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/0123456789', min_size=0, max_size=17)
@@ -66,14 +65,14 @@ def test_poses_and_wrenches_round_trip(frame, t, x):
     f = deserialize_message(wrench, WrenchStamped).wrench.force
     np.testing.assert_array_equal([f.x, f.y, f.z][:len(x)], x)
     assert wire.read_wrench_stamped(wrench)[:2] == (t, frame)
-    assert header_stamp_ns(wrench) == t  # the recorder's stamp read without decoding
+    assert wire.read_stamp(wrench) == t  # the recorder's stamp read without decoding
 
 
 @given(stamps)
 def test_the_clock_template_and_read(t):
     data = wire.clock_template().fill(t)
     c = deserialize_message(data, Clock).clock
-    assert c.sec * 1_000_000_000 + c.nanosec == t == wire.read_clock(data)
+    assert c.sec * 1_000_000_000 + c.nanosec == t == wire.read_stamp(data)
 
 
 def test_a_template_is_reused_without_leaking_the_previous_values():

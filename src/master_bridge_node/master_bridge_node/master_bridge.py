@@ -135,7 +135,7 @@ class MasterBridge(Node):
         return self.spring_stiffness * (target - x1) - self.spring_damping * v1
 
     def _on_clock(self, data: bytes) -> None:
-        t_ns = wire.read_clock(data)
+        t_ns = wire.read_stamp(data)
         if t_ns < self.last_tick:
             return
         if t_ns == self.last_tick and self.last_force is not None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import struct
 import time
 from typing import Any, Callable
 
@@ -10,7 +9,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Empty
-from swarm_ros_common import LATCHED_QOS
+from swarm_ros_common import LATCHED_QOS, wire
 from swarm_teleop_core import topics
 
 from .bag import BagWriter, message_class
@@ -83,16 +82,7 @@ class Recorder(Node):
         if topic in self.decode:
             self.on_message(topic, deserialize_message(data, cls), now)
         elif topic in self.stamped and self.on_stamp is not None:
-            stamp = header_stamp_ns(data)
-            if stamp is not None:
-                self.on_stamp(topic, stamp)
-
-
-def header_stamp_ns(data: bytes) -> int | None:
-    """The header stamp [ns] of a serialized message that starts with std_msgs/Header (CDR:
-    a 4-byte encapsulation header, then int32 sec and uint32 nanosec), without deserializing
-    it; None when the bytes are not little- or big-endian CDR."""
-    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
-        return None
-    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
+            try:
+                self.on_stamp(topic, wire.read_stamp(data))
+            except wire.WireError:
+                pass  # not ours to judge: the bag keeps the bytes, the world rejects them

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import sys
 from typing import Any, Callable
@@ -152,7 +153,6 @@ def make_executor(kind: str, context: Any = None) -> Any:
 def executor_kind(argv: list[str]) -> tuple[str, list[str]]:
     """``--executor KIND`` taken out of the command line (default ``$SWARM_EXECUTOR`` or
     ``events``); returns it and the rest."""
-    import os
     kind = os.environ.get(EXECUTOR_ENV, 'events')
     rest = []
     words = iter(argv)

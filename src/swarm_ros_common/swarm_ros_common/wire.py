@@ -90,8 +90,9 @@ def read_wrench_stamped(buf: bytes) -> tuple[int, str, np.ndarray]:
     return stamp, frame, force
 
 
-def read_clock(buf: bytes) -> int:
-    """rosgraph_msgs/Clock: the time [ns]."""
+def read_stamp(buf: bytes) -> int:
+    """The time [ns] a message starts with: rosgraph_msgs/Clock, or the header stamp of any
+    message that begins with std_msgs/Header."""
     if len(buf) < 12 or buf[0] != 0 or buf[1] != 1:
         raise WireError('not little-endian CDR')
     sec, nanosec = _STAMP.unpack_from(buf, _ORIGIN)
