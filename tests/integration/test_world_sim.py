@@ -17,10 +17,9 @@ from .harness import odom_state, TWO_SLAVES, wrench, write_scenario
 
 def _start_world(system, scenario, **params) -> None:
     # slave 1 never answers: after one missed step the world stops waiting for it
-    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
-                 clock_mode='lockstep', step_timeout=0.05, startup_timeout=0.05,
-                 absent_after_missed=1,
-                 physics='point_mass', **params)
+    settings = dict(scenario_file=str(scenario), clock_mode='lockstep', step_timeout=0.05,
+                    startup_timeout=0.05, absent_after_missed=1, physics='point_mass')
+    system.start('world_sim', 'world_sim_node', 'world_sim', **{**settings, **params})
 
 
 def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
@@ -78,7 +77,9 @@ def test_operator_force_moves_only_slave1_and_is_clipped(system, tmp_path) -> No
 
     odom1 = probe.subscribe(topics.odom(1), Odometry, act)
     odom2 = probe.subscribe(topics.odom(2), Odometry)
-    _start_world(system, scenario, expect_operator=True)
+    # once slaves 1 and 2 are absent (step 0) only the operator is waited for; a generous
+    # step_timeout so that a slow test process never makes the world step without its force
+    _start_world(system, scenario, expect_operator=True, step_timeout=5.0)
     probe.spin_until(lambda: len(odom1) > 0 and odom_state(odom1[-1])[0] >= 2_000_000_000, 60,
                      '2 s of sim time', system.group)
     ta, _, va = next(odom_state(m) for m in odom1 if odom_state(m)[0] >= 500_000_000)
