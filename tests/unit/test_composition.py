@@ -24,7 +24,7 @@ def test_chunks_cover_every_slave_once_with_at_most_k_each(n, k):
 @given(st.integers(1, 200), st.integers(1, 200))
 def test_process_names_say_which_slaves_they_run(first, size):
     last = first + size - 1
-    name = slave_process_name(first, last)
+    name = slave_process_name(list(range(first, last + 1)))
     assert slaves_in(name) == list(range(first, last + 1))
     assert name == (f'slave_{first}' if size == 1 else f'slaves_{first}-{last}')
 

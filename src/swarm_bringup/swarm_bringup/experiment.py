@@ -32,8 +32,9 @@ from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
-from .processes import process_usage, ProcessGroup, ros_environment, slave_chunks, \
-    slave_process_name
+from .hosts import default_host_map, host_environment, HostNetwork, load_host_map
+from .processes import process_usage, ProcessGroup, ros_environment, slave_process_name, \
+    split_evenly
 from .progress import drain, Progress
 from .recorder import Recorder
 from .report import report
@@ -104,10 +105,22 @@ def default_slaves_per_process(n_slaves: int, cores: int | None = None) -> int:
     return max(1, -(-n_slaves // cores))
 
 
+def placement(scenario: Scenario, args: argparse.Namespace) -> dict[int, list[int]]:
+    """Which slaves run on which host: all on this one (host 0) without ``--hosts``; else
+    the ``--host-map`` file's, or contiguous blocks over hosts 1..K-1."""
+    if not args.hosts:
+        return {0: list(range(1, scenario.n_slaves + 1))}
+    if args.host_map:
+        return load_host_map(args.host_map, scenario.n_slaves, args.hosts)
+    return default_host_map(scenario.n_slaves, args.hosts)
+
+
 def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, scenario: Scenario,
-                design: Design, args: argparse.Namespace, duration: float) -> None:
+                design: Design, args: argparse.Namespace, duration: float,
+                hosts: dict[int, list[int]]) -> dict[int, list[str]]:
     """The world, the N slaves (one process each, or composed K per ``slave_group`` process)
-    and the master bridge, as separate processes."""
+    and the master bridge, as separate processes; the world and the bridge on host 0, the
+    slaves as ``hosts`` says. Returns the process names per host."""
     common = {'scenario_file': str(scenario_file)}
     executor = ('--executor', args.executor)
     faults = {'relay_drop_probability': args.relay_drop,
@@ -125,19 +138,24 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                     # the world and the recorder; the recorder and the live view
                     'min_force_subscribers': 2,
                     'min_state_subscribers': 1 + (args.live is not None)}
-    for first, last in slave_chunks(scenario.n_slaves, args.slaves_per_process):
-        name = slave_process_name(first, last)
-        if first == last:
-            group.start(name, 'swarm_slave_node', 'slave', {**slave_params, 'slave_id': first},
-                        executor)
-        else:
-            group.start(name, 'swarm_slave_node', 'slave_group', slave_params,
-                        ('--slaves', f'{first}-{last}', *executor))
+    names: dict[int, list[str]] = {0: ['world_sim', 'master_bridge', 'experiment (recorder)']}
+    for host, ids in hosts.items():
+        for chunk in split_evenly(ids, args.slaves_per_process):
+            name = slave_process_name(chunk)
+            names.setdefault(host, []).append(name)
+            if len(chunk) == 1:
+                group.start(name, 'swarm_slave_node', 'slave',
+                            {**slave_params, 'slave_id': chunk[0]}, executor, host=host)
+            else:
+                group.start(name, 'swarm_slave_node', 'slave_group', slave_params,
+                            ('--slaves', topics.format_slave_ids(chunk), *executor), host=host)
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
                 {**common, 'mode': 'profile', 'use_sim_time': True}, executor)
     if args.live is not None:
         group.start('live_view', 'swarm_bringup', 'live_view', {**common, 'port': args.live},
                     executor)
+        names[0].append('live_view')
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,6 +165,9 @@ def run(args: argparse.Namespace) -> int:
     compute_delay = 1 if args.mode == 'realtime' else 0
     args.slaves_per_process = args.slaves_per_process or \
         default_slaves_per_process(scenario.n_slaves)
+    hosts = placement(scenario, args)
+    if args.hosts:
+        HostNetwork.check_privileges()
     print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
           f'{scenario.relay_delay_steps} period(s) late'
           f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
@@ -155,7 +176,29 @@ def run(args: argparse.Namespace) -> int:
     domain_id = args.domain_id if args.domain_id is not None else \
         int(os.environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
     env = ros_environment(domain_id)
+    network = None
+    if args.hosts:  # host 0 is where this process (the recorder), the world and bridge run
+        network = HostNetwork(domain_id, args.hosts)
+        env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    try:
+        if network is not None:
+            network.create()
+            print(f'network: {args.hosts} hosts in namespaces {network.prefix}h0..'
+                  f'h{args.hosts - 1} on {network.subnet}', flush=True)
+            network.enter(0)
+        return _record_run(args, scenario, design, scenario_copy, out, domain_id, env, hosts,
+                           network)
+    finally:
+        if network is not None:
+            for problem in network.remove():
+                print(f'experiment: warning: could not remove {problem}', file=sys.stderr)
+
+
+def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
+                scenario_copy: Path, out: Path, domain_id: int, env: dict[str, str],
+                hosts: dict[int, list[int]], network: HostNetwork | None) -> int:
+    """Start the nodes, record the run until it ends, write the results."""
     bag = BagWriter(out / 'run.mcap')
     bag.add_metadata('scenario', {'file': str(args.scenario),
                                   'text': Path(args.scenario).read_text()})
@@ -165,16 +208,19 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(args.executor, context)
-    group = ProcessGroup(env, out / 'logs')
+    group = ProcessGroup(env, out / 'logs', None if network is None else (
+        lambda host: (network.command(host), env if host == 0 else host_environment(env))))
     progress = Progress(scenario)
     supervisor = Supervisor(group, live, args.timeout or 60.0 + 30.0 * scenario.duration,
-                            args.tolerate_slave_death, say=lambda text: _say(progress, text))
+                            args.tolerate_slave_death, say=lambda text: _say(progress, text),
+                            network=network, placement=hosts)
     # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
     # unrelated error; the loop below turns it into an orderly stop.
     stop_requested = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
+    nodes: dict[int, list[str]] = {}
     started = time.monotonic()
     sampled = 0.0
     own_cpu = time.process_time()
@@ -182,8 +228,8 @@ def run(args: argparse.Namespace) -> int:
         recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
                             live.add_force_stamp, stamped_topics(scenario), context=context)
         executor.add_node(recorder)
-        start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
-                    scenario.duration)
+        nodes = start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
+                            scenario.duration, hosts)
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
@@ -203,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         group.stop()
+        traffic = network.counters() if network is not None else {}
         supervisor.date_deaths()
         # nothing spins any more, so no callback writes: the bag is complete and closed
         # before the ROS teardown, which Fast DDS can block (seen once after an overloaded
@@ -219,8 +266,29 @@ def run(args: argparse.Namespace) -> int:
     data = load_bag(out / 'run.mcap', scenario, args.monitor_every)
     supervisor.data = data  # the bag's controller states date a death the live view missed
     supervisor.date_deaths()
+    host_report = None if network is None else \
+        hosts_report(network, nodes, hosts, traffic, data.answer_latencies())
     return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
-                  supervisor.reason, time.monotonic() - started, usage)
+                  supervisor.reason, time.monotonic() - started, usage, host_report)
+
+
+def hosts_report(network: HostNetwork, nodes: dict[int, list[str]],
+                 hosts: dict[int, list[int]], traffic: dict[int, dict[str, int]],
+                 latencies: dict[int, Any]) -> dict[str, Any]:
+    """metrics.json's ``hosts``: per host its namespace, address, processes and slaves, the
+    traffic through its interface and the pose -> force latency of its slaves."""
+    import numpy as np
+    result = {}
+    for host in network.hosts:
+        ids = hosts.get(host.index, [])
+        samples = [latencies[i - 1] for i in ids if i - 1 in latencies]
+        values = np.concatenate(samples) if samples else np.zeros(0)
+        result[str(host.index)] = {
+            **host.to_dict(), 'nodes': nodes.get(host.index, []), 'slaves': ids,
+            **traffic.get(host.index, {}),
+            'latency_median_ms': float(np.median(values)) if values.size else None,
+            'latency_p99_ms': float(np.percentile(values, 99)) if values.size else None}
+    return result
 
 
 def _shut_down_ros(executor: Any, recorder: Recorder | None,
@@ -321,7 +389,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
+    parser.add_argument('--hosts', type=int, default=None, metavar='K',
+                        help='run across K emulated hosts (network namespaces on a private '
+                        'bridge; needs root): the world, bridge and recorder on host 0, the '
+                        'slaves on hosts 1..K-1 (see README, "Deploying on robots")')
+    parser.add_argument('--host-map', default=None, metavar='FILE',
+                        help='with --hosts: YAML "hosts: {1: [1, 2], 2: \'3-6\'}" saying '
+                        'which slaves run on which host (default: contiguous blocks)')
     args = parser.parse_args(argv)
+    if args.hosts is not None and args.hosts < 2:
+        parser.error('--hosts must be >= 2 (host 0 runs the world, the others the slaves)')
+    if args.host_map and not args.hosts:
+        parser.error('--host-map needs --hosts K')
+    if args.hosts and args.live is not None:
+        parser.error('--live cannot be combined with --hosts: the view would be served '
+                     "inside host 0's namespace, out of this machine's reach")
     if args.slaves_per_process is not None and args.slaves_per_process < 1:
         parser.error('--slaves-per-process must be >= 1')
     if args.monitor_every < 1:

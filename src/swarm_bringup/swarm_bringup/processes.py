@@ -8,8 +8,9 @@ from pathlib import Path
 import signal
 import subprocess
 import time
-from typing import Any, IO
+from typing import Any, Callable, IO
 
+from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 
 
@@ -87,19 +88,28 @@ def slave_chunks(n_slaves: int, per_process: int) -> list[tuple[int, int]]:
     return [(bounds[k] + 1, bounds[k + 1]) for k in range(groups)]
 
 
-def slave_process_name(first: int, last: int) -> str:
-    """``slave_4`` for one slave (the ``slave`` executable), ``slaves_1-3`` for a group."""
-    return f'slave_{first}' if first == last else f'slaves_{first}-{last}'
+def slave_process_name(ids: list[int]) -> str:
+    """``slave_4`` for one slave (the ``slave`` executable), ``slaves_1-3`` or
+    ``slaves_1-3,7`` for a group."""
+    return f'slave_{ids[0]}' if len(ids) == 1 else f'slaves_{topics.format_slave_ids(ids)}'
 
 
 def slaves_in(process_name: str) -> list[int]:
     """The 1-based slave ids a process of ``slave_process_name`` runs (empty otherwise)."""
     prefix, _, ids = process_name.partition('_')
-    first, _, last = ids.partition('-')
-    if prefix not in ('slave', 'slaves') or not first.isdigit() or \
-            (last and not last.isdigit()):
+    if prefix not in ('slave', 'slaves'):
         return []
-    return list(range(int(first), int(last or first) + 1))
+    try:
+        found = topics.parse_slave_ids(ids)
+    except ValueError:
+        return []
+    return found if (prefix == 'slaves') == (len(found) > 1 or '-' in ids) else []
+
+
+def split_evenly(ids: list[int], per_process: int) -> list[list[int]]:
+    """``ids`` cut, in order, into the fewest groups of at most ``per_process``, as even as
+    possible."""
+    return [ids[first - 1:last] for first, last in slave_chunks(len(ids), per_process)]
 
 
 @dataclass
@@ -110,14 +120,17 @@ class NodeProcess:
     popen: subprocess.Popen
     log: IO[bytes]
     log_path: Path
+    host: int = 0
 
 
 class ProcessGroup:
     """The processes of one run; stopped together (also when one dies)."""
 
-    def __init__(self, env: dict[str, str], log_dir: Path) -> None:
+    def __init__(self, env: dict[str, str], log_dir: Path,
+                 hosts: Callable[[int], tuple[list[str], dict[str, str]]] | None = None) -> None:
         self.env = env
         self.log_dir = log_dir
+        self.hosts = hosts  # host index -> (command prefix, environment), for --hosts
         self.nodes: list[NodeProcess] = []
         self.usage: dict[str, dict[str, float]] = {}
 
@@ -130,14 +143,16 @@ class ProcessGroup:
                 self.usage[n.name] = sample
 
     def start(self, name: str, package: str, exe: str, params: dict[str, Any],
-              arguments: tuple[str, ...] = ()) -> NodeProcess:
+              arguments: tuple[str, ...] = (), host: int = 0) -> NodeProcess:
+        """Start an executable (on emulated host ``host`` when the group has hosts)."""
+        prefix, env = self.hosts(host) if self.hosts is not None else ([], self.env)
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
-        popen = subprocess.Popen([str(executable(package, exe)), *arguments,
+        popen = subprocess.Popen([*prefix, str(executable(package, exe)), *arguments,
                                   *param_args(params)],
-                                 env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                 env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True)
-        node = NodeProcess(name, popen, log, log_path)
+        node = NodeProcess(name, popen, log, log_path, host)
         self.nodes.append(node)
         return node
 

@@ -46,7 +46,8 @@ def provenance() -> dict[str, Any]:
 
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            events: list[dict[str, Any]], args: argparse.Namespace, code: int, reason: str,
-           wall: float, usage: dict[str, dict[str, float]] | None = None) -> int:
+           wall: float, usage: dict[str, dict[str, float]] | None = None,
+           hosts: dict[str, Any] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
     result = metrics(data, design)
     result.update({'controller': args.controller, 'mode': args.mode, 'wall_time': wall,
@@ -65,6 +66,8 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                                'monitor_every': getattr(args, 'monitor_every', 1),
                                'on_overload': getattr(args, 'on_overload', None)},
                    'provenance': provenance(), 'definitions': DEFINITIONS})
+    if hosts is not None:
+        result['hosts'] = hosts
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not args.no_plots:

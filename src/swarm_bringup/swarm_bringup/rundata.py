@@ -39,6 +39,9 @@ class RunData:
     monitor_every: int = 1  # controller states are published every this many computed steps
     # realtime: the world's real-time factor changes (on_overload slow), as its status said
     pace_changes: list[dict[str, Any]] = field(default_factory=list)
+    # when the recorder got slave i's state and its force for step t: (i, t) -> wall ns
+    state_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
+    force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
@@ -59,6 +62,7 @@ class RunData:
             if i == 0:
                 self.stepping_wall = [self.stepping_wall[0] if self.stepping_wall else wall_ns,
                                       wall_ns]
+            self.state_arrival.setdefault((i, t), wall_ns)
             self._row(self.positions, t, (s.n_slaves, s.dim))[i] = \
                 vector(msg.pose.pose.position, s.dim)
             self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = \
@@ -73,6 +77,9 @@ class RunData:
             count = self.computed.setdefault(i, [0, wall_ns, wall_ns])
             count[0] += 1
             count[2] = wall_ns
+        elif topic in self._force:
+            self.force_arrival.setdefault((self._force[topic], stamp_ns(msg.header.stamp)),
+                                          wall_ns)
         elif topic == topics.OPERATOR_FORCE:
             self.operator[stamp_ns(msg.header.stamp)] = vector(msg.wrench.force, s.dim)
         elif topic == topics.WORLD_LINKS:
@@ -103,6 +110,17 @@ class RunData:
                 self.neighbour_reports.append({
                     'reporter': topics.slave_name(i + 1), 'neighbour': topics.slave_name(j + 1),
                     'status': 'lost' if lost else 'back', 'sim_time': state.t})
+
+    def answer_latencies(self) -> dict[int, np.ndarray]:
+        """Per slave (0-based), the pose -> force latency of each step [ms]: from the
+        recorder's arrival of the state stamped t to its arrival of the force stamped t
+        (both clocks the recorder's, so hosts need no common clock for it)."""
+        result: dict[int, list[float]] = {}
+        for (i, t), got in self.force_arrival.items():
+            sent = self.state_arrival.get((i, t))
+            if sent is not None:
+                result.setdefault(i, []).append((got - sent) / 1e6)
+        return {i: np.array(v) for i, v in result.items()}
 
     def rates(self) -> dict[str, Any]:
         """Achieved rates over the run, in wall-clock terms."""

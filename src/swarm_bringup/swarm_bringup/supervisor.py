@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 import sys
 from typing import Any, Callable
 
+from swarm_teleop_core.topics import format_slave_ids
+
+from .hosts import HostNetwork
 from .processes import ProcessGroup, slaves_in
 from .rundata import RunData
 
@@ -25,6 +28,11 @@ class Supervisor:
     tolerated: set[str] = field(default_factory=set)
     code: int = 0
     reason: str = 'finished'
+    network: HostNetwork | None = None  # --hosts: whose links are watched
+    placement: dict[int, list[int]] = field(default_factory=dict)
+    link_check_every: float = 0.25  # wall seconds
+    _links: dict[int, bool] = field(default_factory=dict)
+    _links_checked: float = -1e9
 
     def world_finished(self) -> bool:
         return any(name == 'world_sim' and rc == 0 for name, rc in self.group.exited())
@@ -36,6 +44,8 @@ class Supervisor:
             drain_last()  # what the last steps sent
             if not [(n, rc) for n, rc in ended if n != 'world_sim' and n not in self.tolerated]:
                 return False
+        if not self._watch_links(wall):
+            return False
         failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)
                   and n not in self.tolerated]
         if self.tolerate_slave_death:
@@ -63,6 +73,45 @@ class Supervisor:
             self.code, self.reason = EXIT_NODE_DIED, f'timed out after {self.limit:g} s wall time'
             self.say(f'experiment: error: {self.reason}')
             return False
+        return True
+
+    def _watch_links(self, wall: float) -> bool:
+        """--hosts: a slave host's link going down (or back up) is an event; without
+        ``tolerate_slave_death`` a host down ends the run, as a dead slave would."""
+        if self.network is None or wall - self._links_checked < self.link_check_every:
+            return True
+        self._links_checked = wall
+        try:
+            states = self.network.link_states()
+        except Exception as exc:  # the network is ours: unreadable means something broke
+            self.code, self.reason = EXIT_NODE_DIED, f'cannot read the hosts\' links ({exc})'
+            self.say(f'experiment: error: {self.reason}')
+            return False
+        for host, up in sorted(states.items()):
+            if self._links.get(host, True) == up:
+                self._links[host] = up
+                continue
+            self._links[host] = up
+            slaves = self.placement.get(host, [])
+            sim = self.data.last_status.get('sim_time', 0.0)
+            h = self.network.hosts[host]
+            self.events.append({'event': 'host_up' if up else 'host_down', 'host': host,
+                                'namespace': h.namespace, 'address': h.address,
+                                'slaves': slaves, 'sim_time': sim, 'wall_time': wall})
+            which = f'slaves {format_slave_ids(slaves)}' if slaves else 'no slave'
+            if up:
+                self.say(f'experiment: host {host} ({h.address}) is reachable again at '
+                         f't = {sim:.2f} s ({which})')
+            elif self.tolerate_slave_death or not slaves:
+                self.say(f'experiment: host {host} ({h.address}) went down at t = {sim:.2f} s; '
+                         f'continuing without {which}')
+            else:
+                self.code = EXIT_NODE_DIED
+                self.reason = (f'host {host} ({h.address}) went down at t = {sim:.2f} s: '
+                               f'{which} unreachable')
+                self.say(f'experiment: error: {self.reason} (--tolerate-slave-death goes on '
+                         'without them)')
+                return False
         return True
 
     def date_deaths(self) -> None:

@@ -23,18 +23,10 @@ from .slave import SwarmSlave
 
 def parse_slave_ids(text: str) -> list[int]:
     """``'1-3,7'`` -> ``[1, 2, 3, 7]`` (1-based ids, each once, in the order given)."""
-    ids: list[int] = []
-    for part in (p.strip() for p in text.split(',')):
-        low, dash, high = part.partition('-')
-        if not low.isdigit() or (dash and not high.isdigit()):
-            raise SwarmTeleopError(f'--slaves: {part!r} is not an id or a range like 2-5')
-        span = range(int(low), int(high if dash else low) + 1)
-        if not span:
-            raise SwarmTeleopError(f'--slaves: empty range {part!r}')
-        ids += [i for i in span if i not in ids]
-    if not ids or min(ids) < 1:
-        raise SwarmTeleopError('--slaves: ids are 1-based')
-    return ids
+    try:
+        return topics.parse_slave_ids(text)
+    except ValueError as exc:
+        raise SwarmTeleopError(str(exc)) from None
 
 
 def _slaves_argument(argv: list[str]) -> str:

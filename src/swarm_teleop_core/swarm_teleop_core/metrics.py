@@ -112,4 +112,8 @@ DEFINITIONS = {
                  'peak_rss_mib (resident memory, MiB)',
     'memory_total_mib': 'MiB: the sum of every process\'s peak resident memory',
     'runtime': 'executor, slaves per process, monitor decimation, overload policy of the run',
+    'hosts': '--hosts runs: per host (index) its namespace, address, interface, processes '
+             '(nodes) and slaves; rx/tx bytes and packets through its interface over the run '
+             '(kernel counters); latency_median_ms / latency_p99_ms (wall ms) from the '
+             "recorder's arrival of a slave's state to its arrival of the force for it",
 }

@@ -55,3 +55,35 @@ def parse_slave_frame(frame_id: str) -> int | None:
     if frame_id.startswith(prefix) and frame_id[len(prefix):].isdigit():
         return int(frame_id[len(prefix):])
     return None
+
+
+def parse_slave_ids(text: str, what: str = '--slaves') -> list[int]:
+    """``'1-3,7'`` -> ``[1, 2, 3, 7]`` (1-based ids, each once, in the order given); errors
+    start with ``what``."""
+    ids: list[int] = []
+    for part in (p.strip() for p in str(text).split(',')):
+        low, dash, high = part.partition('-')
+        if not low.isdigit() or (dash and not high.isdigit()):
+            raise ValueError(f'{what}: {part!r} is not an id or a range like 2-5')
+        span = range(int(low), int(high if dash else low) + 1)
+        if not span:
+            raise ValueError(f'{what}: empty range {part!r}')
+        ids += [i for i in span if i not in ids]
+    if not ids or min(ids) < 1:
+        raise ValueError(f'{what}: ids are 1-based')
+    return ids
+
+
+def format_slave_ids(ids: list[int]) -> str:
+    """``[1, 2, 3, 7]`` -> ``'1-3,7'`` (runs of consecutive ids as ranges, in the order
+    given); ``parse_slave_ids`` reads it back."""
+    parts: list[str] = []
+    start = previous = None
+    for i in list(ids) + [None]:
+        if start is not None and i == previous + 1:
+            previous = i
+            continue
+        if start is not None:
+            parts.append(str(start) if start == previous else f'{start}-{previous}')
+        start = previous = i
+    return ','.join(parts)
