@@ -80,3 +80,24 @@ def test_realtime_freshness_allows_stale_after():
     nb.take(0)
     assert nb.update(2 * H, fresh_age=2 * H, hold_time=HOLD) == []
     assert nb.update(3 * H, fresh_age=2 * H, hold_time=HOLD) == [(1, HELD), (4, HELD)]
+
+
+def test_a_held_neighbour_r_or_more_away_is_lost_at_once():
+    """After an outage a slave may have drifted: a held position r or more away could not be
+    heard and lies outside the law's domain (psi and the gain blow up just beyond r)."""
+    nb = _tracker()
+    nb.on_relay(1, 0, np.array([0.9, 0.0]))
+    nb.on_relay(4, 0, np.array([0.0, 0.5]))
+    nb.take(0)
+    assert nb.update(0, 0, HOLD, np.zeros(2), radius=1.0) == []
+    nb.take(H)  # no relay of step 1: both held, the own position moved by 0.15
+    own = np.array([-0.15, 0.0])
+    assert nb.update(H, 0, HOLD, own, radius=1.0) == [(1, LOST), (4, HELD)]
+    np.testing.assert_array_equal(nb.usable(), [[0.0, 0.5]])
+    # without a position and a radius only the age counts (as before)
+    nb2 = _tracker()
+    nb2.on_relay(1, 0, np.array([0.9, 0.0]))
+    nb2.on_relay(4, 0, np.array([0.0, 0.5]))
+    nb2.take(0)
+    nb2.update(0, 0, HOLD)
+    assert nb2.update(H, 0, HOLD) == [(1, HELD), (4, HELD)]

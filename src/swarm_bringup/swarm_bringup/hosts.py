@@ -211,15 +211,19 @@ def load_host_map(path: str | Path, n_slaves: int, n_hosts: int) -> dict[int, li
             problems.append((where, f'host index must be an integer in 1..{n_hosts - 1} '
                              f'(--hosts {n_hosts}; host 0 runs the world)'))
             continue
-        try:
-            if isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool)
-                                               for v in value):
-                ids = [int(v) for v in value]
-            else:
+        if isinstance(value, list):
+            bad = [v for v in value if not isinstance(v, int) or isinstance(v, bool)]
+            if bad:
+                problems.append((where, f'{bad[0]!r} is not a slave id (a list of ids, or a '
+                                 'string like "1-4,7")'))
+                continue
+            ids = list(value)
+        else:
+            try:
                 ids = topics.parse_slave_ids(value, where)
-        except ValueError as exc:
-            problems.append((where, str(exc).split(': ', 1)[-1]))
-            continue
+            except ValueError as exc:
+                problems.append((where, str(exc).split(': ', 1)[-1]))
+                continue
         for i in ids:
             if not 1 <= i <= n_slaves:
                 problems.append((where, f'slave {i} does not exist (ids are 1..{n_slaves})'))

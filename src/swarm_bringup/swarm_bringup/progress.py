@@ -34,7 +34,8 @@ def drain(executor: Any, recorder: Recorder, quiet: float,
 
 
 class Progress:
-    """One status line: sim time, links in range, smallest margin, missed steps."""
+    """One status line: sim time, links in range, smallest margin, missed steps, wall time
+    and, when the world takes some for absent, how many slaves."""
 
     def __init__(self, scenario: Scenario, stream=sys.stdout) -> None:
         self.scenario = scenario
@@ -58,6 +59,9 @@ class Progress:
                 f'{in_range}/{len(self.scenario.tree.edges)} | smallest margin {margin} m | '
                 f'missed steps {int(data.last_status.get("missed_steps", 0))} | '
                 f'wall {wall:6.1f} s')
+        absent = int(data.last_status.get('absent_slaves', 0))
+        if absent:
+            line += f' | absent {absent}'
         if self.tty:
             self.stream.write('\r' + line)
         else:

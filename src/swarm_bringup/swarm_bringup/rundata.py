@@ -32,6 +32,7 @@ class RunData:
     # what slaves said of their neighbours: a link lost (silence longer than hold_time) or back
     neighbour_reports: list[dict[str, Any]] = field(default_factory=list)
     _neighbour_lost: dict[tuple[int, int], bool] = field(default_factory=dict, repr=False)
+    _held_since: dict[tuple[int, int], float] = field(default_factory=dict, repr=False)
     # per slave: [steps computed, wall time of the first and of the last] (wall ns)
     computed: dict[int, list[int]] = field(default_factory=dict)
     stepping_wall: list[int] = field(default_factory=list)  # first and last state, wall ns
@@ -102,14 +103,22 @@ class RunData:
             self.last_step[i] = max(self.last_step.get(i, 0.0), t_ns / 1e9)
 
     def _note_neighbours(self, i: int, state: codec.ControllerState) -> None:
-        """Record transitions to and from 'lost' in slave i's controller state."""
+        """Record transitions to and from 'lost' in slave i's controller state; a loss says
+        since when the neighbour was held at its last position (``held_since``)."""
         for j, (_length, status) in zip(self.scenario.tree.neighbours[i], state.links):
+            if status == topics.NEIGHBOUR_HELD:
+                self._held_since.setdefault((i, j), state.t)
+            elif status == topics.NEIGHBOUR_FRESH:
+                self._held_since.pop((i, j), None)
             lost = status == topics.NEIGHBOUR_LOST
             if lost != self._neighbour_lost.get((i, j), False):
                 self._neighbour_lost[(i, j)] = lost
-                self.neighbour_reports.append({
-                    'reporter': topics.slave_name(i + 1), 'neighbour': topics.slave_name(j + 1),
-                    'status': 'lost' if lost else 'back', 'sim_time': state.t})
+                report = {'reporter': topics.slave_name(i + 1),
+                          'neighbour': topics.slave_name(j + 1),
+                          'status': 'lost' if lost else 'back', 'sim_time': state.t}
+                if lost:
+                    report['held_since'] = self._held_since.pop((i, j), None)
+                self.neighbour_reports.append(report)
 
     def answer_latencies(self) -> dict[int, np.ndarray]:
         """Per slave (0-based), the pose -> force latency of each step [ms]: from the

@@ -264,7 +264,8 @@ class SwarmSlave(Node):
             self.pending.popleft()
         self.neighbours.take(t)
         for j, status in self.neighbours.update(t, self.schedule.fresh_age,
-                                                to_ns(self.hold_time)):
+                                                to_ns(self.hold_time), x,
+                                                self.scenario.radius):
             self._log_transition(j, status, t)
         command = self.law(x, v, self.neighbours.usable())
         data = self.force_wire.fill(t, command.force)
@@ -286,6 +287,9 @@ class SwarmSlave(Node):
             self.get_logger().warning(f't = {t / 1e9:.3f} s: no data from {name} since '
                                       f't = {last:.3f} s; holding its last position for '
                                       f'{self.hold_time:g} s')
+        elif status == LOST and t - self.neighbours.links[j].stamp <= to_ns(self.hold_time):
+            self.get_logger().error(f't = {t / 1e9:.3f} s: link to {name} lost (its last '
+                                    f'position, from t = {last:.3f} s, is r or more away)')
         elif status == LOST:
             self.get_logger().error(f't = {t / 1e9:.3f} s: link to {name} lost (no data for '
                                     f'more than {self.hold_time:g} s)')

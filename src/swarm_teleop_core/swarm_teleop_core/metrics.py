@@ -97,9 +97,11 @@ DEFINITIONS = {
     'control_rate_min_hz': 'Hz (wall): the slowest slave',
     'nominal_control_rate_hz': 'Hz (sim): 1/h',
     'real_time_factor': 'sim seconds per wall second while stepping',
-    'neighbour_reports': 'what slaves said of their neighbours: lost (silent beyond hold_time) '
-                         'or back, at sim time [s]',
-    'events': 'nodes that died (sim_time: last step answered) and interruptions',
+    'neighbour_reports': 'what slaves said of their neighbours: lost (silent beyond hold_time; '
+                         'held_since: when it was first held at its last position) or back, '
+                         'at sim time [s]',
+    'events': 'nodes that died (sim_time: last step answered), interruptions and, with '
+              '--hosts, host_down / host_up (host, address, its slaves, sim and wall time)',
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
     'design_compute_delay_steps': 'periods: the compute delay the design was validated for',

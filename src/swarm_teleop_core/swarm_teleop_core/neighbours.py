@@ -88,15 +88,24 @@ class NeighbourTracker:
             if relay is not None:
                 link.stamp, link.position = relay
 
-    def update(self, t: int, fresh_age: int, hold_time: int) -> list[tuple[int, int]]:
+    def update(self, t: int, fresh_age: int, hold_time: int,
+               own_position: np.ndarray | None = None,
+               radius: float | None = None) -> list[tuple[int, int]]:
         """Each link's status at step t from the age of its data; returns the changes
-        (neighbour, new status)."""
+        (neighbour, new status).
+
+        Given ``own_position`` and ``radius``, a held neighbour whose last position is r or
+        more away is lost at once: it could not be heard from there, and the law is defined
+        only for links shorter than r (psi of (2) and the gain of (19) blow up just beyond
+        it). This matters after a long outage, when a slave moved while cut off.
+        """
         changes = []
         for j, link in self.links.items():
             age = t - link.stamp if link.stamp >= 0 else None
             if age is not None and age <= fresh_age:
                 status = FRESH
-            elif age is not None and age <= hold_time:
+            elif age is not None and age <= hold_time and not self._beyond(
+                    link, own_position, radius):
                 status = HELD
             else:
                 status = LOST
@@ -104,6 +113,13 @@ class NeighbourTracker:
                 changes.append((j, status))
                 link.status = status
         return changes
+
+    @staticmethod
+    def _beyond(link: NeighbourLink, own_position: np.ndarray | None,
+                radius: float | None) -> bool:
+        if own_position is None or radius is None:
+            return False
+        return bool(np.linalg.norm(np.asarray(own_position) - link.position) >= radius)
 
     def usable(self) -> np.ndarray:
         """Positions of the neighbours not lost, shape (k, n)."""
