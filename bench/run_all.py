@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import subprocess
 import sys
 
 HERE = Path(__file__).resolve().parent
 for script in ('bench_core.py', 'bench_suite.py', 'bench_period.py', 'bench_latency.py',
-               'bench_faults.py', 'bench_delay.py', 'bench_runtime.py'):
+               'bench_faults.py', 'bench_delay.py', 'bench_runtime.py', 'bench_hosts.py'):
+    if script == 'bench_hosts.py' and os.geteuid() != 0:
+        print(f'== {script}: skipped, it needs root (network namespaces)', flush=True)
+        continue
     print(f'== {script}', flush=True)
     subprocess.run([sys.executable, str(HERE / script)], check=True)
