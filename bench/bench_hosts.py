@@ -10,9 +10,10 @@ and in realtime:
 
 Reported per run: whether every link was kept, the real-time factor, the median control
 rate, the pose -> force latency (median and p99, measured at the recorder, overall and per
-host), and the bytes that crossed the slave hosts' interfaces per step. The namespaces add
-veth + bridge hops and UDP instead of shared memory; the kernel here has no netem, so no
-link delay or loss is added (the world's fault injection covers those).
+host, the first 5 steps left out; and as the world measures it, state published -> first
+force for it, over every slave), and the bytes that crossed the slave hosts' interfaces per
+step. The namespaces add veth + bridge hops and UDP instead of shared memory; the kernel here
+has no netem, so no link delay or loss is added (the world's fault injection covers those).
 
 Run (idle machine, as root): source install/setup.bash && .venv/bin/python bench/bench_hosts.py
 """
@@ -47,7 +48,7 @@ def main() -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         scenarios = [ROOT / 'config' / 'scenarios' / 'eight_hosts.yaml',
-                     write_random_scenario(Path(tmp), 24, seed=3, duration=10.0)]
+                     write_random_scenario(Path(tmp), 24, seed=3, push_time=4.0, duration=10.0)]
         for scenario in scenarios:
             for mode in ('lockstep', 'realtime'):
                 for hosts in (1, 3):
@@ -61,7 +62,9 @@ def main() -> int:
                                'links_kept': m['connectivity_preserved'],
                                'real_time_factor': m.get('real_time_factor'),
                                'control_rate_median_hz': m.get('control_rate_median_hz'),
-                               'latency_median_ms': median, 'latency_p99_ms': p99}
+                               'latency_median_ms': median, 'latency_p99_ms': p99,
+                               'world_latency_median_ms': m.get('latency_median_ms'),
+                               'world_latency_p99_ms': m.get('latency_p99_ms')}
                         if hosts > 1:
                             steps = m['samples']
                             row['per_host'] = {
@@ -73,10 +76,13 @@ def main() -> int:
                         print(row, flush=True)
     table = markdown(
         ['N', 'mode', 'hosts', 'links kept', 'real-time factor', 'control rate [Hz]',
-         'latency median / p99 [ms]', 'per slave host: median / p99 [ms], kB per step'],
+         'latency at the recorder, median / p99 [ms]',
+         'latency at the world, median / p99 [ms]',
+         'per slave host: median / p99 [ms], kB per step'],
         [[r['n'], r['mode'], r['hosts'], r['links_kept'], r['real_time_factor'],
           r['control_rate_median_hz'],
           f"{r['latency_median_ms']:.2f} / {r['latency_p99_ms']:.2f}",
+          f"{r['world_latency_median_ms']:.2f} / {r['world_latency_p99_ms']:.2f}",
           '; '.join(f"h{k}: {h['latency_median_ms']:.2f} / {h['latency_p99_ms']:.2f}, "
                     f"{h['bytes_per_step'] / 1e3:.1f}" for k, h in r.get('per_host', {}).items())
           or '-'] for r in rows])

@@ -120,14 +120,17 @@ class RunData:
                     report['held_since'] = self._held_since.pop((i, j), None)
                 self.neighbour_reports.append(report)
 
-    def answer_latencies(self) -> dict[int, np.ndarray]:
+    def answer_latencies(self, skip_steps: int = 5) -> dict[int, np.ndarray]:
         """Per slave (0-based), the pose -> force latency of each step [ms]: from the
         recorder's arrival of the state stamped t to its arrival of the force stamped t
-        (both clocks the recorder's, so hosts need no common clock for it)."""
+        (both clocks the recorder's, so hosts need no common clock for it). The first
+        ``skip_steps`` steps are left out: the slaves' start gate holds them."""
         result: dict[int, list[float]] = {}
+        first = min((t for _i, t in self.state_arrival), default=0)
+        start = first + skip_steps * int(round(self.scenario.period * 1e9))
         for (i, t), got in self.force_arrival.items():
             sent = self.state_arrival.get((i, t))
-            if sent is not None:
+            if sent is not None and t >= start:
                 result.setdefault(i, []).append((got - sent) / 1e6)
         return {i: np.array(v) for i, v in result.items()}
 
