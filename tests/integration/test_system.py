@@ -150,10 +150,11 @@ def test_on_baseline_push_the_law_keeps_a_wider_margin_than_matched_linear_conse
     assert margins['tree_connectivity'] > 0.25 > 0.1 > margins['linear_consensus'] > 0.0
 
 
-def test_a_link_that_breaks_is_reported_held_then_lost_by_its_slaves(tmp_path) -> None:
+def test_a_link_that_breaks_is_reported_lost_by_its_slaves(tmp_path) -> None:
     """A forced design that diverges when sampled at 20 ms (the naive pick of "Choosing the
     gains"): links reach r, range gating stops their relays, and the slaves report each
-    neighbour held, then lost, in their logs and controller states."""
+    neighbour lost, in their logs and controller states: held for hold_time while its last
+    position is within r, at once (saying so) when that position is r or more away."""
     data = yaml.safe_load(DEFAULT_SCENARIO.read_text())
     data['control']['design'] = {'rho': 1, 'sigma': 0.1, 'eta': 1, 'gamma': 1, 'zeta': 1,
                                  'Gamma': 10, 'B': 10, 'q_fraction': 0.1}
@@ -175,4 +176,9 @@ def test_a_link_that_breaks_is_reported_held_then_lost_by_its_slaves(tmp_path) -
     # composed slaves share a log file; each line names its node
     log = '\n'.join(line for path in (out / 'logs').glob('slave*.log')
                     for line in path.read_text().splitlines() if f'[{reporter}]' in line)
-    assert f'no data from {neighbour}' in log and f'link to {neighbour} lost' in log
+    assert f'link to {neighbour} lost' in log
+    held = f'no data from {neighbour}' in log
+    out_of_range = f'link to {neighbour} lost (its last position' in log
+    assert held or out_of_range, log
+    if out_of_range:
+        assert 'is r or more away' in log
