@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 import re
 import shutil
@@ -41,6 +42,16 @@ def finish(proc: subprocess.Popen, timeout: float = 300) -> tuple[str, str]:
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@contextmanager
+def killed_on_failure(proc: subprocess.Popen):
+    """The runner is killed if the block fails (the test's own steps, not the run)."""
+    try:
+        yield
+    except BaseException:
+        proc.kill()
+        raise
 
 
 def leftovers(domain: int) -> list[str]:
@@ -102,16 +113,13 @@ def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_
     domain = fresh_domain_id()
     proc = runner(tmp_path, domain, '--hosts', '3', '--tolerate-slave-death',
                   '--duration', '40')
-    try:
+    with killed_on_failure(proc):
         wait_for_progress(tmp_path, 10.0, proc)  # let go at 4 s: nearly at rest by now
         set_link(domain, 2, 'down')
         line = wait_for_line(proc, r'absent 4')  # the world gave up on slaves 5-8
         absent_at = float(re.match(r'^t = +([0-9.]+) /', line).group(1))
         wait_for_progress(tmp_path, absent_at + 1.0, proc)  # > hold_time: they are lost
         set_link(domain, 2, 'up')
-    except BaseException:
-        proc.kill()
-        raise
     stdout, stderr = finish(proc)
     assert proc.returncode == 0, stdout[-2000:] + stderr[-3000:]
     assert 'host 2 (10.231.' in stderr and 'continuing without slaves 5-8' in stderr
@@ -143,12 +151,9 @@ def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_
 def test_without_tolerance_a_host_going_down_ends_the_run_with_the_event(tmp_path: Path):
     domain = fresh_domain_id()
     proc = runner(tmp_path, domain, '--hosts', '3')
-    try:
+    with killed_on_failure(proc):
         wait_for_progress(tmp_path, 1.0, proc)
         set_link(domain, 1, 'down')
-    except BaseException:
-        proc.kill()
-        raise
     stdout, stderr = finish(proc)
     assert proc.returncode == 1, stdout[-2000:] + stderr[-3000:]
     assert 'host 1 (10.231.' in stderr and 'slaves 1-4 unreachable' in stderr
@@ -164,13 +169,10 @@ def test_without_tolerance_a_host_going_down_ends_the_run_with_the_event(tmp_pat
 def test_ctrl_c_and_a_killed_runner_leave_no_network_behind(tmp_path: Path):
     domain = fresh_domain_id()
     proc = runner(tmp_path / 'a', domain, '--hosts', '3')
-    try:
+    with killed_on_failure(proc):
         wait_for_progress(tmp_path / 'a', 0.5, proc)
         assert len(leftovers(domain)) == 4  # three hosts and the switch, while it runs
         proc.send_signal(signal.SIGINT)
-    except BaseException:
-        proc.kill()
-        raise
     finish(proc)
     assert proc.returncode == 130 and leftovers(domain) == []
     # a runner killed outright cannot clean up; the next run with that domain id does
