@@ -1,5 +1,6 @@
 """The live view: a Foxglove WebSocket client connects to a running experiment, gets the
-advertised channels and decodes the scene and the link margins; the layout matches them."""
+advertised channels and decodes the scene, the link margins and V_p against its bound; the
+layout matches them."""
 
 from __future__ import annotations
 
@@ -8,13 +9,17 @@ import signal
 import socket
 import struct
 import time
+from types import SimpleNamespace
 
+import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64MultiArray
+from sensor_msgs.msg import JointState
 from swarm_bringup.experiment import known_topics
 from swarm_bringup.layout import layout_json
-from swarm_bringup.live_view import live_topics
+from swarm_bringup.live_view import energy_sample, ENERGY_TOPIC, live_topics
 from swarm_teleop_core import topics
+from swarm_teleop_core.design import load_design_file
 from swarm_teleop_core.scenario import load_scenario
 from visualization_msgs.msg import MarkerArray
 from websockets.sync.client import connect
@@ -52,20 +57,21 @@ def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(
         with _connect(port, deadline) as ws:
             assert ws.subprotocol == SUBPROTOCOL
             channels = {}
-            while not {topics.WORLD_MARKERS, topics.WORLD_LINKS} <= set(channels):
+            while not {topics.WORLD_MARKERS, topics.WORLD_LINKS, ENERGY_TOPIC} <= set(channels):
                 message = ws.recv(timeout=30)
                 if isinstance(message, str) and json.loads(message).get('op') == 'advertise':
                     for channel in json.loads(message)['channels']:
                         channels[channel['topic']] = channel
-            assert set(channels) == set(live_topics(scenario))
+            assert set(channels) == set(live_topics(scenario)) | {ENERGY_TOPIC}
             markers = channels[topics.WORLD_MARKERS]
             assert (markers['encoding'], markers['schemaName'], markers['schemaEncoding']) == \
                 ('cdr', 'visualization_msgs/msg/MarkerArray', 'ros2msg')
             ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
                 {'id': 1, 'channelId': markers['id']},
-                {'id': 2, 'channelId': channels[topics.WORLD_LINKS]['id']}]}))
+                {'id': 2, 'channelId': channels[topics.WORLD_LINKS]['id']},
+                {'id': 3, 'channelId': channels[ENERGY_TOPIC]['id']}]}))
             got = {}
-            while len(got) < 2:
+            while len(got) < 3:
                 message = ws.recv(timeout=30)
                 if isinstance(message, bytes) and message[0] == MESSAGE_DATA:
                     subscription, _log_time = struct.unpack_from('<IQ', message, 1)
@@ -81,8 +87,15 @@ def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(
         assert abs(((ring[5].x - centre.x) ** 2 + (ring[5].y - centre.y) ** 2) ** 0.5
                    - scenario.radius) < 1e-9
         assert len(by_ns['links'][0].points) == 2 * len(scenario.tree.edges)
-        links = deserialize_message(got[2], Float64MultiArray)
-        assert len(links.data) == 3 * len(scenario.tree.edges)
+        links = deserialize_message(got[2], JointState)
+        assert links.name == [f'{i + 1}-{j + 1}' for i, j in scenario.tree.edges]
+        assert links.header.frame_id == 'world' and links.header.stamp.sec >= 0
+        lengths = np.array(links.position)
+        assert np.allclose(np.array(links.effort), scenario.radius - lengths)
+        energy = json.loads(got[3])
+        design = load_design_file(str(tmp_path / 'design.json'))
+        assert energy['V_p_bound'] == pytest.approx(design.Vp0 + design.Delta)
+        assert 0.0 < energy['V_p'] <= energy['V_p_bound'] and energy['bound_held']
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)
@@ -138,3 +151,19 @@ def test_a_client_twist_reaches_ros_and_a_malformed_one_does_not(system):
     first = received[0]  # the malformed one was dropped, not turned into zeros
     assert (first.linear.x, first.linear.y, first.angular.z) == (0.4, -0.1, 0.2)
     assert all(m.linear.x == 0.4 for m in received)
+
+
+def test_the_live_energy_is_the_sum_of_psi_over_the_links_and_null_once_a_link_is_at_r():
+    """V_p = sum psi(d) = sum P d^2 / (r^2 - d^2 + Q), eq. (2)-(3), by hand for two links."""
+    design = SimpleNamespace(P=2.0, Q=0.5, Vp0=0.1, Delta=0.4)
+    links = JointState(name=['1-2', '2-3'], position=[0.5, 1.0])
+    links.header.stamp.sec, links.header.stamp.nanosec = 3, 500_000_000
+    sample = energy_sample(links, design, radius=1.5)
+    by_hand = 2.0 * 0.25 / (2.25 - 0.25 + 0.5) + 2.0 * 1.0 / (2.25 - 1.0 + 0.5)
+    assert sample['V_p'] == pytest.approx(by_hand)
+    assert sample['V_p_bound'] == pytest.approx(0.5) and sample['sim_time'] == 3.5
+    assert sample['psi_max'] == pytest.approx(2.0 * 2.25 / 0.5)
+    assert sample['bound_held'] is (by_hand <= 0.5)
+    links.position = [0.5, 1.5]
+    broken = energy_sample(links, design, radius=1.5)
+    assert broken['V_p'] is None and broken['bound_held'] is False

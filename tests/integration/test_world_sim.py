@@ -8,7 +8,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from std_msgs.msg import Empty, Float64MultiArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
 from swarm_ros_common import LATCHED_QOS, stamp_ns
 from swarm_teleop_core import topics
 
@@ -36,11 +37,11 @@ def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
     odom2 = probe.subscribe(topics.odom(2), Odometry, drive_slave2)
     to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
     to_2 = probe.subscribe(topics.relay(2, 1), PoseStamped)
-    links = probe.subscribe(topics.WORLD_LINKS, Float64MultiArray)
+    links = probe.subscribe(topics.WORLD_LINKS, JointState)
     _start_world(system, scenario, expect_operator=False)
 
     def link(k: int = -1) -> tuple[int, float, bool]:
-        return len(links), links[k].data[0], links[k].data[2] > 0.5
+        return len(links), links[k].position[0], links[k].effort[0] > 0.0
 
     probe.spin_until(lambda: len(links) > 0 and not link()[2], 30, 'the link to go out of range',
                      system.group)

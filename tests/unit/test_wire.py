@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from hypothesis import given, settings, strategies as st
 from nav_msgs.msg import Odometry
@@ -10,8 +11,11 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from swarm_teleop_core.graph import Tree
 
-from swarm_ros_common import wire
+from swarm_ros_common import codec, wire
 
 frames = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/0123456789', min_size=0, max_size=17)
 stamps = st.integers(min_value=0, max_value=2**31 * 1_000_000_000 - 1)
@@ -97,3 +101,69 @@ def test_a_truncated_message_is_refused():
     data = wire.odometry_template('world', 'slave_1').fill(5, np.ones(3), np.ones(3))
     with pytest.raises(wire.WireError, match='truncated'):
         wire.read_odometry(data[:60])
+
+
+@st.composite
+def trees_with_states(draw):
+    """A random tree (each node k > 0 hangs from an earlier one), positions, velocities."""
+    n = draw(st.integers(min_value=2, max_value=40))
+    edges = tuple((draw(st.integers(0, k - 1)), k) for k in range(1, n))
+    bounded = st.floats(-1e6, 1e6)
+    states = st.lists(st.lists(bounded, min_size=2, max_size=2), min_size=n, max_size=n)
+    return Tree(n, edges), np.array(draw(states)), np.array(draw(states))
+
+
+@settings(max_examples=60, deadline=None)
+@given(trees_with_states(), frames, stamps, st.floats(min_value=0.1, max_value=10.0))
+def test_the_links_template_serializes_what_the_codec_would(tree_x_v, frame, t, radius):
+    """/world/links as patched bytes decode to the JointState codec.encode_links builds (fields
+    compared: Fast CDR leaves alignment padding uninitialised, so bytes may differ there);
+    decoding gives length, margin r - length, and in range exactly when below r."""
+    tree, x, v = tree_x_v
+    lengths, rates = tree.link_lengths(x), tree.link_rates(x, v)
+    template = wire.LinksTemplate(codec.link_names(tree.edges), frame)
+    data = template.fill(t, lengths, rates, radius - lengths)
+    msg = deserialize_message(data, JointState)
+    assert msg == codec.encode_links(tree.edges, lengths, rates, radius, t, frame)
+    assert len(data) == len(serialize_message(msg))
+    assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == t
+    rows = codec.decode_links(msg)
+    np.testing.assert_array_equal(rows[:, 0], lengths)
+    np.testing.assert_array_equal(rows[:, 2] == 1.0, lengths < radius)
+
+
+def test_a_link_rate_is_the_derivative_of_its_length():
+    """d|x_12|/dt by finite differences against x_12 . v_12 / |x_12|."""
+    tree = Tree(3, ((0, 1), (1, 2)))
+    x = np.array([[0.0, 0.0], [0.3, 0.4], [0.3, 0.4]])
+    v = np.array([[1.0, -2.0], [0.5, 0.25], [0.0, 3.0]])
+    dt = 1e-7
+    numeric = (tree.link_lengths(x + dt * v) - tree.link_lengths(x - dt * v)) / (2 * dt)
+    assert tree.link_rates(x, v)[0] == pytest.approx(numeric[0], rel=1e-6)
+    assert tree.link_rates(x, v)[1] == 0.0  # coincident ends: no direction, rate 0
+
+
+def test_the_world_status_is_a_diagnostic_that_warns_on_trouble():
+    values = {name: 0.0 for name in codec.WORLD_STATUS_FIELDS}
+    values.update(step=12, sim_time=0.24, latency_median_ms=float('nan'))
+    ok = deserialize_message(serialize_message(codec.encode_world_status(values, 240_000_000)),
+                             DiagnosticArray)
+    assert ok.header.stamp.nanosec == 240_000_000 and ok.header.frame_id == 'world'
+    assert ok.status[0].level == DiagnosticStatus.OK and ok.status[0].name == 'world_sim'
+    decoded = codec.decode_world_status(ok)
+    assert decoded['step'] == 12 and decoded['sim_time'] == 0.24
+    assert np.isnan(decoded['latency_median_ms'])
+    values.update(late_steps=3, absent_slaves=1)
+    warn = codec.encode_world_status(values, 0).status[0]
+    assert warn.level == DiagnosticStatus.WARN
+    assert warn.message == '3 late steps, 1 absent slaves'
+
+
+def test_bags_recorded_before_the_headers_still_decode():
+    """The labelled Float64MultiArray of earlier bags gives the same rows and fields."""
+    old_links = Float64MultiArray(data=[0.5, 0.7, 1.0, 1.3, -0.1, 0.0])
+    np.testing.assert_array_equal(codec.decode_links(old_links),
+                                  [[0.5, 0.7, 1.0], [1.3, -0.1, 0.0]])
+    old_status = Float64MultiArray(data=[7.0, 0.14])
+    old_status.layout.dim = [MultiArrayDimension(label='step,sim_time', size=2, stride=2)]
+    assert codec.decode_world_status(old_status) == {'step': 7.0, 'sim_time': 0.14}

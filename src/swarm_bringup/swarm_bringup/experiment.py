@@ -21,7 +21,7 @@ from typing import Any
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
-from swarm_ros_common import EXECUTORS, installed_config, make_executor
+from swarm_ros_common import codec, EXECUTORS, installed_config, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -51,14 +51,14 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
     known = {topics.CLOCK: 'rosgraph_msgs/msg/Clock',
              topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
              topics.OPERATOR_FEEDBACK: 'geometry_msgs/msg/WrenchStamped',
-             topics.WORLD_LINKS: 'std_msgs/msg/Float64MultiArray',
-             topics.WORLD_STATUS: 'std_msgs/msg/Float64MultiArray',
+             topics.WORLD_LINKS: codec.LINKS_TYPE,
+             topics.WORLD_STATUS: codec.STATUS_TYPE,
              topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
              '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
     for i in range(1, scenario.n_slaves + 1):
         known[topics.odom(i)] = 'nav_msgs/msg/Odometry'
         known[topics.cmd_force(i)] = 'geometry_msgs/msg/WrenchStamped'
-        known[topics.controller_state(i)] = 'std_msgs/msg/Float64MultiArray'
+        known[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
     for i, j in scenario.tree.edges:
         known[topics.relay(i + 1, j + 1)] = 'geometry_msgs/msg/PoseStamped'
         known[topics.relay(j + 1, i + 1)] = 'geometry_msgs/msg/PoseStamped'
@@ -152,8 +152,8 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
                 {**common, 'mode': 'profile', 'use_sim_time': True}, executor)
     if args.live is not None:
-        group.start('live_view', 'swarm_bringup', 'live_view', {**common, 'port': args.live},
-                    executor)
+        group.start('live_view', 'swarm_bringup', 'live_view',
+                    {**common, 'port': args.live, 'design_file': str(design_file)}, executor)
         names[0].append('live_view')
     return names
 

@@ -1,7 +1,8 @@
 """The Foxglove layout of a run: the 3-D scene, link margins, K_i(t) and the nodes' messages.
 
-It reads only topics that are both recorded in ``run.mcap`` and served live by ``live_view``,
-with their ROS 2 names, so the same layout works on a bag and on a live run.
+It reads topics that are both recorded in ``run.mcap`` and served live by ``live_view``, with
+their ROS 2 names, so the same layout works on a bag and on a live run; one panel, V_p against
+its bound, reads ``/live/energy``, which only the live view computes (on a bag: ``energy.pdf``).
 ``experiment`` writes it next to the bag (``foxglove_layout.json``, for the run's scenario);
 ``config/foxglove/default_layout.json`` is the one of the default scenario.
 """
@@ -16,7 +17,7 @@ def layout_json(scenario: Scenario) -> str:
     """The layout as Foxglove's JSON (built with the Foxglove SDK's layout types)."""
     import foxglove.layouts as fl
     edges = scenario.tree.edges
-    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.data[{3 * k + 1}]',
+    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.effort[{k}]',
                              label=f'r - |x_{i + 1} - x_{j + 1}|')
                for k, (i, j) in enumerate(edges)]
     gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.data[1]', label=f'K_{i + 1}')
@@ -28,6 +29,12 @@ def layout_json(scenario: Scenario) -> str:
         fl.SplitItem(content=fl.PlotPanel(
             title='Coupling gains K_i(t), eq. (22)',
             config=fl.PlotConfig(paths=gains, show_legend=True))),
+        fl.SplitItem(content=fl.PlotPanel(
+            title='V_p(t) of (3) against V_p(0) + Delta (Theorem 1; live only)',
+            config=fl.PlotConfig(paths=[
+                fl.PlotSeries(value='/live/energy.V_p', label='V_p'),
+                fl.PlotSeries(value='/live/energy.V_p_bound', label='V_p(0) + Delta')],
+                min_y_value=0.0, show_legend=True))),
         fl.SplitItem(content=fl.LogPanel(title='Node messages (/rosout)'))])
     scene = fl.ThreeDeePanel(title=f'{scenario.name}: slaves, radius r, links by margin, '
                                    'operator force',

@@ -9,6 +9,11 @@ and a recorded bag alike:
 - ``/world/links`` (length, margin, in range per link), ``/world/status``,
   ``/slave_K/controller_state`` (K_i, |s_i|, |theta_i|, u_i), ``/operator/force``, ``/rosout``.
 
+``/live/energy`` (JSON, computed here from ``/world/links``): V_p(t) of (3) from the link lengths,
+against its bound V_p(0) + Delta of Theorem 1 and psi_max (the design from ``design_file``, else
+from the scenario). The bound held means no link can reach r (Proposition 2). This channel is
+live only; on a bag the same curve is ``energy.pdf`` (``replot``).
+
 A client may also publish geometry_msgs/Twist (JSON) on ``twist_topic`` (default /cmd_vel,
 Foxglove's Teleop panel): it is published to ROS, where the master bridge in ``twist`` mode
 turns it into the bounded operator force.
@@ -28,10 +33,15 @@ from typing import Any
 import foxglove
 from foxglove.websocket import Capability
 from geometry_msgs.msg import Twist
+import numpy as np
 from rclpy.node import Node
-from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, run_node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
+    load_scenario_param, MONITOR_QOS, run_node
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.law import psi, psi_max
 from swarm_teleop_core.scenario import Scenario
 
 from .bag import message_class, message_definition
@@ -40,12 +50,12 @@ from .bag import message_class, message_definition
 def live_topics(scenario: Scenario) -> dict[str, str]:
     """The topics the live view relays, with their types."""
     relayed = {topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
-               topics.WORLD_LINKS: 'std_msgs/msg/Float64MultiArray',
-               topics.WORLD_STATUS: 'std_msgs/msg/Float64MultiArray',
+               topics.WORLD_LINKS: codec.LINKS_TYPE,
+               topics.WORLD_STATUS: codec.STATUS_TYPE,
                topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
                '/rosout': 'rcl_interfaces/msg/Log'}
     for i in range(1, scenario.n_slaves + 1):
-        relayed[topics.controller_state(i)] = 'std_msgs/msg/Float64MultiArray'
+        relayed[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
     return relayed
 
 
@@ -55,6 +65,8 @@ class LiveView(Node):
     def __init__(self) -> None:
         super().__init__('live_view')
         scenario = load_scenario_param(self)
+        self.design = load_design_param(self, scenario)
+        self.radius = scenario.radius
         host = declare(self, 'host', '127.0.0.1', 'Address the WebSocket server binds to')
         port = declare(self, 'port', 8765, 'WebSocket port (0: any free port, logged)')
         if not 0 <= port <= 65535:
@@ -81,6 +93,7 @@ class LiveView(Node):
             self.create_subscription(message_class(type_name), topic,
                                      lambda data, t=topic: self._relay(t, data), MONITOR_QOS,
                                      raw=True)
+        self.energy = foxglove.Channel(ENERGY_TOPIC, schema=ENERGY_SCHEMA)
         self.get_logger().info(f'live view on ws://{host}:{self.server.port} '
                                f'({len(self.channels)} channels)')
 
@@ -105,11 +118,36 @@ class LiveView(Node):
         self.twist_pub.publish(twist)
 
     def _relay(self, topic: str, data: bytes) -> None:
-        self.channels[topic].log(data, log_time=time.time_ns())
+        now = time.time_ns()
+        self.channels[topic].log(data, log_time=now)
+        if topic == topics.WORLD_LINKS:
+            links = deserialize_message(data, JointState)
+            self.energy.log(energy_sample(links, self.design, self.radius), log_time=now)
 
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+ENERGY_TOPIC = '/live/energy'
+ENERGY_SCHEMA = {'type': 'object', 'properties': {
+    'sim_time': {'type': 'number', 'description': 's'},
+    'V_p': {'type': 'number', 'description': 'J: V_p(t) of (3) (null once a link is at r)'},
+    'V_p_bound': {'type': 'number', 'description': 'J: V_p(0) + Delta of Theorem 1'},
+    'psi_max': {'type': 'number', 'description': 'J: psi at r, P r^2 / Q (Prop. 1)'},
+    'bound_held': {'type': 'boolean'}}}
+
+
+def energy_sample(links: JointState, design: Any, radius: float) -> dict[str, Any]:
+    """V_p of (3) from a /world/links message's lengths, with the design's bound."""
+    lengths = np.asarray(links.position, dtype=float)
+    in_range = bool(np.all(lengths < radius))
+    vp = float(np.sum(psi(lengths[:, None], design.P, design.Q, radius))) if in_range \
+        else None
+    bound = float(design.Vp0 + design.Delta)
+    return {'sim_time': links.header.stamp.sec + links.header.stamp.nanosec * 1e-9,
+            'V_p': vp, 'V_p_bound': bound, 'psi_max': psi_max(design.P, design.Q, radius),
+            'bound_held': vp is not None and vp <= bound}
 
 
 TWIST_SCHEMAS = ('geometry_msgs/msg/Twist', 'geometry_msgs/Twist')

@@ -1,17 +1,23 @@
-"""The monitoring arrays on the wire: one encoder and one decoder per message, used by every
-writer (slave, world) and reader (runner, bag re-analysis).
+"""The monitoring messages on the wire: one encoder and one decoder per message, used by every
+writer (slave, world) and reader (runner, live view, bag re-analysis).
 
-``/slave_K/controller_state``, ``/world/status`` and ``/world/links`` are
-std_msgs/Float64MultiArray whose layout labels name the fields (a custom interface package
-would need rosidl generators, which are not part of the PyPI ROS 2 wheels this project builds
-with). The layouts:
+Standard message types only (a custom interface package would need rosidl generators, which are
+not part of the PyPI ROS 2 wheels this project builds with):
 
-- controller_state: dim[0] label ``t,K,s_norm,theta_norm,u_x,u_y[,u_z]`` (size = its field
-  count, stride = the whole message), dim[1] label ``neighbours:2,3;length,status(...)``
-  (size = neighbour count, stride 2); data = head fields, then (length, status) per neighbour.
-- world status: dim[0] label = the comma-separated field names; data = their values.
-- world links: dim[0] label ``links:1-2,1-3,...``, dim[1] ``length,margin,in_range``; data =
-  one (length, margin, in_range) row per tree edge.
+- ``/world/links``: sensor_msgs/JointState, each tree link a "joint" between two slaves.
+  header.stamp = sim time, frame_id ``world``; name ``1-2`` (1-based ids); position = link
+  length |x_i - x_j| [m]; velocity = its rate d|x_i - x_j|/dt [m/s]; effort = the margin
+  r - |x_i - x_j| [m] (0: the link is at r; a Foxglove plot reads ``effort[k]``).
+- ``/world/status``: diagnostic_msgs/DiagnosticArray with one DiagnosticStatus ``world_sim``:
+  header.stamp = sim time, level OK / WARN (missed or late steps, absent slaves, dropped
+  relays), the fields of ``WORLD_STATUS_FIELDS`` as key / value (numbers written with repr
+  precision), so Foxglove's Diagnostics panel shows it.
+- ``/slave_K/controller_state``: std_msgs/Float64MultiArray whose layout labels name the fields;
+  its step time t is data[0] (it has no header: published every monitored step by every slave,
+  it stays the cheapest array). dim[0] label ``t,K,s_norm,theta_norm,u_x,u_y[,u_z]``
+  (size = its field count, stride = the whole message), dim[1] label
+  ``neighbours:2,3;length,status(...)`` (size = neighbour count, stride 2); data = head
+  fields, then (length, status) per neighbour.
 """
 
 from __future__ import annotations
@@ -20,7 +26,13 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+LINKS_TYPE = 'sensor_msgs/msg/JointState'
+STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+CONTROLLER_STATE_TYPE = 'std_msgs/msg/Float64MultiArray'
 
 STATUS_LEGEND = 'length,status(0 fresh 1 held 2 lost)'
 WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'absent_slaves',
@@ -68,33 +80,74 @@ def decode_controller_state(msg: Float64MultiArray) -> ControllerState:
                            force=np.array(data[4:head]), neighbours=neighbours, links=links)
 
 
-def encode_world_status(values: dict[str, float]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=','.join(WORLD_STATUS_FIELDS),
-                                          size=len(WORLD_STATUS_FIELDS),
-                                          stride=len(WORLD_STATUS_FIELDS))]
-    msg.data = [float(values[name]) for name in WORLD_STATUS_FIELDS]
+def _stamp(msg, stamp_ns: int, frame_id: str) -> None:
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    msg.header.frame_id = frame_id
+
+
+def world_status_level(values: dict[str, float]) -> tuple[bytes, str]:
+    """DiagnosticStatus level and message: WARN while steps were missed or late, slaves are
+    absent or relays were dropped, else OK."""
+    problems = [f'{int(values[key])} {what}' for key, what in (
+        ('missed_steps', 'missed steps'), ('late_steps', 'late steps'),
+        ('absent_slaves', 'absent slaves'), ('relays_dropped', 'relays dropped'))
+        if np.isfinite(values.get(key, 0.0)) and values.get(key, 0.0) > 0]
+    if problems:
+        return DiagnosticStatus.WARN, ', '.join(problems)
+    return DiagnosticStatus.OK, 'stepping'
+
+
+def encode_world_status(values: dict[str, float], stamp_ns: int,
+                        frame_id: str = 'world') -> DiagnosticArray:
+    level, text = world_status_level(values)
+    status = DiagnosticStatus(name='world_sim', hardware_id='swarm', message=text,
+                              level=level)
+    status.values = [KeyValue(key=name, value=repr(float(values[name])))
+                     for name in WORLD_STATUS_FIELDS]
+    msg = DiagnosticArray(status=[status])
+    _stamp(msg, stamp_ns, frame_id)
     return msg
 
 
-def decode_world_status(msg: Float64MultiArray) -> dict[str, float]:
-    labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-    return dict(zip(labels, msg.data))
+def decode_world_status(msg: DiagnosticArray | Float64MultiArray) -> dict[str, float]:
+    """The status fields; bags recorded before the status had a header (a labelled
+    Float64MultiArray) decode too."""
+    if isinstance(msg, Float64MultiArray):
+        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        return dict(zip(labels, msg.data))
+    values: dict[str, float] = {}
+    for status in msg.status[:1]:
+        for pair in status.values:
+            try:
+                values[pair.key] = float(pair.value)
+            except ValueError:
+                values[pair.key] = float('nan')
+    return values
 
 
-def encode_links(edges: Sequence[tuple[int, int]], lengths: np.ndarray, radius: float
-                 ) -> Float64MultiArray:
-    """Edges 0-based; written 1-based in the label."""
-    rows = np.column_stack([lengths, radius - lengths, (lengths < radius).astype(float)])
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label='links:' + ','.join(f'{i + 1}-{j + 1}' for i, j in edges),
-                            size=len(lengths), stride=rows.size),
-        MultiArrayDimension(label='length,margin,in_range', size=3, stride=3)]
-    msg.data = rows.ravel().tolist()
+def link_names(edges: Sequence[tuple[int, int]]) -> list[str]:
+    """Edges 0-based, named 1-based: ``1-2``."""
+    return [f'{i + 1}-{j + 1}' for i, j in edges]
+
+
+def encode_links(edges: Sequence[tuple[int, int]], lengths: np.ndarray, rates: np.ndarray,
+                 radius: float, stamp_ns: int, frame_id: str = 'world') -> JointState:
+    """Edges 0-based; lengths and rates one per edge."""
+    msg = JointState(name=link_names(edges))
+    msg.position = np.asarray(lengths, dtype=float).tolist()
+    msg.velocity = np.asarray(rates, dtype=float).tolist()
+    msg.effort = (radius - np.asarray(lengths, dtype=float)).tolist()
+    _stamp(msg, stamp_ns, frame_id)
     return msg
 
 
-def decode_links(msg: Float64MultiArray) -> np.ndarray:
-    """(N-1, 3) rows of length, margin, in_range."""
-    return np.array(msg.data).reshape(-1, 3)
+def decode_links(msg: JointState | Float64MultiArray) -> np.ndarray:
+    """(N-1, 3) rows of length, margin, in_range (also from bags recorded before the links
+    had a header: Float64MultiArray rows of the same three)."""
+    if isinstance(msg, Float64MultiArray):
+        return np.array(msg.data).reshape(-1, 3)
+    lengths = np.asarray(msg.position, dtype=float)
+    margins = np.asarray(msg.effort, dtype=float)
+    if margins.shape != lengths.shape:
+        margins = np.full(lengths.shape, np.nan)
+    return np.column_stack([lengths, margins, (margins > 0).astype(float)])

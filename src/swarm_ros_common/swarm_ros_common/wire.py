@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 _ORIGIN = 4  # CDR alignment counts from the end of the encapsulation header
 _STAMP = struct.Struct('<iI')
@@ -176,3 +177,31 @@ def wrench_template(frame_id: str) -> Template:
 def clock_template() -> Template:
     """rosgraph_msgs/Clock: ``fill(t)``."""
     return Template(Clock(clock=Time()), stamp='clock')
+
+
+class LinksTemplate:
+    """``/world/links`` (sensor_msgs/JointState, see ``codec``) for a fixed set of links:
+    ``fill(t, lengths, rates, margins)`` writes the three float64 arrays in place."""
+
+    def __init__(self, names: list[str], frame_id: str) -> None:
+        count = len(names)
+        markers = [np.array([float(f'{k + 1}.{e + 1}e-300') for e in range(count)])
+                   for k in range(3)]
+        msg = JointState(name=list(names), position=markers[0].tolist(),
+                         velocity=markers[1].tolist(), effort=markers[2].tolist())
+        msg.header.frame_id = frame_id
+        self.template = Template(msg)
+        self.count = count
+        buf = self.template.buffer
+        self.array_at = []
+        for values in markers:
+            at = buf.find(values.astype('<f8').tobytes()) if count else len(buf)
+            if at < 0:
+                raise WireError('template array not found')
+            self.array_at.append(at)
+
+    def fill(self, stamp_ns: int, *arrays: np.ndarray) -> bytes:
+        buf = self.template.buffer
+        for at, values in zip(self.array_at, arrays):
+            buf[at:at + 8 * self.count] = np.asarray(values, dtype='<f8').tobytes()
+        return self.template.fill(stamp_ns)

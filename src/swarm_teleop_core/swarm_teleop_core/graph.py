@@ -80,6 +80,14 @@ class Tree:
         """||x_ij|| for every edge."""
         return np.linalg.norm(self.link_vectors(np.asarray(positions, dtype=float)), axis=-1)
 
+    def link_rates(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+        """d||x_ij||/dt = x_ij . xdot_ij / ||x_ij|| for every edge (0 for coincident ends)."""
+        x_e = self.link_vectors(np.asarray(positions, dtype=float))
+        v_e = self.link_vectors(np.asarray(velocities, dtype=float))
+        lengths = np.linalg.norm(x_e, axis=-1)
+        dots = np.einsum('...k,...k->...', x_e, v_e)
+        return np.divide(dots, lengths, out=np.zeros_like(dots), where=lengths > 0)
+
 
 def _check_spanning_tree(n_nodes: int, edges: tuple[tuple[int, int], ...]) -> None:
     seen: set[frozenset[int]] = set()

@@ -16,13 +16,15 @@ from __future__ import annotations
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Empty, Float64MultiArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, stamp, to_ns, wire
 from swarm_teleop_core import topics
@@ -82,8 +84,8 @@ class WorldSim(Node):
             for receiver, sender in ((i, j), (j, i)):
                 self.relay_pubs[(receiver, sender)] = self.create_publisher(
                     PoseStamped, topics.relay(receiver + 1, sender + 1), CONTROL_QOS)
-        self.links_pub = self.create_publisher(Float64MultiArray, topics.WORLD_LINKS, MONITOR_QOS)
-        self.status_pub = self.create_publisher(Float64MultiArray, topics.WORLD_STATUS,
+        self.links_pub = self.create_publisher(JointState, topics.WORLD_LINKS, MONITOR_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, topics.WORLD_STATUS,
                                                 MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
@@ -92,6 +94,7 @@ class WorldSim(Node):
         self.relay_wire = wire.pose_template(topics.WORLD_FRAME)
         self.dropped_wire = wire.pose_template(topics.DROPPED_FRAME)
         self.clock_wire = wire.clock_template()
+        self.links_wire = wire.LinksTemplate(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
         for i in range(self.n):
             self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
@@ -276,7 +279,8 @@ class WorldSim(Node):
         for pub, template, xi, vi in zip(self.odom_pubs, self.odom_wire, x, v):
             pub.publish(template.fill(now, xi, vi))
         self.clock_pub.publish(self.clock_wire.fill(now))
-        self.links_pub.publish(codec.encode_links(s.tree.edges, lengths, s.radius))
+        self.links_pub.publish(self.links_wire.fill(now, lengths, s.tree.link_rates(x, v),
+                                                    s.radius - lengths))
         if self.k % 25 == 0 and self.latency.latencies:
             self.latency_summary = self.latency.percentiles()
         if self.k % self.config.monitor_every == 0 or self.finished:
@@ -298,7 +302,8 @@ class WorldSim(Node):
             'relays_dropped': self.relays.dropped,
             'real_time_factor': pacer.factor if pacer else float('nan'),
             'late_steps': pacer.late_steps if pacer else 0,
-            'worst_lateness': pacer.worst_lateness if pacer else 0}))
+            'worst_lateness': pacer.worst_lateness if pacer else 0},
+            self.t_ns, topics.WORLD_FRAME))
 
 
 def main(args: list[str] | None = None) -> int:
