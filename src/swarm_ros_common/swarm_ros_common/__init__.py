@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
 import sys
 from typing import Any, Callable
 
@@ -14,6 +15,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.design import Design, load_design_file
 from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
@@ -182,13 +184,17 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None) 
         print(f'{prog}: error: --executor: must be one of {", ".join(EXECUTORS)}, got '
               f'{kind!r}', file=sys.stderr)
         return 2
-    rclpy.init(args=args)
+    # Ctrl-C / SIGTERM end the spin loop between callbacks: rclpy's own handler would shut
+    # the context down under a running callback, whose next publish then raises.
+    stop = _StopSignal()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         executor = make_executor(kind)
         nodes = factory()
         for node in nodes:
             executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and stop.received is None:
             executor.spin_once(timeout_sec=0.1)
             for node in nodes:
                 if getattr(node, 'exit_request', None) is not None:
@@ -206,4 +212,19 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None) 
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
+
+
+class _StopSignal:
+    """SIGINT / SIGTERM handler: the first asks the spin loop to end, a second one interrupts
+    whatever is running (a stuck callback)."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+    def __call__(self, signum: int, _frame: Any) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signum
