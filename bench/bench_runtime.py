@@ -34,6 +34,7 @@ from _common import markdown, ROOT, save, write_random_scenario
 import numpy as np
 from swarm_bringup.bag import read_messages
 from swarm_bringup.processes import process_usage, ros_environment
+from swarm_ros_common import codec
 from swarm_teleop_core import topics
 
 BASELINE = 'c55746b'
@@ -132,7 +133,7 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
         for topic, _type, log_time, msg in read_messages(out / 'run.mcap'):
             counts[topic] = counts.get(topic, 0) + 1
             if topic == topics.WORLD_STATUS:
-                steps.append(msg.data[0])
+                steps.append(codec.decode_world_status(msg)['step'])  # any version's bag
                 walls.append(log_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
             'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values()),

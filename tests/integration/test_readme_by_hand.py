@@ -16,7 +16,6 @@ import subprocess
 import time
 
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
 
@@ -60,7 +59,7 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     scenario = load_scenario(DEFAULT_SCENARIO)
     probe = Probe(domain)
     links = probe.subscribe(topics.WORLD_LINKS, JointState)
-    states = {i: probe.subscribe(topics.controller_state(i), Float64MultiArray)
+    states = {i: probe.subscribe(topics.controller_state(i), JointState)
               for i in range(1, scenario.n_slaves + 1)}
     with log_path.open('w') as log:
         proc = subprocess.Popen(['bash', '-c', ROS2_RUN + script], cwd=ROOT, env=env,
@@ -82,6 +81,6 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     assert design['feasible'] and len(design['B']) == scenario.n_slaves
     assert links[-1].name == [f'{i + 1}-{j + 1}' for i, j in scenario.tree.edges]
     assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
-    assert all(len(states[i][-1].data) > 4 for i in states)
+    assert all(states[i][-1].name[0] == 'K' and states[i][-1].position[0] > 0 for i in states)
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]  # a clean shutdown

@@ -121,7 +121,7 @@ def test_the_links_template_serializes_what_the_codec_would(tree_x_v, frame, t, 
     decoding gives length, margin r - length, and in range exactly when below r."""
     tree, x, v = tree_x_v
     lengths, rates = tree.link_lengths(x), tree.link_rates(x, v)
-    template = wire.LinksTemplate(codec.link_names(tree.edges), frame)
+    template = wire.links_template(codec.link_names(tree.edges), frame)
     data = template.fill(t, lengths, rates, radius - lengths)
     msg = deserialize_message(data, JointState)
     assert msg == codec.encode_links(tree.edges, lengths, rates, radius, t, frame)
@@ -167,3 +167,41 @@ def test_bags_recorded_before_the_headers_still_decode():
     old_status = Float64MultiArray(data=[7.0, 0.14])
     old_status.layout.dim = [MultiArrayDimension(label='step,sim_time', size=2, stride=2)]
     assert codec.decode_world_status(old_status) == {'step': 7.0, 'sim_time': 0.14}
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(1, 99), max_size=6, unique=True), st.sampled_from([2, 3]),
+       stamps, st.floats(0.0, 1e6), st.floats(0.0, 1e3), st.floats(0.0, 1e3),
+       st.lists(st.tuples(st.floats(0.0, 10.0), st.sampled_from([0, 1, 2])), min_size=6,
+                max_size=6), frames)
+def test_a_controller_state_template_decodes_to_the_step_it_was_filled_with(
+        neighbours, dim, t, K, s_norm, theta_norm, links, frame):
+    links = [(float('nan'), 2) if status == 2 else (length, status)
+             for length, status in links[:len(neighbours)]]
+    state = codec.ControllerState(t=t / 1e9, K=K, s_norm=s_norm, theta_norm=theta_norm,
+                                  force=np.arange(1.0, dim + 1.0), neighbours=neighbours,
+                                  links=links)
+    template = wire.JointStateTemplate(codec.controller_state_names(neighbours, dim), frame)
+    msg = deserialize_message(template.fill(t, codec.controller_state_values(state)),
+                              JointState)
+    assert msg.header.frame_id == frame and msg.name[0] == 'K' and msg.position[0] == K
+    got = codec.decode_controller_state(msg)
+    assert (got.t, got.K, got.s_norm, got.theta_norm) == (t / 1e9, K, s_norm, theta_norm)
+    assert got.neighbours == neighbours and list(got.force) == list(state.force)
+    assert [status for _, status in got.links] == [status for _, status in links]
+    np.testing.assert_array_equal([length for length, _ in got.links],
+                                  [length for length, _ in links])
+    reference = codec.encode_controller_state(state, frame)
+    assert reference.name == msg.name and reference.header == msg.header
+    np.testing.assert_array_equal(reference.position, msg.position)
+
+
+def test_a_controller_state_of_an_earlier_bag_still_decodes():
+    old = Float64MultiArray(data=[0.5, 12.0, 0.1, 0.2, 1.0, -1.0, 0.3, 0.0, 0.4, 1.0])
+    old.layout.dim = [
+        MultiArrayDimension(label='t,K,s_norm,theta_norm,u_x,u_y', size=6, stride=10),
+        MultiArrayDimension(label='neighbours:2,3;length,status', size=2, stride=2)]
+    got = codec.decode_controller_state(old)
+    assert (got.t, got.K, got.neighbours, got.links) == (0.5, 12.0, [2, 3],
+                                                         [(0.3, 0), (0.4, 1)])
+    assert list(got.force) == [1.0, -1.0]

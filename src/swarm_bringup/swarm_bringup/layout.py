@@ -20,7 +20,8 @@ def layout_json(scenario: Scenario) -> str:
     margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.effort[{k}]',
                              label=f'r - |x_{i + 1} - x_{j + 1}|')
                for k, (i, j) in enumerate(edges)]
-    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.data[1]', label=f'K_{i + 1}')
+    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.position[0]',
+                           label=f'K_{i + 1}')
              for i in range(scenario.n_slaves)]
     plots = fl.SplitContainer(direction='column', items=[
         fl.SplitItem(content=fl.PlotPanel(

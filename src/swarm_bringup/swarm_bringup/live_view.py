@@ -145,7 +145,8 @@ def energy_sample(links: JointState, design: Any, radius: float) -> dict[str, An
     vp = float(np.sum(psi(lengths[:, None], design.P, design.Q, radius))) if in_range \
         else None
     bound = float(design.Vp0 + design.Delta)
-    return {'sim_time': links.header.stamp.sec + links.header.stamp.nanosec * 1e-9,
+    stamp = links.header.stamp
+    return {'sim_time': (stamp.sec * 1_000_000_000 + stamp.nanosec) / 1e9,
             'V_p': vp, 'V_p_bound': bound, 'psi_max': psi_max(design.P, design.Q, radius),
             'bound_held': vp is not None and vp <= bound}
 

@@ -12,12 +12,13 @@ not part of the PyPI ROS 2 wheels this project builds with):
   header.stamp = sim time, level OK / WARN (missed or late steps, absent slaves, dropped
   relays), the fields of ``WORLD_STATUS_FIELDS`` as key / value (numbers written with repr
   precision), so Foxglove's Diagnostics panel shows it.
-- ``/slave_K/controller_state``: std_msgs/Float64MultiArray whose layout labels name the fields;
-  its step time t is data[0] (it has no header: published every monitored step by every slave,
-  it stays the cheapest array). dim[0] label ``t,K,s_norm,theta_norm,u_x,u_y[,u_z]``
-  (size = its field count, stride = the whole message), dim[1] label
-  ``neighbours:2,3;length,status(...)`` (size = neighbour count, stride 2); data = head
-  fields, then (length, status) per neighbour.
+- ``/slave_K/controller_state``: sensor_msgs/JointState of named values: header.stamp = the
+  step's time t (the state it answers), frame_id ``slave_K``; name ``K, s_norm, theta_norm,
+  u_x, u_y[, u_z]`` then ``length_J, status_J`` per initial neighbour J (distance to its held
+  position [m], NaN once lost; status 0 fresh, 1 held, 2 lost); position = the values.
+  K is ``position[0]``.
+
+Bags recorded before these had headers (labelled std_msgs/Float64MultiArray) still decode.
 """
 
 from __future__ import annotations
@@ -28,13 +29,12 @@ from typing import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 LINKS_TYPE = 'sensor_msgs/msg/JointState'
 STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-CONTROLLER_STATE_TYPE = 'std_msgs/msg/Float64MultiArray'
+CONTROLLER_STATE_TYPE = 'sensor_msgs/msg/JointState'
 
-STATUS_LEGEND = 'length,status(0 fresh 1 held 2 lost)'
 WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'absent_slaves',
                        'latency_median_ms', 'latency_p99_ms', 'relays_dropped',
                        'real_time_factor', 'late_steps', 'worst_lateness')
@@ -54,21 +54,42 @@ class ControllerState:
     links: Sequence[tuple[float, int]]
 
 
-def encode_controller_state(state: ControllerState) -> Float64MultiArray:
-    head = [state.t, state.K, state.s_norm, state.theta_norm, *np.asarray(state.force).tolist()]
+def controller_state_names(neighbours: Sequence[int], dim: int) -> list[str]:
+    """The JointState names of a slave's controller state (neighbours 1-based)."""
+    head = ['K', 's_norm', 'theta_norm'] + [f'u_{a}' for a in 'xyz'[:dim]]
+    return head + [f'{what}_{j}' for j in neighbours for what in ('length', 'status')]
+
+
+def controller_state_values(state: ControllerState) -> np.ndarray:
+    """The position array, in the order of ``controller_state_names``."""
     tail = [float(v) for length, status in state.links for v in (length, status)]
-    axes = 'xyz'[:len(state.force)]
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label='t,K,s_norm,theta_norm,' + ','.join(f'u_{a}' for a in axes),
-                            size=len(head), stride=len(head) + len(tail)),
-        MultiArrayDimension(label='neighbours:' + ','.join(str(j) for j in state.neighbours)
-                            + ';' + STATUS_LEGEND, size=len(state.neighbours), stride=2)]
-    msg.data = head + tail
+    return np.array([state.K, state.s_norm, state.theta_norm,
+                     *np.asarray(state.force, dtype=float).tolist(), *tail])
+
+
+def encode_controller_state(state: ControllerState, frame_id: str = '') -> JointState:
+    msg = JointState(name=controller_state_names(state.neighbours, len(state.force)),
+                     position=controller_state_values(state).tolist())
+    _stamp(msg, round(state.t * 1e9), frame_id)
     return msg
 
 
-def decode_controller_state(msg: Float64MultiArray) -> ControllerState:
+def decode_controller_state(msg: JointState | Float64MultiArray) -> ControllerState:
+    """The step from its names (also from bags of the earlier labelled Float64MultiArray)."""
+    if isinstance(msg, Float64MultiArray):
+        return _decode_labelled_controller_state(msg)
+    values = dict(zip(msg.name, msg.position))
+    neighbours = [int(name[len('length_'):]) for name in msg.name
+                  if name.startswith('length_')]
+    force = np.array([values[f'u_{a}'] for a in 'xyz' if f'u_{a}' in values])
+    return ControllerState(
+        t=(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1e9, K=values['K'],
+        s_norm=values['s_norm'], theta_norm=values['theta_norm'], force=force,
+        neighbours=neighbours,
+        links=[(values[f'length_{j}'], int(values[f'status_{j}'])) for j in neighbours])
+
+
+def _decode_labelled_controller_state(msg: Float64MultiArray) -> ControllerState:
     head = msg.layout.dim[0].size
     data = list(msg.data)
     label = msg.layout.dim[1].label if len(msg.layout.dim) > 1 else 'neighbours:;'

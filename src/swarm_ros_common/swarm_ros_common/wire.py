@@ -179,16 +179,19 @@ def clock_template() -> Template:
     return Template(Clock(clock=Time()), stamp='clock')
 
 
-class LinksTemplate:
-    """``/world/links`` (sensor_msgs/JointState, see ``codec``) for a fixed set of links:
-    ``fill(t, lengths, rates, margins)`` writes the three float64 arrays in place."""
+class JointStateTemplate:
+    """A sensor_msgs/JointState with fixed names whose float64 arrays (``arrays``, each one
+    value per name) are rewritten in place: ``fill(t, *values)``. The monitoring topics
+    ``/world/links`` and ``controller_state`` (see ``codec``)."""
 
-    def __init__(self, names: list[str], frame_id: str) -> None:
+    def __init__(self, names: list[str], frame_id: str,
+                 arrays: tuple[str, ...] = ('position',)) -> None:
         count = len(names)
-        markers = [np.array([float(f'{k + 1}.{e + 1}e-300') for e in range(count)])
-                   for k in range(3)]
-        msg = JointState(name=list(names), position=markers[0].tolist(),
-                         velocity=markers[1].tolist(), effort=markers[2].tolist())
+        markers = [np.array([float(f'{k + 1}.{e + 1:04d}e-300') for e in range(count)])
+                   for k in range(len(arrays))]
+        msg = JointState(name=list(names))
+        for field, values in zip(arrays, markers):
+            setattr(msg, field, values.tolist())
         msg.header.frame_id = frame_id
         self.template = Template(msg)
         self.count = count
@@ -205,3 +208,8 @@ class LinksTemplate:
         for at, values in zip(self.array_at, arrays):
             buf[at:at + 8 * self.count] = np.asarray(values, dtype='<f8').tobytes()
         return self.template.fill(stamp_ns)
+
+
+def links_template(names: list[str], frame_id: str) -> JointStateTemplate:
+    """``/world/links``: ``fill(t, lengths, rates, margins)``."""
+    return JointStateTemplate(names, frame_id, ('position', 'velocity', 'effort'))

@@ -21,7 +21,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
+from sensor_msgs.msg import JointState
 from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
 from swarm_teleop_core import topics
@@ -171,12 +171,15 @@ class SwarmSlave(Node):
 
         self.force_pub = self.create_publisher(WrenchStamped, topics.cmd_force(self.slave_id),
                                                CONTROL_QOS)
-        self.state_pub = self.create_publisher(Float64MultiArray,
+        self.state_pub = self.create_publisher(JointState,
                                                topics.controller_state(self.slave_id),
                                                MONITOR_QOS)
         # the control loop reads and writes CDR bytes (swarm_ros_common.wire)
         self.frame = topics.slave_name(self.slave_id)
         self.force_wire = wire.wrench_template(self.frame)
+        self.neighbour_ids = [j + 1 for j in self.neighbours.neighbours]
+        self.state_wire = wire.JointStateTemplate(
+            codec.controller_state_names(self.neighbour_ids, self.scenario.dim), self.frame)
         self.create_subscription(Odometry, topics.odom(self.slave_id), self._on_own_state,
                                  CONTROL_QOS, raw=True)
         for j in self.neighbours.neighbours:
@@ -274,11 +277,11 @@ class SwarmSlave(Node):
         self.computed += 1
         if (self.computed - 1) % self.monitor_every:
             return
-        self.state_pub.publish(codec.encode_controller_state(codec.ControllerState(
-            t=t / 1e9, K=command.K, s_norm=float(np.linalg.norm(command.s)),
-            theta_norm=float(np.linalg.norm(command.theta)), force=command.force,
-            neighbours=[j + 1 for j in self.neighbours.neighbours],
-            links=self.neighbours.report(x))))
+        self.state_pub.publish(self.state_wire.fill(t, codec.controller_state_values(
+            codec.ControllerState(
+                t=t / 1e9, K=command.K, s_norm=float(np.linalg.norm(command.s)),
+                theta_norm=float(np.linalg.norm(command.theta)), force=command.force,
+                neighbours=self.neighbour_ids, links=self.neighbours.report(x)))))
 
     def _log_transition(self, j: int, status: int, t: int) -> None:
         name = topics.slave_name(j + 1)

@@ -94,7 +94,7 @@ class WorldSim(Node):
         self.relay_wire = wire.pose_template(topics.WORLD_FRAME)
         self.dropped_wire = wire.pose_template(topics.DROPPED_FRAME)
         self.clock_wire = wire.clock_template()
-        self.links_wire = wire.LinksTemplate(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
+        self.links_wire = wire.links_template(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
         for i in range(self.n):
             self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
