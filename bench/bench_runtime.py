@@ -130,11 +130,11 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
         metrics = json.loads((out / 'metrics.json').read_text())
         steps, walls = [], []
         counts: dict[str, int] = {}
-        for topic, _type, log_time, msg in read_messages(out / 'run.mcap'):
+        for topic, _type, wall_time, msg in read_messages(out / 'run.mcap'):
             counts[topic] = counts.get(topic, 0) + 1
             if topic == topics.WORLD_STATUS:
                 steps.append(codec.decode_world_status(msg)['step'])  # any version's bag
-                walls.append(log_time / 1e9)
+                walls.append(wall_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
             'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values()),
             'extra': extra}

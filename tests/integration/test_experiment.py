@@ -108,6 +108,33 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     assert 'default_six_planar' in meta['scenario']['text']
 
 
+def test_the_bags_log_time_is_sim_time_and_its_publish_time_the_wall_clock(short_run) -> None:
+    """Log time = the header's sim time (topics without one: the last /clock); publish time =
+    the recorder's wall-clock arrival, which metrics and replot use."""
+    out, _ = short_run
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from swarm_bringup.bag import message_class
+    started = (out / 'design.json').stat().st_mtime_ns
+    seen = set()
+    with open(out / 'run.mcap', 'rb') as stream:
+        for schema, channel, message in make_reader(stream).iter_messages(
+                log_time_order=False):
+            assert message.publish_time >= started - 60_000_000_000  # a wall clock
+            msg = deserialize_message(message.data, message_class(schema.name))
+            if channel.topic == topics.CLOCK:
+                stamp = msg.clock
+            elif hasattr(msg, 'header') and channel.topic != '/rosout':
+                stamp = msg.header.stamp
+            else:
+                assert message.log_time < 1e12  # the last /clock: sim seconds, not wall time
+                continue
+            assert message.log_time == stamp.sec * 1_000_000_000 + stamp.nanosec, channel.topic
+            seen.add(channel.topic)
+    assert {topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
+            topics.controller_state(6), topics.WORLD_LINKS, topics.WORLD_STATUS} <= seen
+
+
 def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:
     # one process per slave, so one slave can die alone
     proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '30', '--slaves-per-process',

@@ -145,7 +145,10 @@ class BagWriter:
 
 def read_messages(path: str | Path, topics: set[str] | None = None
                   ) -> Iterator[tuple[str, str, int, Any]]:
-    """(topic, type, log_time_ns, message) for every message, deserialized with rclpy.
+    """(topic, type, wall_time_ns, message) for every message in recording order,
+    deserialized with rclpy. The wall time is the recorder's arrival clock (MCAP publish
+    time; the log time is sim time, for viewers). Bags of earlier versions, whose log time
+    was that wall clock too, read the same.
 
     Works on files without a summary (a writer that was killed) by reading sequentially.
     """
@@ -153,10 +156,11 @@ def read_messages(path: str | Path, topics: set[str] | None = None
     classes: dict[str, Any] = {}
     with open(path, 'rb') as stream:
         reader = make_reader(stream)
-        for schema, channel, message in reader.iter_messages(topics=topics):
+        messages = reader.iter_messages(topics=topics, log_time_order=False)
+        for schema, channel, message in messages:
             if schema.name not in classes:
                 classes[schema.name] = message_class(schema.name)
-            yield (channel.topic, schema.name, message.log_time,
+            yield (channel.topic, schema.name, message.publish_time,
                    deserialize_message(message.data, classes[schema.name]))
 
 

@@ -77,6 +77,13 @@ def stamped_topics(scenario: Scenario) -> set[str]:
     return {topics.cmd_force(i + 1) for i in range(scenario.n_slaves)}
 
 
+def sim_stamped_topics(scenario: Scenario) -> set[str]:
+    """Topics whose messages start with a sim-time stamp (a header, or /clock's time): their
+    MCAP log time is that stamp. The others (/rosout, the markers, /world/start) are logged at
+    the last /clock time."""
+    return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS}
+
+
 def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
     """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
     the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
@@ -226,7 +233,8 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     own_cpu = time.process_time()
     try:
         recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
-                            live.add_force_stamp, stamped_topics(scenario), context=context)
+                            live.add_force_stamp, stamped_topics(scenario),
+                            sim_stamped_topics(scenario), context=context)
         executor.add_node(recorder)
         nodes = start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
                             scenario.duration, hosts)

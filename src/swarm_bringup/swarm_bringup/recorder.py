@@ -36,13 +36,18 @@ class Recorder(Node):
     def __init__(self, bag: BagWriter, known: dict[str, str],
                  on_message: Callable[[str, Any, int], None], decode: set[str],
                  on_stamp: Callable[[str, int], None] | None = None,
-                 stamped: set[str] = frozenset(), **kwargs: Any) -> None:
+                 stamped: set[str] = frozenset(), sim_stamped: set[str] = frozenset(),
+                 **kwargs: Any) -> None:
         super().__init__('swarm_recorder', **kwargs)
         self.bag = bag
         self.on_message = on_message
         self.decode = decode
         self.on_stamp = on_stamp
         self.stamped = stamped  # topics whose header stamp is read from the raw bytes
+        # MCAP log time = sim time: the header stamp of these topics, else the last /clock
+        # (publish time keeps the recorder's wall-clock arrival)
+        self.sim_stamped = sim_stamped
+        self.sim_now = 0
         self.topics: set[str] = set()
         self.received = 0
         self.subscriptions_by_topic: dict[str, Any] = {}
@@ -77,7 +82,15 @@ class Recorder(Node):
         now = time.time_ns()
         if self.bag.closed:
             return
-        self.bag.write(topic, data, now, now)
+        log_time = self.sim_now
+        if topic in self.sim_stamped:
+            try:
+                log_time = wire.read_stamp(data)
+            except wire.WireError:
+                pass  # the bag keeps the bytes; the time falls back to the last /clock
+            if topic == topics.CLOCK:
+                self.sim_now = max(self.sim_now, log_time)
+        self.bag.write(topic, data, log_time, now)
         self.received += 1
         if topic in self.decode:
             self.on_message(topic, deserialize_message(data, cls), now)

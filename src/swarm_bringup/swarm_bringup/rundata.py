@@ -205,8 +205,8 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
 def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1) -> RunData:
     """RunData read back from a recorded MCAP."""
     data = RunData(scenario, monitor_every=monitor_every)
-    for topic, _type, log_time, msg in read_messages(path):
-        data.add(topic, msg, log_time)
+    for topic, _type, wall_time, msg in read_messages(path):
+        data.add(topic, msg, wall_time)
     return data
 
 
