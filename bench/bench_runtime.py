@@ -10,7 +10,11 @@ system in lockstep and in realtime, under these configurations:
   event-driven realtime slaves), still one process per slave and the SingleThreadedExecutor;
 - ``wire, 1/proc, events``: the same with the EventsExecutor;
 - ``default``: slaves composed, one slave_group process per core, EventsExecutor;
-- ``default, monitor 5``: the same with monitoring topics every 5 steps.
+- ``default, monitor 5``: the same with monitoring topics every 5 steps;
+- ``default, monitoring unstamped`` (N = 6 and 48 lockstep, N = 24 realtime): the default of
+  commit ``PREVIOUS`` (its own worktree), whose ``/world/links`` and ``controller_state`` were
+  headerless Float64MultiArray messages converted by rclpy; today they are stamped
+  JointState CDR templates patched in place.
 
 Every process's CPU time and peak memory are sampled from /proc while it runs; the CPU per
 control step of each role (world, slaves, master bridge, runner with its recorder) is the
@@ -38,7 +42,9 @@ from swarm_ros_common import codec
 from swarm_teleop_core import topics
 
 BASELINE = 'c55746b'
-BASE_DIR = Path(tempfile.gettempdir()) / 'swarm_runtime_baseline'
+PREVIOUS = '1c132c1'
+BUILDS = {BASELINE: Path(tempfile.gettempdir()) / 'swarm_runtime_baseline',
+          PREVIOUS: Path(tempfile.gettempdir()) / 'swarm_runtime_previous'}
 SIZES = (6, 12, 24, 48)
 CONFIGS = {
     'before': None,
@@ -46,26 +52,29 @@ CONFIGS = {
     'wire, 1/proc, events': ['--slaves-per-process', '1', '--executor', 'events'],
     'default': [],
     'default, monitor 5': ['--monitor-every', '5'],
+    'default, monitoring unstamped': PREVIOUS,
 }
 LOCKSTEP_CONFIGS = {6: list(CONFIGS), 12: ['before', 'default'], 24: ['before', 'default'],
                     48: list(CONFIGS)}
 REALTIME_CONFIGS = {6: ['before', 'default'], 12: ['before', 'default'],
-                    24: ['before', 'default'], 48: ['before', 'default', 'default, warn']}
+                    24: ['before', 'default', 'default, monitoring unstamped'],
+                    48: ['before', 'default', 'default, warn']}
 DURATION = {'lockstep': 4.0, 'realtime': 4.0}
 
 
-def build_baseline() -> Path:
-    """The baseline commit's install/ (built once, kept in the temp directory)."""
-    install = BASE_DIR / 'install'
+def build_commit(commit: str) -> Path:
+    """A commit's install/ (built once in a worktree of its own, kept in the temp directory)."""
+    base_dir = BUILDS[commit]
+    install = base_dir / 'install'
     if (install / '.built').exists():
         return install
-    if not BASE_DIR.exists():
-        subprocess.run(['git', 'worktree', 'add', '--detach', str(BASE_DIR), BASELINE],
+    if not base_dir.exists():
+        subprocess.run(['git', 'worktree', 'add', '--detach', str(base_dir), commit],
                        cwd=ROOT, check=True, capture_output=True)
     venv = ROOT / '.venv' / 'bin' / 'activate'
     subprocess.run(['bash', '-c', f'source {venv} && colcon --log-base log build --base-paths '
                     'src --build-base build --install-base install --metas colcon.meta'],
-                   cwd=BASE_DIR, check=True, capture_output=True)
+                   cwd=base_dir, check=True, capture_output=True)
     (install / '.built').touch()
     return install
 
@@ -187,7 +196,7 @@ def summarise(result: dict, n: int) -> dict:
 
 
 def main() -> None:
-    baseline = build_baseline()
+    builds = {commit: build_commit(commit) for commit in BUILDS}
     current = ROOT / 'install'
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -199,7 +208,9 @@ def main() -> None:
                     if name == 'default, warn':
                         install, extra = current, ['--on-overload', 'warn']
                     elif CONFIGS[name] is None:
-                        install, extra = baseline, []
+                        install, extra = builds[BASELINE], []
+                    elif isinstance(CONFIGS[name], str):
+                        install, extra = builds[CONFIGS[name]], []
                     else:
                         install, extra = current, CONFIGS[name]
                     row = {'mode': mode, 'config': name,
