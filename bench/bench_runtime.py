@@ -195,7 +195,41 @@ def summarise(result: dict, n: int) -> dict:
         'memory_per_slave_mib': result['memory_mib'] / n}
 
 
+def alternate(n: int, repeats: int) -> None:
+    """Lockstep, the default against commit PREVIOUS, alternated ``repeats`` times on one
+    scenario: run-to-run noise on a shared machine is larger than one lever, so the
+    comparison is of the spreads (bench/results/runtime_ab.md)."""
+    builds = {'today': ROOT / 'install', PREVIOUS: build_commit(PREVIOUS)}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        scenario = write_random_scenario(tmp, n, n, duration=DURATION['lockstep'],
+                                         push_time=DURATION['lockstep'] / 2)
+        for k in range(repeats):
+            for name, install in builds.items():
+                row = {'mode': 'lockstep', 'config': name, 'repeat': k,
+                       **summarise(run(install, scenario, 'lockstep', []), n)}
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    lines = ['| build | steady real-time factors (runs in order) | median | CPU ms/step world, '
+             'slaves, runner (medians) |', '|---|---|---|---|']
+    for name in builds:
+        mine = [r for r in rows if r['config'] == name]
+        factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
+        cpu = {k: float(np.median([r['cpu_ms_per_step'].get(k, np.nan) for r in mine]))
+               for k in ('world', 'slaves', 'runner')}
+        lines.append(f'| {name} | {", ".join(f"{f:.2f}" for f in factors)} | '
+                     f'{np.median(factors):.2f} | {cpu["world"]:.2f}, {cpu["slaves"]:.2f}, '
+                     f'{cpu["runner"]:.2f} |')
+    save('runtime_ab', rows, f'N = {n}, lockstep, h = 20 ms, {repeats} alternated pairs\n\n'
+         + '\n'.join(lines),
+         f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --ab {n} '
+         f'{repeats}')
+
+
 def main() -> None:
+    if sys.argv[1:2] == ['--ab']:
+        alternate(int(sys.argv[2]), int(sys.argv[3]))
+        return
     builds = {commit: build_commit(commit) for commit in BUILDS}
     current = ROOT / 'install'
     rows = []
