@@ -107,8 +107,8 @@ def _stamp(msg, stamp_ns: int, frame_id: str) -> None:
 
 
 def world_status_level(values: dict[str, float]) -> tuple[bytes, str]:
-    """DiagnosticStatus level and message: WARN while steps were missed or late, slaves are
-    absent or relays were dropped, else OK."""
+    """DiagnosticStatus level and message: WARN once a step was missed or late or a relay
+    dropped (the counts are cumulative) and while slaves are absent, else OK."""
     problems = [f'{int(values[key])} {what}' for key, what in (
         ('missed_steps', 'missed steps'), ('late_steps', 'late steps'),
         ('absent_slaves', 'absent slaves'), ('relays_dropped', 'relays dropped'))
