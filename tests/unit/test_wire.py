@@ -171,11 +171,13 @@ def test_bags_recorded_before_the_headers_still_decode():
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.integers(1, 99), max_size=6, unique=True), st.sampled_from([2, 3]),
-       stamps, st.floats(0.0, 1e6), st.floats(0.0, 1e3), st.floats(0.0, 1e3),
+       st.integers(0, 10**15), st.floats(0.0, 1e6), st.floats(0.0, 1e3), st.floats(0.0, 1e3),
        st.lists(st.tuples(st.floats(0.0, 10.0), st.sampled_from([0, 1, 2])), min_size=6,
                 max_size=6), frames)
 def test_a_controller_state_template_decodes_to_the_step_it_was_filled_with(
         neighbours, dim, t, K, s_norm, theta_norm, links, frame):
+    """t up to 10^15 ns (11.6 days): ControllerState.t in float seconds is exact to the ns
+    below 2^53 ns (104 days)."""
     links = [(float('nan'), 2) if status == 2 else (length, status)
              for length, status in links[:len(neighbours)]]
     state = codec.ControllerState(t=t / 1e9, K=K, s_norm=s_norm, theta_norm=theta_norm,

@@ -42,8 +42,9 @@ WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'ab
 
 @dataclass(frozen=True)
 class ControllerState:
-    """One slave's step: t [s], K_i, |s_i|, |theta_i|, u_i, and per neighbour (1-based ids)
-    the distance to its held position (NaN once lost) and its status code."""
+    """One slave's step: t [s] (a float: exact to the ns for runs shorter than 2^53 ns, 104
+    days), K_i, |s_i|, |theta_i|, u_i, and per neighbour (1-based ids) the distance to its
+    held position (NaN once lost) and its status code."""
 
     t: float
     K: float
