@@ -64,7 +64,7 @@ DURATION = {'lockstep': 4.0, 'realtime': 4.0}
 
 def build_commit(commit: str) -> Path:
     """A commit's install/ (built once in a worktree of its own, kept in the temp directory)."""
-    base_dir = BUILDS[commit]
+    base_dir = BUILDS.get(commit, Path(tempfile.gettempdir()) / f'swarm_runtime_{commit}')
     install = base_dir / 'install'
     if (install / '.built').exists():
         return install
@@ -195,11 +195,11 @@ def summarise(result: dict, n: int) -> dict:
         'memory_per_slave_mib': result['memory_mib'] / n}
 
 
-def alternate(n: int, repeats: int) -> None:
-    """Lockstep, the default against commit PREVIOUS, alternated ``repeats`` times on one
+def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
+    """Lockstep, the default against ``commit``'s, alternated ``repeats`` times on one
     scenario: run-to-run noise on a shared machine is larger than one lever, so the
     comparison is of the spreads (bench/results/runtime_ab.md)."""
-    builds = {'today': ROOT / 'install', PREVIOUS: build_commit(PREVIOUS)}
+    builds = {'today': ROOT / 'install', commit: build_commit(commit)}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         scenario = write_random_scenario(tmp, n, n, duration=DURATION['lockstep'],
@@ -223,12 +223,12 @@ def alternate(n: int, repeats: int) -> None:
     save('runtime_ab', rows, f'N = {n}, lockstep, h = 20 ms, {repeats} alternated pairs\n\n'
          + '\n'.join(lines),
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --ab {n} '
-         f'{repeats}')
+         f'{repeats} {commit}')
 
 
 def main() -> None:
     if sys.argv[1:2] == ['--ab']:
-        alternate(int(sys.argv[2]), int(sys.argv[3]))
+        alternate(int(sys.argv[2]), int(sys.argv[3]), *sys.argv[4:5])
         return
     builds = {commit: build_commit(commit) for commit in BUILDS}
     current = ROOT / 'install'

@@ -3,6 +3,7 @@ latency meter (the process tests then only check the wiring)."""
 
 from __future__ import annotations
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -79,6 +80,23 @@ def test_a_step_waits_for_every_slave_and_the_operator():
     assert barrier.waiting_for(H, stamps) == []
     assert StepBarrier(2, expect_operator=False).waiting_for(H, np.array([H, H, -1])) == []
     assert barrier.waiting_for(H, np.array([H, H, 0])) == [2]  # the operator's index is N
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 12).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.sampled_from([-1, 0, H]), min_size=n + 1, max_size=n + 1),
+    st.lists(st.booleans(), min_size=n + 1, max_size=n + 1), st.booleans())))
+def test_the_vectorised_barrier_is_the_definition(case):
+    """waiting_for: the senders whose stamp is not t and that are not absent (the operator,
+    index N, only when expected), in order; complete: that list is empty."""
+    n, stamps, absent, expect_operator = case
+    barrier = StepBarrier(n, expect_operator=expect_operator)
+    barrier.absent[:] = absent
+    expected = [i for i in range(n + 1) if stamps[i] != H and not absent[i]
+                and (i < n or expect_operator)]
+    assert barrier.waiting_for(H, np.array(stamps)) == expected
+    assert all(type(i) is int for i in barrier.waiting_for(H, np.array(stamps)))
+    assert barrier.complete(H, np.array(stamps)) == (expected == [])
 
 
 def test_a_sender_missing_absent_after_steps_is_no_longer_waited_for_until_it_is_back():

@@ -68,7 +68,13 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
 def decoded_topics(scenario: Scenario) -> set[str]:
     """Topics the runner decodes live, for the progress line and the supervisor; the metrics
     are computed from the bag once it is closed, so recording costs no decoding."""
-    return {topics.WORLD_LINKS, topics.WORLD_STATUS}
+    return {topics.WORLD_STATUS}
+
+
+def raw_topics(scenario: Scenario) -> set[str]:
+    """Topics the runner keeps undecoded, only the newest message (``/world/links``, decoded
+    when the progress line is drawn)."""
+    return {topics.WORLD_LINKS}
 
 
 def stamped_topics(scenario: Scenario) -> set[str]:
@@ -234,7 +240,8 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     try:
         recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
                             live.add_force_stamp, stamped_topics(scenario),
-                            sim_stamped_topics(scenario), context=context)
+                            sim_stamped_topics(scenario), live.add_raw, raw_topics(scenario),
+                            context=context)
         executor.add_node(recorder)
         nodes = start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
                             scenario.duration, hosts)

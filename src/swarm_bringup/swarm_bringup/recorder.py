@@ -37,13 +37,15 @@ class Recorder(Node):
                  on_message: Callable[[str, Any, int], None], decode: set[str],
                  on_stamp: Callable[[str, int], None] | None = None,
                  stamped: set[str] = frozenset(), sim_stamped: set[str] = frozenset(),
-                 **kwargs: Any) -> None:
+                 on_raw: Callable[[str, bytes], None] | None = None,
+                 raw: set[str] = frozenset(), **kwargs: Any) -> None:
         super().__init__('swarm_recorder', **kwargs)
         self.bag = bag
         self.on_message = on_message
         self.decode = decode
         self.on_stamp = on_stamp
         self.stamped = stamped  # topics whose header stamp is read from the raw bytes
+        self.on_raw, self.raw = on_raw, raw  # topics handed on undecoded
         # MCAP log time = sim time: the header stamp of these topics, else the last /clock
         # (publish time keeps the recorder's wall-clock arrival)
         self.sim_stamped = sim_stamped
@@ -94,6 +96,8 @@ class Recorder(Node):
         self.received += 1
         if topic in self.decode:
             self.on_message(topic, deserialize_message(data, cls), now)
+        elif topic in self.raw and self.on_raw is not None:
+            self.on_raw(topic, data)
         elif topic in self.stamped and self.on_stamp is not None:
             try:
                 self.on_stamp(topic, wire.read_stamp(data))

@@ -27,7 +27,8 @@ class RunData:
     gains: dict[int, np.ndarray] = field(default_factory=dict)
     efforts: dict[int, np.ndarray] = field(default_factory=dict)  # |u_i| per step
     operator: dict[int, np.ndarray] = field(default_factory=dict)
-    last_links: np.ndarray | None = None
+    # the newest /world/links (a message, or its CDR bytes live), decoded when asked for
+    newest_links: Any = None
     last_status: dict[str, float] = field(default_factory=dict)
     # what slaves said of their neighbours: a link lost (silence longer than hold_time) or back
     neighbour_reports: list[dict[str, Any]] = field(default_factory=list)
@@ -84,7 +85,7 @@ class RunData:
         elif topic == topics.OPERATOR_FORCE:
             self.operator[stamp_ns(msg.header.stamp)] = vector(msg.wrench.force, s.dim)
         elif topic == topics.WORLD_LINKS:
-            self.last_links = codec.decode_links(msg)
+            self.newest_links = msg
         elif topic == topics.WORLD_STATUS:
             status = codec.decode_world_status(msg)
             factor = status.get('real_time_factor', float('nan'))
@@ -95,6 +96,22 @@ class RunData:
                     'step': int(status['step']), 'from': before, 'to': factor,
                     'action': 'slow' if factor < before else 'recover'})
             self.last_status = status
+
+    def add_raw(self, topic: str, data: bytes) -> None:
+        """Keep the newest message of a topic read only now and then (``/world/links``, for
+        the progress line) undecoded: decoding every step would cost more than recording."""
+        if topic == topics.WORLD_LINKS:
+            self.newest_links = data
+
+    @property
+    def last_links(self) -> np.ndarray | None:
+        """Rows (length, margin, in range) of the newest ``/world/links``, or None."""
+        msg = self.newest_links
+        if isinstance(msg, bytes):
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import JointState
+            msg = deserialize_message(msg, JointState)
+        return None if msg is None else codec.decode_links(msg)
 
     def add_force_stamp(self, topic: str, t_ns: int) -> None:
         """A slave's force for step ``t_ns`` went out (read live without decoding it)."""

@@ -45,10 +45,14 @@ class NodeExit(Exception):
         self.code = code
 
 
+_EXIT_REQUESTS: list[NodeExit] = []  # what run_nodes' loop checks between callbacks
+
+
 def request_exit(node: Node, code: int, message: str = '') -> None:
     """Ask ``run_nodes`` to end the process after this callback (an exception raised inside a
     callback would be logged as a fatal error with a traceback by the EventsExecutor)."""
     node.exit_request = NodeExit(code, message)  # type: ignore[attr-defined]
+    _EXIT_REQUESTS.append(node.exit_request)
 
 
 def declare(node: Node, name: str, default: Any, description: str) -> Any:
@@ -189,16 +193,19 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None) 
     stop = _StopSignal()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _EXIT_REQUESTS.clear()
+    # the loop runs once per callback: a flag set on shutdown is cheaper than rclpy.ok()
+    shut_down: list[bool] = []
+    rclpy.get_default_context().on_shutdown(lambda: shut_down.append(True))
     try:
         executor = make_executor(kind)
         nodes = factory()
         for node in nodes:
             executor.add_node(node)
-        while rclpy.ok() and stop.received is None:
+        while not shut_down and stop.received is None:
             executor.spin_once(timeout_sec=0.1)
-            for node in nodes:
-                if getattr(node, 'exit_request', None) is not None:
-                    raise node.exit_request
+            if _EXIT_REQUESTS:
+                raise _EXIT_REQUESTS[0]
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except NodeExit as done:

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
-from swarm_teleop_core import topics
+from swarm_teleop_core import smallvec, topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.neighbours import HELD, HISTORY, LOST, NeighbourTracker
@@ -207,7 +207,7 @@ class SwarmSlave(Node):
                                       'ignored', throttle_duration_sec=5.0)
             return
         x, v = x[:self.dim], v[:self.dim]
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        if not smallvec.finite(x, v):
             self.get_logger().warning('non-finite own state ignored', throttle_duration_sec=5.0)
             return
         if t <= self.last_computed:
@@ -279,8 +279,8 @@ class SwarmSlave(Node):
             return
         self.state_pub.publish(self.state_wire.fill(t, codec.controller_state_values(
             codec.ControllerState(
-                t=t / 1e9, K=command.K, s_norm=float(np.linalg.norm(command.s)),
-                theta_norm=float(np.linalg.norm(command.theta)), force=command.force,
+                t=t / 1e9, K=command.K, s_norm=smallvec.norm(command.s),
+                theta_norm=smallvec.norm(command.theta), force=command.force,
                 neighbours=self.neighbour_ids, links=self.neighbours.report(x)))))
 
     def _log_transition(self, j: int, status: int, t: int) -> None:

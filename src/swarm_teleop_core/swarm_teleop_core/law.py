@@ -35,7 +35,11 @@ def potential_energy(link_vectors: np.ndarray, P: float, Q: float, r: float) -> 
 
 def link_weight(x_ij: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
     """a_ij = 2 P (r^2 + Q) / (r^2 - ||x_ij||^2 + Q)^2, the scalar factor of (8) (Lemma 1)."""
-    d2 = _squared_norm(np.asarray(x_ij, dtype=float))
+    return _link_weight(_squared_norm(np.asarray(x_ij, dtype=float)), P, Q, r)
+
+
+def _link_weight(d2: np.ndarray, P: float, Q: float, r: float) -> np.ndarray:
+    """a_ij of (8) from ||x_ij||^2."""
     return 2.0 * P * (r * r + Q) / (r * r - d2 + Q) ** 2
 
 
@@ -62,12 +66,19 @@ def sliding_surface(xdot_i: np.ndarray, theta_i: np.ndarray, sigma: float) -> np
 def mismatch_gain(x_ij: np.ndarray, lambda2_i: float, c_i: float, eta_i: float,
                   gamma_i: float, zeta_i: float, P: float, Q: float, r: float) -> np.ndarray:
     """Lambda_ij(t) of (19), one value per link vector (the bound on s_i^T Delta_i)."""
-    d2 = _squared_norm(np.asarray(x_ij, dtype=float))
+    return _mismatch_gain(_squared_norm(np.asarray(x_ij, dtype=float)), lambda2_i, c_i, eta_i,
+                          gamma_i, zeta_i, P, Q, r)
+
+
+def _mismatch_gain(d2: np.ndarray, lambda2_i: float, c_i: float, eta_i: float,
+                   gamma_i: float, zeta_i: float, P: float, Q: float, r: float) -> np.ndarray:
+    """Lambda_ij of (19) from ||x_ij||^2."""
     den = r * r - d2 + Q
+    den4 = (den * den) ** 2
     scale = (P * (r * r + Q)) ** 2
-    return (16.0 * lambda2_i ** 2 * scale * d2 ** 2 / (eta_i * den ** 6)
-            + lambda2_i ** 2 * scale / (gamma_i * den ** 4)
-            + c_i ** 2 * scale * d2 / (2.0 * zeta_i * den ** 4))
+    return (16.0 * lambda2_i ** 2 * scale * d2 ** 2 / (eta_i * den4 * den * den)
+            + lambda2_i ** 2 * scale / (gamma_i * den4)
+            + c_i ** 2 * scale * d2 / (2.0 * zeta_i * den4))
 
 
 def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: np.ndarray,
@@ -136,15 +147,19 @@ def slave_law(own_position: np.ndarray, own_velocity: np.ndarray,
     x_i = np.asarray(own_position, dtype=float)
     xdot_i = np.asarray(own_velocity, dtype=float)
     x_nb = np.asarray(neighbour_positions, dtype=float).reshape(-1, x_i.shape[0])
-    x_ij = x_i[None, :] - x_nb
     g = gains
-    theta_i = grad_psi(x_ij, g.P, g.Q, g.r).sum(axis=0)
-    s_i = sliding_surface(xdot_i, theta_i, g.sigma)
-    lam = mismatch_gain(x_ij, g.lambda2, g.c, g.eta, g.gamma, g.zeta, g.P, g.Q, g.r).sum()
-    K_i = float(coupling_gain(lam, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin,
-                              g.printed_22))
-    u_i = control(K_i, s_i, xdot_i, theta_i, g.D, g.B)
-    return SlaveCommand(force=u_i, K=K_i, s=s_i, theta=theta_i)
+    # the equations below, with ||x_ij||^2 computed once for (7), (8) and (19): this runs
+    # once per slave per step, where numpy's per-call cost is most of the time
+    x_ij = x_i[None, :] - x_nb
+    d2 = _squared_norm(x_ij)
+    theta_i = _link_weight(d2, g.P, g.Q, g.r) @ x_ij  # (7) with (8)
+    s_i = xdot_i + g.sigma * theta_i  # (6)
+    lam = float(_mismatch_gain(d2, g.lambda2, g.c, g.eta, g.gamma, g.zeta, g.P, g.Q,
+                               g.r).sum())  # (19)
+    K_i = coupling_gain(lam, g.sigma, g.rho, g.lambda2, g.Gamma_i, g.b_1, g.K_margin,
+                        g.printed_22)  # (22)-(24), floats
+    u_i = -K_i * s_i - g.D * xdot_i - g.B * theta_i  # (13)
+    return SlaveCommand(force=u_i, K=float(K_i), s=s_i, theta=theta_i)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import topics
+from . import smallvec, topics
 
 FRESH, HELD, LOST = topics.NEIGHBOUR_FRESH, topics.NEIGHBOUR_HELD, topics.NEIGHBOUR_LOST
 HISTORY = 64  # relays kept per neighbour to match them to own states by stamp
@@ -58,7 +58,7 @@ class NeighbourTracker:
     def on_relay(self, j: int, t: int, position: np.ndarray) -> bool:
         """Keep a relay; False if it is unusable (non-finite) or not newer than the last."""
         history = self.links[j].history
-        if not np.all(np.isfinite(position)) or (history and t <= history[-1][0]):
+        if not smallvec.finite(position) or (history and t <= history[-1][0]):
             return False
         history.append((t, np.asarray(position, dtype=float)))
         return True
@@ -119,7 +119,7 @@ class NeighbourTracker:
                 radius: float | None) -> bool:
         if own_position is None or radius is None:
             return False
-        return bool(np.linalg.norm(np.asarray(own_position) - link.position) >= radius)
+        return smallvec.distance(own_position, link.position) >= radius
 
     def usable(self) -> np.ndarray:
         """Positions of the neighbours not lost, shape (k, n)."""
@@ -129,5 +129,5 @@ class NeighbourTracker:
 
     def report(self, x: np.ndarray) -> list[tuple[float, int]]:
         """(distance to the held position, or NaN once lost; status) per neighbour."""
-        return [(float(np.linalg.norm(x - link.position)) if link.status != LOST
+        return [(smallvec.distance(x, link.position) if link.status != LOST
                  else float('nan'), link.status) for link in self.links.values()]

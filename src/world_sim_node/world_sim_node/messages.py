@@ -35,7 +35,13 @@ def _point(values: np.ndarray) -> Point:
     return p
 
 
-CIRCLE = np.linspace(0.0, 2.0 * np.pi, 33)
+_ANGLES = np.linspace(0.0, 2.0 * np.pi, 33)
+CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES), np.zeros_like(_ANGLES)])
+
+
+def _points(rows: np.ndarray) -> list[Point]:
+    """Points from an (m, 3) array (one conversion to floats, not one per component)."""
+    return [Point(x=a, y=b, z=c) for a, b, c in rows.tolist()]
 
 
 def markers(now: Time, s: Scenario, x: np.ndarray, lengths: np.ndarray,
@@ -60,17 +66,16 @@ def markers(now: Time, s: Scenario, x: np.ndarray, lengths: np.ndarray,
         ring = _marker(now, 'radius', i, Marker.LINE_STRIP)  # in the plane z = x_i's z
         ring.scale.x = 0.005
         ring.color = ColorRGBA(r=0.6, g=0.6, b=0.6, a=0.5)
-        centre = np.resize(np.r_[x[i], np.zeros(3)][:3], 3)
-        ring.points = [_point(centre + s.radius * np.array([np.cos(a), np.sin(a), 0.0]))
-                       for a in CIRCLE]
+        centre = np.r_[x[i], np.zeros(3)][:3]
+        ring.points = _points(centre + s.radius * CIRCLE)
         out.append(ring)
     links = _marker(now, 'links', 0, Marker.LINE_LIST)
     links.scale.x = 0.02
-    for (i, j), length in zip(s.tree.edges, lengths):
-        colour = margin_colour((s.radius - length) / s.radius)
-        for k in (i, j):
-            links.points.append(_point(x[k]))
-            links.colors.append(colour)
+    ends = np.zeros((2 * len(s.tree.edges), 3))  # i, j of each edge in turn
+    ends[:, :s.dim] = x[np.asarray(s.tree.edges, dtype=int).reshape(-1)]
+    links.points = _points(ends)
+    links.colors = [colour for length in lengths
+                    for colour in [margin_colour((s.radius - length) / s.radius)] * 2]
     out.append(links)
     if operator_force is not None:
         arrow = _marker(now, 'operator_force', 0, Marker.ARROW)

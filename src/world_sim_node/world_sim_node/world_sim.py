@@ -191,7 +191,7 @@ class WorldSim(Node):
 
     def try_advance(self) -> None:
         if self.started and not self.finished and \
-                not self.barrier.waiting_for(self.t_ns, self.inbox.stamps):
+                self.barrier.complete(self.t_ns, self.inbox.stamps):
             self.advance()
 
     def try_start(self) -> None:

@@ -39,11 +39,17 @@ class StepBarrier:
 
     def waiting_for(self, t: int, stamps: np.ndarray) -> list[int]:
         """Senders whose input stamped t is missing (absent ones are not waited for)."""
-        missing = [i for i in range(self.n_slaves) if stamps[i] != t and not self.absent[i]]
-        if self.expect_operator and stamps[self.operator] != t and \
-                not self.absent[self.operator]:
-            missing.append(self.operator)
-        return missing
+        missing = (stamps != t) & ~self.absent
+        if not self.expect_operator:
+            missing[self.operator] = False
+        return np.flatnonzero(missing).tolist()
+
+    def complete(self, t: int, stamps: np.ndarray) -> bool:
+        """Whether no input stamped t is missing (``waiting_for`` is empty); one vectorised
+        check, made at every input."""
+        missing = (stamps != t) & ~self.absent
+        return not (missing[:self.n_slaves].any() or
+                    (self.expect_operator and missing[self.operator]))
 
     def arrived(self, sender: int) -> bool:
         """A sender's input arrived; True when it was absent until now."""

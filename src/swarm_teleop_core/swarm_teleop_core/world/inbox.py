@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import smallvec
+
 
 def clip_force(force: np.ndarray, bound: float) -> np.ndarray:
     """Saturate |f| at ``bound`` keeping its direction (Assumption 2 where f enters)."""
@@ -45,7 +47,7 @@ class ForceInbox:
         stamp (two publishers) resolve to the weaker."""
         topic = self.names[sender]
         force = np.asarray(force, dtype=float)
-        if not np.all(np.isfinite(force)):
+        if not smallvec.finite(force):
             return Received(False, False, (('non_finite', f'{topic}: ignored a non-finite '
                                                           'force'),))
         if t > now:
@@ -54,8 +56,9 @@ class ForceInbox:
                                                       f'step ({now / 1e9:.3f} s)'),))
         warnings = []
         bound = float(self.bounds[sender])
-        if np.linalg.norm(force) > bound * (1 + 1e-9):
-            warnings.append(('clipped', f'{topic}: |f| = {np.linalg.norm(force):.4g} clipped '
+        magnitude = smallvec.norm(force)
+        if magnitude > bound * (1 + 1e-9):
+            warnings.append(('clipped', f'{topic}: |f| = {magnitude:.4g} clipped '
                                         f'to {bound:g}'))
             force = clip_force(force, bound)
         held_t, held = int(self.stamps[sender]), self.forces[sender]
@@ -65,7 +68,7 @@ class ForceInbox:
             warnings.append(('conflict', f'{topic}: two different forces for t = '
                                          f'{t / 1e9:.3f} s (more than one publisher?); '
                                          'applying the weaker'))
-            if np.linalg.norm(force) >= np.linalg.norm(held):
+            if smallvec.norm(force) >= smallvec.norm(held):
                 force = held
         self.forces[sender], self.stamps[sender] = force, t
         return Received(True, True, tuple(warnings))
