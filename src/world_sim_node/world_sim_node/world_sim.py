@@ -63,7 +63,8 @@ class WorldSim(Node):
                                 + [topics.OPERATOR_FORCE])
         self.barrier = StepBarrier(self.n, c.absent_after, c.expect_operator)
         self.relays = RelayNetwork(s.tree, c.link_faults, c.fault_seed)
-        self.delivered: list[tuple[object, PoseStamped]] = []
+        # per receiver, the relays of the current step: (publisher, CDR bytes)
+        self.delivered: list[list[tuple[object, bytes]]] = [[] for _ in range(self.n)]
         self.h_ns = to_ns(s.period)
         self.k = 0
         self.end_step = int(round(c.duration / s.period)) if c.duration > 0 else None
@@ -255,16 +256,19 @@ class WorldSim(Node):
 
     # --- outputs ----------------------------------------------------------------------------
     def _relay_messages(self, now, x: np.ndarray, lengths: np.ndarray) -> None:
-        """This step's relays (decided once a step) as (publisher, message) pairs."""
+        """This step's relays (decided once a step) as (publisher, message) pairs, listed by
+        receiver."""
         s = self.scenario
         deliveries = self.relays.step(self.k, x, lengths, s.radius,
                                       self.barrier.gone(self.inbox.stamps),
                                       self.clock.announce_drops)
         nowhere = np.full(s.dim, np.nan)
-        self.delivered = [
-            (self.relay_pubs[(d.receiver, d.sender)],
-             self.dropped_wire.fill(now, nowhere) if d.position is None else
-             self.relay_wire.fill(d.step * self.h_ns, d.position)) for d in deliveries]
+        self.delivered = [[] for _ in range(s.n_slaves)]
+        for d in deliveries:
+            self.delivered[d.receiver].append((
+                self.relay_pubs[(d.receiver, d.sender)],
+                self.dropped_wire.fill(now, nowhere) if d.position is None else
+                self.relay_wire.fill(d.step * self.h_ns, d.position)))
 
     def publish_step(self, new_step: bool = True) -> None:
         s = self.scenario
@@ -274,9 +278,12 @@ class WorldSim(Node):
         lengths = s.tree.link_lengths(x)
         if new_step:
             self._relay_messages(now, x, lengths)
-        for pub, data in self.delivered:  # a re-send of the current step: the same relays
-            pub.publish(data)
-        for pub, template, xi, vi in zip(self.odom_pubs, self.odom_wire, x, v):
+        # slave by slave, its relays then its state (a re-send: the same relays): the first
+        # slaves compute while the world still publishes for the others
+        for relays, pub, template, xi, vi in zip(self.delivered, self.odom_pubs,
+                                                 self.odom_wire, x, v):
+            for relay_pub, data in relays:
+                relay_pub.publish(data)
             pub.publish(template.fill(now, xi, vi))
         self.clock_pub.publish(self.clock_wire.fill(now))
         self.links_pub.publish(self.links_wire.fill(now, lengths, s.tree.link_rates(x, v),
