@@ -53,8 +53,8 @@ from swarm_teleop_core import topics
 SIZES = (6, 48)
 SIM_DURATION = {6: 120.0, 48: 30.0}  # long enough for the window, ended by SIGINT
 WARM_UP = 4.0  # wall seconds after the first step before sampling
-WINDOW = 10  # wall seconds sampled
-RATE = 50  # py-spy samples per second
+WINDOW = 12  # wall seconds sampled
+RATE = 25  # py-spy samples per second
 ROLES = ('world', 'slave groups', 'master bridge', 'runner+recorder')
 MIDDLEWARE = ('DDS write', 'DDS take', 'executor')
 LAYERS = ('DDS write', 'DDS take', 'executor', 'message conversion', 'MCAP', 'MuJoCo',

@@ -198,7 +198,8 @@ def summarise(result: dict, n: int) -> dict:
 def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
     """Lockstep, the default against ``commit``'s, alternated ``repeats`` times on one
     scenario: run-to-run noise on a shared machine is larger than one lever, so the
-    comparison is of the spreads (bench/results/runtime_ab.md)."""
+    comparison is of the spreads (bench/results/runtime_ab.md for PREVIOUS, else
+    runtime_ab_N_COMMIT.md)."""
     builds = {'today': ROOT / 'install', commit: build_commit(commit)}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -220,7 +221,8 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
         lines.append(f'| {name} | {", ".join(f"{f:.2f}" for f in factors)} | '
                      f'{np.median(factors):.2f} | {cpu["world"]:.2f}, {cpu["slaves"]:.2f}, '
                      f'{cpu["runner"]:.2f} |')
-    save('runtime_ab', rows, f'N = {n}, lockstep, h = 20 ms, {repeats} alternated pairs\n\n'
+    result = 'runtime_ab' if commit == PREVIOUS else f'runtime_ab_{n}_{commit}'
+    save(result, rows, f'N = {n}, lockstep, h = 20 ms, {repeats} alternated pairs\n\n'
          + '\n'.join(lines),
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --ab {n} '
          f'{repeats} {commit}')
