@@ -14,8 +14,7 @@ import sys
 from typing import Any, BinaryIO, Iterator
 
 from mcap.reader import make_reader
-
-from .mcap_writer import McapWriter
+from mcap.writer import CompressionType, Writer
 
 SEPARATOR = '=' * 80
 PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
@@ -95,13 +94,13 @@ class BagWriter:
     """Append-only ROS 2 MCAP writer; data is flushed chunk by chunk so a crash loses little.
 
     Chunks are LZ4-compressed (what rosbag2's MCAP storage offers too; every MCAP reader
-    decodes it; ``compression=''`` leaves them uncompressed)."""
+    decodes it)."""
 
     def __init__(self, path: str | Path, chunk_size: int = 64 * 1024,
-                 compression: str = 'lz4') -> None:
+                 compression: CompressionType = CompressionType.LZ4) -> None:
         self.path = Path(path)
         self._file: BinaryIO = open(self.path, 'wb')
-        self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=compression)
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile='ros2', library='swarm_bringup')
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
