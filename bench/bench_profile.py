@@ -23,7 +23,9 @@ reports them too.
 A layer's share of a process's samples times that process's CPU per step gives CPU ms per
 step. The sum of the first three layers over all processes is a floor: the CPU that rclpy and
 Fast DDS need for this many messages per step, which no change to the Python can remove.
-py-spy pauses a process to sample it, which slows the run a little; shares are what matter.
+py-spy pauses a process to sample it, which slows the run a little; shares are what matter,
+and they are estimates: the MCAP share was found overstated by an A/B of the lever (README,
+"Where the time goes").
 
 Run (idle machine, root or ptrace rights): source install/setup.bash &&
 .venv/bin/python bench/bench_profile.py
