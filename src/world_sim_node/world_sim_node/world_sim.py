@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
-    MONITOR_QOS, request_exit, run_node, stamp, to_ns, wire
+    MONITOR_QOS, request_exit, run_node, to_ns, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.physics import PointMassBackend
@@ -89,6 +89,7 @@ class WorldSim(Node):
         self.status_pub = self.create_publisher(DiagnosticArray, topics.WORLD_STATUS,
                                                 MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
+        self.marker_wire = messages.MarkerTemplate(s)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
         self.odom_wire = [wire.odometry_template(topics.WORLD_FRAME, topics.slave_name(i + 1))
                           for i in range(self.n)]
@@ -295,7 +296,7 @@ class WorldSim(Node):
         if self.k % max(1, self.config.marker_every) == 0 or self.finished:
             operator = self.inbox.forces[self.operator] if \
                 self.inbox.stamps[self.operator] >= 0 else None  # the last one applied
-            self.marker_pub.publish(messages.markers(stamp(now), s, x, lengths, operator))
+            self.marker_pub.publish(self.marker_wire.fill(now, x, lengths, operator))
         self.last_publish = time.monotonic()
 
     def publish_status(self) -> None:
