@@ -74,3 +74,13 @@ def markdown(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     lines = ['| ' + ' | '.join(headers) + ' |', '|' + '---|' * len(headers)]
     lines += ['| ' + ' | '.join(fmt(v) for v in row) + ' |' for row in rows]
     return '\n'.join(lines)
+
+
+def main_or_tables(name: str, tables: Any, main: Any) -> None:
+    """``--tables``: rebuild NAME.md from the saved rows with ``tables(rows)``; else run
+    ``main()`` and exit with its code."""
+    if sys.argv[1:] == ['--tables']:
+        saved = json.loads((RESULTS / f'{name}.json').read_text())
+        save(name, saved['rows'], tables(saved['rows']), saved['command'])
+    else:
+        sys.exit(main())

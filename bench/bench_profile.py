@@ -34,7 +34,6 @@ Run (idle machine, root or ptrace rights): source install/setup.bash &&
 from __future__ import annotations
 
 from collections import Counter
-import json
 import os
 from pathlib import Path
 import shutil
@@ -44,7 +43,7 @@ import sys
 import tempfile
 import time
 
-from _common import markdown, ROOT, save, write_random_scenario
+from _common import main_or_tables, markdown, ROOT, save, write_random_scenario
 from bench_runtime import descendants
 import numpy as np
 from swarm_bringup.bag import read_messages
@@ -211,8 +210,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    if sys.argv[1:] == ['--tables']:  # rebuild the tables from the saved rows
-        saved = json.loads((ROOT / 'bench' / 'results' / 'profile.json').read_text())
-        save('profile', saved['rows'], table(saved['rows']), saved['command'])
-    else:
-        sys.exit(main())
+    main_or_tables('profile', table, main)

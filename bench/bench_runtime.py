@@ -34,7 +34,7 @@ import sys
 import tempfile
 import time
 
-from _common import markdown, ROOT, save, write_random_scenario
+from _common import main_or_tables, markdown, ROOT, save, write_random_scenario
 import numpy as np
 from swarm_bringup.bag import read_messages
 from swarm_bringup.processes import process_usage, ros_environment
@@ -298,8 +298,4 @@ def tables(rows: list[dict]) -> str:
 
 
 if __name__ == '__main__':
-    if sys.argv[1:] == ['--tables']:  # rebuild the tables from the saved rows
-        saved = json.loads((ROOT / 'bench' / 'results' / 'runtime.json').read_text())
-        save('runtime', saved['rows'], tables(saved['rows']), saved['command'])
-    else:
-        sys.exit(main())
+    main_or_tables('runtime', tables, main)
