@@ -84,8 +84,19 @@ def test_slaves_stop_commanding_when_the_world_dies(system, tmp_path):
     world = next(n for n in system.group.nodes if n.name == 'world_sim')
     os.kill(world.popen.pid, signal.SIGKILL)
     world.popen.wait(timeout=10)
-    settle = time.monotonic() + 0.5
-    probe.spin_until(lambda: time.monotonic() > settle, 5, 'in-flight messages')
+    # What may still come: forces in flight, and the answer of a slave that holds its last
+    # state without every relay (it answers after lockstep_wait, 1 s, with held positions,
+    # by design). Wait until no force came for 3 s (a busy machine delays timers); commands
+    # that go on never allow it.
+    last = [time.monotonic(), -1]
+
+    def drained() -> bool:
+        total = sum(len(f) for f in forces)
+        if total != last[1]:
+            last[:] = [time.monotonic(), total]
+        return time.monotonic() - last[0] > 3.0
+
+    probe.spin_until(drained, 30, 'the last forces to come (none for 3 s)')
     counts = [len(f) for f in forces]
     later = time.monotonic() + 2.0
     probe.spin_until(lambda: time.monotonic() > later, 5, 'two quiet seconds')
