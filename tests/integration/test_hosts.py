@@ -111,8 +111,10 @@ def test_a_lockstep_run_across_three_hosts_is_bit_identical_to_one_host(tmp_path
 
 def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_path: Path):
     domain = fresh_domain_id()
+    # 60 s of sim time: at today's speed the time left after the cable is back must still
+    # give DDS a few wall seconds to deliver the host's data again
     proc = runner(tmp_path, domain, '--hosts', '3', '--tolerate-slave-death',
-                  '--duration', '40')
+                  '--duration', '60')
     with killed_on_failure(proc):
         wait_for_progress(tmp_path, 10.0, proc)  # let go at 4 s: nearly at rest by now
         set_link(domain, 2, 'down')
@@ -125,7 +127,7 @@ def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_
     assert 'host 2 (10.231.' in stderr and 'continuing without slaves 5-8' in stderr
     assert 'is reachable again' in stderr
     m = json.loads((tmp_path / 'metrics.json').read_text())
-    assert m['complete'] and m['sim_time'] == 40.0
+    assert m['complete'] and m['sim_time'] == 60.0
     events = [(e['event'], e['host'], e['slaves']) for e in m['events']]
     assert events == [('host_down', 2, [5, 6, 7, 8]), ('host_up', 2, [5, 6, 7, 8])]
     down, up = (e['sim_time'] for e in m['events'])
@@ -141,7 +143,7 @@ def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_
                 if (e['reporter'], e['neighbour']) == (reporter, neighbour)]
         assert [e['status'] for e in said] == ['lost', 'back'], said
         assert down <= said[0]['held_since'] < said[0]['sim_time'] < down + 2.0
-        assert up - 0.5 <= said[1]['sim_time'] < 40.0  # back once the cable is
+        assert up - 0.5 <= said[1]['sim_time'] < 60.0  # back once the cable is
     # nothing recorded is lost: the bag alone gives back every step
     _scenario, _design, data = load_recorded_run(tmp_path / 'run.mcap')
     assert len(data.series()['t']) == m['samples'] > 1000
