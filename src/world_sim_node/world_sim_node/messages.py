@@ -10,7 +10,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 import numpy as np
 from std_msgs.msg import ColorRGBA
-from swarm_ros_common import fill_xyz, stamp
+from swarm_ros_common import stamp
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import Scenario
 from visualization_msgs.msg import Marker, MarkerArray
@@ -32,12 +32,6 @@ def _marker(now: Time, ns: str, marker_id: int, kind: int) -> Marker:
     return m
 
 
-def _point(values: np.ndarray) -> Point:
-    p = Point()
-    fill_xyz(p, values)
-    return p
-
-
 _ANGLES = np.linspace(0.0, 2.0 * np.pi, 33)
 CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES), np.zeros_like(_ANGLES)])
 
@@ -50,39 +44,42 @@ def _points(rows: np.ndarray) -> list[Point]:
 def markers(now: Time, s: Scenario, x: np.ndarray, lengths: np.ndarray,
             operator_force: np.ndarray | None = None) -> MarkerArray:
     """The scene of a viewer (RViz, Foxglove): slaves as spheres (slave 1 in yellow) with their
-    ids, the communication radius r around each, the tree links coloured by margin, and the
-    operator force on slave 1 as an arrow (1 m per f_bar)."""
+    ids, the communication radius r around each (in the plane z = x_i's z), the tree links
+    coloured by margin, and the operator force on slave 1 as an arrow (1 m per f_bar). The
+    moving parts come from ``_geometry``, which ``MarkerTemplate`` patches in place."""
+    rows, colours = _geometry(s, x, lengths, operator_force)
+    points = _points(rows)
+    per_slave = 2 + len(CIRCLE)
     out = []
     for i in range(s.n_slaves):
+        mine = points[i * per_slave:(i + 1) * per_slave]
         m = _marker(now, 'slaves', i, Marker.SPHERE)
-        fill_xyz(m.pose.position, x[i])
+        m.pose.position = mine[0]
         m.scale.x = m.scale.y = m.scale.z = 0.1
         m.color = ColorRGBA(r=1.0, g=0.8, b=0.1, a=1.0) if i == 0 else \
             ColorRGBA(r=0.2, g=0.4, b=1.0, a=1.0)
         out.append(m)
         label = _marker(now, 'ids', i, Marker.TEXT_VIEW_FACING)
-        fill_xyz(label.pose.position, np.r_[x[i][:2] + 0.08, x[i][2:3] if s.dim > 2 else 0.0])
+        label.pose.position = mine[1]
         label.scale.z = 0.12
         label.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
         label.text = str(i + 1)
         out.append(label)
-        ring = _marker(now, 'radius', i, Marker.LINE_STRIP)  # in the plane z = x_i's z
+        ring = _marker(now, 'radius', i, Marker.LINE_STRIP)
         ring.scale.x = 0.005
         ring.color = ColorRGBA(r=0.6, g=0.6, b=0.6, a=0.5)
-        centre = np.r_[x[i], np.zeros(3)][:3]
-        ring.points = _points(centre + s.radius * CIRCLE)
+        ring.points = mine[2:]
         out.append(ring)
+    ends = 2 * len(s.tree.edges)
+    first_end = s.n_slaves * per_slave
     links = _marker(now, 'links', 0, Marker.LINE_LIST)
     links.scale.x = 0.02
-    ends = np.zeros((2 * len(s.tree.edges), 3))  # i, j of each edge in turn
-    ends[:, :s.dim] = x[np.asarray(s.tree.edges, dtype=int).reshape(-1)]
-    links.points = _points(ends)
-    links.colors = [colour for length in lengths
-                    for colour in [margin_colour((s.radius - length) / s.radius)] * 2]
+    links.points = points[first_end:first_end + ends]
+    links.colors = [ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in colours.tolist()]
     out.append(links)
     if operator_force is not None:
         arrow = _marker(now, 'operator_force', 0, Marker.ARROW)
-        arrow.points = [_point(x[0]), _point(x[0] + operator_force / s.f_bar)]
+        arrow.points = points[first_end + ends:]
         arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.02, 0.05, 0.08
         arrow.color = ColorRGBA(r=1.0, g=0.2, b=0.2, a=1.0)
         out.append(arrow)
@@ -116,8 +113,8 @@ def _geometry(s: Scenario, x: np.ndarray, lengths: np.ndarray,
 class MarkerTemplate:
     """``/world/markers`` as CDR bytes: the scene of ``markers`` serialized once (with and
     without the operator's arrow), then its stamps, points and link colours rewritten in
-    place. Building 150 Marker messages and converting them cost the world a tenth of its CPU
-    at 48 slaves (bench/bench_profile.py)."""
+    place. Building 150 Marker messages and converting them cost the world a tenth to a third
+    of its CPU at 48 slaves (bench/bench_profile.py, bench_runtime.py --ab)."""
 
     def __init__(self, s: Scenario) -> None:
         self.scenario = s
