@@ -15,7 +15,8 @@ import yaml
 
 from .harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 
-INFRASTRUCTURE = {'/parameter_events', '/clock'}
+# every node's; /clock is not here: slaves run as the runner starts them, without use_sim_time
+INFRASTRUCTURE = {'/parameter_events'}
 
 
 @pytest.mark.parametrize('composed', [False, True], ids=['process_per_slave', 'slave_groups'])
@@ -32,13 +33,11 @@ def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, t
     if composed:
         for ids in ('1-4', '5-6'):
             system.start(f'slaves_{ids}', 'swarm_slave_node', 'slave_group', '--slaves', ids,
-                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
-                         use_sim_time=True)
+                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design))
     else:
         for i in range(1, scenario.n_slaves + 1):
             system.start(f'slave_{i}', 'swarm_slave_node', 'slave', slave_id=i,
-                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design),
-                         use_sim_time=True)
+                         scenario_file=str(DEFAULT_SCENARIO), design_file=str(design))
     node = system.probe.node
     expected = {}
     for i in range(scenario.n_slaves):

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 from hypothesis import given, strategies as st
 import pytest
 
-from swarm_bringup.experiment import default_slaves_per_process
+from swarm_bringup.experiment import default_slaves_per_process, start_nodes
 from swarm_bringup.processes import slave_chunks, slave_process_name, slaves_in
 from swarm_slave_node.slave_group import parse_slave_ids
 from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.scenario import load_scenario
+
+from tests.integration.harness import DEFAULT_SCENARIO
 
 
 @given(st.integers(1, 200), st.integers(1, 64))
@@ -52,3 +57,32 @@ def test_slave_ids_accept_lists_and_ranges():
 def test_bad_slave_ids_are_refused_with_a_reason(text, reason):
     with pytest.raises(SwarmTeleopError, match=reason):
         parse_slave_ids(text)
+
+
+class RecordingGroup:
+    """Stands in for the runner's ProcessGroup: keeps what would be started."""
+
+    def __init__(self):
+        self.started = []
+
+    def start(self, name, package, exe, params, arguments=(), host=0):
+        self.started.append((name, exe, params, arguments))
+
+
+@pytest.mark.parametrize('per_process', [1, 3])
+def test_the_runner_subscribes_no_slave_to_the_clock(tmp_path, per_process):
+    """A slave's time is its own state's stamp: only the bridge (its force profile is a
+    function of sim time) runs on /clock, so a /clock write has 2 readers, not N + 2."""
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    args = SimpleNamespace(executor='events', relay_drop=0.0, relay_delay=None, fault_seed=0,
+                           mode='lockstep', monitor_every=1, on_overload='slow',
+                           controller='tree_connectivity', live=None,
+                           slaves_per_process=per_process)
+    group = RecordingGroup()
+    start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
+                SimpleNamespace(compute_delay_steps=0), args, 2.0,
+                {0: list(range(1, scenario.n_slaves + 1))})
+    on_sim_time = {name for name, _, params, _ in group.started if params.get('use_sim_time')}
+    slaves = [name for name, exe, _, _ in group.started if exe in ('slave', 'slave_group')]
+    assert on_sim_time == {'master_bridge'}
+    assert len(slaves) == -(-scenario.n_slaves // per_process)

@@ -145,8 +145,11 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                  'monitor_every': args.monitor_every, 'on_overload': args.on_overload,
                  'design_compute_delay_steps': design.compute_delay_steps,
                  **faults}, executor)  # the recorder gets the first and the last step
+    # no use_sim_time for the slaves: their time is their own state's stamp and they never
+    # read the node clock, so a /clock subscription each would be one more delivery and
+    # Python callback per slave and step (and N more readers of every /clock write)
     slave_params = {**common, 'design_file': str(design_file), 'controller': args.controller,
-                    'clock_mode': args.mode, 'use_sim_time': True,
+                    'clock_mode': args.mode,
                     'monitor_every': args.monitor_every,
                     # the world and the recorder; the recorder and the live view
                     'min_force_subscribers': 2,
