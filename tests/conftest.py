@@ -32,3 +32,8 @@ _prepend('PYTHONPATH', [str(site) for p in PACKAGES
                         for site in (_install / p / 'lib').glob('python3*/site-packages')])
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 60))
+# the Fast DDS profile the runner gives its processes (a 250 ms writer heartbeat), for the
+# tests' own probe participants too
+_profiles = ROOT / 'config' / 'dds' / 'fastdds_profiles.xml'
+if _profiles.is_file():
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(_profiles))

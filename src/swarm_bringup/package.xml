@@ -6,6 +6,7 @@
   <description>Experiment runner: multi-process runs, MCAP recording, metrics, plots and baselines.</description>
   <maintainer email="swarm-teleop@example.org">Swarm teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>swarm_teleop_core</exec_depend>
   <exec_depend>swarm_ros_common</exec_depend>

@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name + '/config/scenarios',
          sorted(glob(CONFIG + '/scenarios/*.yaml'))),
         ('share/' + package_name + '/config/params', sorted(glob(CONFIG + '/params/*.yaml'))),
+        ('share/' + package_name + '/config/dds', sorted(glob(CONFIG + '/dds/*.xml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -33,8 +33,8 @@ from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
 from .hosts import default_host_map, host_environment, HostNetwork, load_host_map
-from .processes import process_usage, ProcessGroup, ros_environment, slave_process_name, \
-    split_evenly
+from .processes import DDS_PROFILES_VARIABLE, process_usage, ProcessGroup, ros_environment, \
+    slave_process_name, split_evenly
 from .progress import drain, Progress
 from .recorder import Recorder
 from .report import report
@@ -196,7 +196,8 @@ def run(args: argparse.Namespace) -> int:
     if args.hosts:  # host 0 is where this process (the recorder), the world and bridge run
         network = HostNetwork(domain_id, args.hosts)
         env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
-    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
+                                           DDS_PROFILES_VARIABLE) if k in env})
     try:
         if network is not None:
             network.create()

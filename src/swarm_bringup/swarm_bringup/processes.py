@@ -29,6 +29,22 @@ def executable(package: str, name: str) -> Path:
                            '(or run make setup) first')
 
 
+DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def dds_profiles() -> str | None:
+    """The Fast DDS profiles file installed with swarm_bringup
+    (``share/swarm_bringup/config/dds/fastdds_profiles.xml``), None when not installed."""
+    from ament_index_python.packages import get_package_share_directory, \
+        PackageNotFoundError
+    try:
+        path = Path(get_package_share_directory('swarm_bringup'))
+    except PackageNotFoundError:
+        return None
+    path = path / 'config' / 'dds' / 'fastdds_profiles.xml'
+    return str(path) if path.is_file() else None
+
+
 def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of every ROS process we start: discovery stays on this host."""
     env = dict(os.environ if base is None else base)
@@ -36,6 +52,11 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     env['PYTHONUNBUFFERED'] = '1'
+    # a writer heartbeat of 250 ms instead of 3 s: a sample lost on the way is repaired in
+    # time (config/dds/fastdds_profiles.xml); a profile of the user's own is kept
+    profiles = dds_profiles()
+    if profiles:
+        env.setdefault(DDS_PROFILES_VARIABLE, profiles)
     env.setdefault('OPENBLAS_NUM_THREADS', '1')  # many small processes share two cores
     return env
 
