@@ -149,20 +149,22 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
             'extra': extra}
 
 
-def handled_per_step(n: int, monitor: int) -> dict[str, float]:
+def handled_per_step(n: int, monitor: int, slave_clock: bool = True) -> dict[str, float]:
     """Messages each role sends or receives per control step (N slaves, monitoring every
-    ``monitor`` steps): states, relays, /clock, links, status, markers every 5, forces."""
+    ``monitor`` steps): states, relays, /clock, links, status, markers every 5, forces; with
+    ``slave_clock`` every slave also takes /clock (use_sim_time, the runner before 890dd6b)."""
     world_out = n + 2 * (n - 1) + 2 + 1 / monitor + 1 / 5
     slaves_out = n + n / monitor
     bridge_out = 2
     return {'world': world_out + n + 1,
-            'slaves': n + 2 * (n - 1) + n + slaves_out,  # + one /clock per node (sim time)
+            'slaves': n + 2 * (n - 1) + (n if slave_clock else 0) + slaves_out,
             'runner': world_out + slaves_out + bridge_out}
 
 
 def per_message(row: dict) -> dict[str, float]:
     """CPU us per message handled, per role."""
-    counts = handled_per_step(row['N'], 5 if 'monitor 5' in row['config'] else 1)
+    counts = handled_per_step(row['N'], 5 if 'monitor 5' in row['config'] else 1,
+                              row.get('slave_clock', True))  # rows written before the key
     return {k: 1e3 * row['cpu_ms_per_step'][k] / counts[k] for k in counts
             if k in row['cpu_ms_per_step']}
 
@@ -250,6 +252,7 @@ def main() -> None:
                     else:
                         install, extra = current, CONFIGS[name]
                     row = {'mode': mode, 'config': name,
+                           'slave_clock': install != current,  # older builds: use_sim_time
                            **summarise(run(install, scenario, mode, extra), n)}
                     rows.append(row)
                     print(json.dumps(row), flush=True)
