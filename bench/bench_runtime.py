@@ -53,11 +53,14 @@ CONFIGS = {
     'default': [],
     'default, monitor 5': ['--monitor-every', '5'],
     'default, monitoring unstamped': PREVIOUS,
+    'default, rt-priority 50': ['--rt-priority', '50'],
 }
 LOCKSTEP_CONFIGS = {6: list(CONFIGS), 12: ['before', 'default'], 24: ['before', 'default'],
                     48: list(CONFIGS)}
-REALTIME_CONFIGS = {6: ['before', 'default'], 12: ['before', 'default'],
-                    24: ['before', 'default', 'default, monitoring unstamped'],
+REALTIME_CONFIGS = {6: ['before', 'default', 'default, rt-priority 50'],
+                    12: ['before', 'default'],
+                    24: ['before', 'default', 'default, monitoring unstamped',
+                         'default, rt-priority 50'],
                     48: ['before', 'default', 'default, warn']}
 DURATION = {'lockstep': 4.0, 'realtime': 4.0}
 
@@ -230,9 +233,42 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
          f'{repeats} {commit}')
 
 
+def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None:
+    """Today's build under configurations of CONFIGS, alternated ``repeats`` times on one
+    scenario (bench/results/runtime_configs_MODE_N.md)."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        scenario = write_random_scenario(tmp, n, n, duration=DURATION[mode],
+                                         push_time=DURATION[mode] / 2)
+        for k in range(repeats):
+            for name in names:
+                row = {'mode': mode, 'config': name, 'repeat': k, 'slave_clock': False,
+                       **summarise(run(ROOT / 'install', scenario, mode, CONFIGS[name]), n)}
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    table = []
+    for name in names:
+        mine = [r for r in rows if r['config'] == name]
+        p99 = [r['latency_p99_ms'] for r in mine]
+        table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
+                      ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                      ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
+                      all(r['links_kept'] for r in mine)])
+    quoted = ' '.join(f'"{name}"' for name in names)
+    save(f'runtime_configs_{mode}_{n}', rows,
+         f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} alternated rounds\n\n'
+         + markdown(['configuration', 'latency median [ms] (runs in order)', 'p99 [ms]',
+                     'p99 median', 'control rate median [Hz]', 'links kept'], table),
+         f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --configs '
+         f'{mode} {n} {repeats} {quoted}')
+
+
 def main() -> None:
     if sys.argv[1:2] == ['--ab']:
         alternate(int(sys.argv[2]), int(sys.argv[3]), *sys.argv[4:5])
+        return
+    if sys.argv[1:2] == ['--configs']:
+        alternate_configs(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5:])
         return
     builds = {commit: build_commit(commit) for commit in BUILDS}
     current = ROOT / 'install'

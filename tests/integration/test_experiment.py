@@ -194,3 +194,31 @@ def test_unvalidated_design_needs_force(tmp_path) -> None:
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert 'refused (use --force' in stderr and 'does not keep every link' in stderr
+
+
+def test_rt_priority_runs_the_control_loop_under_sched_fifo_or_says_why_not(tmp_path):
+    """Where SCHED_FIFO is permitted (root here) the world reports it and the run completes;
+    elsewhere the runner refuses before starting anything, with the reason and exit 2."""
+    import shutil
+    import subprocess
+
+    from swarm_bringup.processes import executable, ros_environment
+
+    from .harness import fresh_domain_id
+    permitted = shutil.which('chrt') is not None and subprocess.run(
+        ['chrt', '--fifo', '10', 'true'], capture_output=True).returncode == 0
+    domain = fresh_domain_id()
+    done = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO), '--out',
+         str(tmp_path), '--no-plots', '--mode', 'realtime', '--duration', '1.0',
+         '--rt-priority', '10', '--domain-id', str(domain)],
+        capture_output=True, text=True, timeout=300, env=ros_environment(domain, dict(os.environ)))
+    if permitted:
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert 'SCHED_FIFO 10' in (tmp_path / 'logs' / 'world_sim.log').read_text()
+        m = json.loads((tmp_path / 'metrics.json').read_text())
+        assert m['runtime']['rt_priority'] == 10 and m['connectivity_preserved']
+    else:
+        assert done.returncode == 2, done.stderr[-2000:]
+        assert '--rt-priority' in done.stderr and 'Traceback' not in done.stderr
+        assert not (tmp_path / 'run.mcap').exists()

@@ -8,7 +8,8 @@ from hypothesis import given, strategies as st
 import pytest
 
 from swarm_bringup.experiment import default_slaves_per_process, start_nodes
-from swarm_bringup.processes import slave_chunks, slave_process_name, slaves_in
+from swarm_bringup.processes import check_realtime_priority, slave_chunks, \
+    slave_process_name, slaves_in
 from swarm_slave_node.slave_group import parse_slave_ids
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario
@@ -65,8 +66,9 @@ class RecordingGroup:
     def __init__(self):
         self.started = []
 
-    def start(self, name, package, exe, params, arguments=(), host=0):
+    def start(self, name, package, exe, params, arguments=(), host=0, prefix=()):
         self.started.append((name, exe, params, arguments))
+        self.prefixes = {**getattr(self, 'prefixes', {}), name: prefix}
 
 
 @pytest.mark.parametrize('per_process', [1, 3])
@@ -86,3 +88,40 @@ def test_the_runner_subscribes_no_slave_to_the_clock(tmp_path, per_process):
     slaves = [name for name, exe, _, _ in group.started if exe in ('slave', 'slave_group')]
     assert on_sim_time == {'master_bridge'}
     assert len(slaves) == -(-scenario.n_slaves // per_process)
+
+
+@pytest.mark.parametrize('priority', [0, 50])
+def test_rt_priority_puts_the_control_loop_under_sched_fifo(tmp_path, priority):
+    """World, slaves and bridge under ``chrt --fifo P``; nothing else (the recorder runs in
+    the runner itself), and no prefix at all without the option."""
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    args = SimpleNamespace(executor='events', relay_drop=0.0, relay_delay=None, fault_seed=0,
+                           mode='realtime', monitor_every=1, on_overload='slow',
+                           controller='tree_connectivity', live=None, slaves_per_process=3,
+                           rt_priority=priority)
+    group = RecordingGroup()
+    start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
+                SimpleNamespace(compute_delay_steps=1), args, 2.0,
+                {0: list(range(1, scenario.n_slaves + 1))})
+    expected = ('chrt', '--fifo', '50') if priority else ()
+    assert set(group.prefixes) == {'world_sim', 'slaves_1-3', 'slaves_4-6', 'master_bridge'}
+    assert all(prefix == expected for prefix in group.prefixes.values())
+
+
+@pytest.mark.parametrize('priority, reason', [(-1, 'must be 0'), (100, 'in 1..99')])
+def test_rt_priority_out_of_range_is_refused(priority, reason):
+    with pytest.raises(SwarmTeleopError, match=reason):
+        check_realtime_priority(priority)
+
+
+def test_rt_priority_not_permitted_is_refused_with_chrts_reason(monkeypatch):
+    import subprocess
+
+    from swarm_bringup import processes
+    refused = subprocess.CompletedProcess([], 1, '', "chrt: failed to set pid 0's policy: "
+                                          'Operation not permitted')
+    monkeypatch.setattr(processes.subprocess, 'run', lambda *a, **k: refused)
+    monkeypatch.setattr(processes.shutil, 'which', lambda name: '/usr/bin/chrt')
+    with pytest.raises(SwarmTeleopError, match='SCHED_FIFO is not permitted here .*Operation '
+                       'not permitted.*ulimit -r'):
+        check_realtime_priority(50)

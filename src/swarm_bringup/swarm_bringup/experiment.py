@@ -33,8 +33,8 @@ from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
 from .hosts import default_host_map, host_environment, HostNetwork, load_host_map
-from .processes import DDS_PROFILES_VARIABLE, process_usage, ProcessGroup, ros_environment, \
-    slave_process_name, split_evenly
+from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
+    ProcessGroup, realtime_prefix, ros_environment, slave_process_name, split_evenly
 from .progress import drain, Progress
 from .recorder import Recorder
 from .report import report
@@ -136,6 +136,8 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
     slaves as ``hosts`` says. Returns the process names per host."""
     common = {'scenario_file': str(scenario_file)}
     executor = ('--executor', args.executor)
+    # the control loop's processes (not the recorder, not the live view)
+    rt = realtime_prefix(getattr(args, 'rt_priority', 0))
     faults = {'relay_drop_probability': args.relay_drop,
               'relay_delay_steps': args.relay_delay or 0,
               'fault_seed': args.fault_seed}
@@ -144,7 +146,7 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                  'min_subscribers': 2, 'wait_for_start_signal': True, 'linger': 2.0,
                  'monitor_every': args.monitor_every, 'on_overload': args.on_overload,
                  'design_compute_delay_steps': design.compute_delay_steps,
-                 **faults}, executor)  # the recorder gets the first and the last step
+                 **faults}, executor, prefix=rt)  # the recorder gets the first and last step
     # no use_sim_time for the slaves: their time is their own state's stamp and they never
     # read the node clock, so a /clock subscription each would be one more delivery and
     # Python callback per slave and step (and N more readers of every /clock write)
@@ -161,12 +163,14 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
             names.setdefault(host, []).append(name)
             if len(chunk) == 1:
                 group.start(name, 'swarm_slave_node', 'slave',
-                            {**slave_params, 'slave_id': chunk[0]}, executor, host=host)
+                            {**slave_params, 'slave_id': chunk[0]}, executor, host=host,
+                            prefix=rt)
             else:
                 group.start(name, 'swarm_slave_node', 'slave_group', slave_params,
-                            ('--slaves', topics.format_slave_ids(chunk), *executor), host=host)
+                            ('--slaves', topics.format_slave_ids(chunk), *executor), host=host,
+                            prefix=rt)
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
-                {**common, 'mode': 'profile', 'use_sim_time': True}, executor)
+                {**common, 'mode': 'profile', 'use_sim_time': True}, executor, prefix=rt)
     if args.live is not None:
         group.start('live_view', 'swarm_bringup', 'live_view',
                     {**common, 'port': args.live, 'design_file': str(design_file)}, executor)
@@ -184,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
     hosts = placement(scenario, args)
     if args.hosts:
         HostNetwork.check_privileges()
+    check_realtime_priority(args.rt_priority)
     print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
           f'{scenario.relay_delay_steps} period(s) late'
           f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
@@ -396,6 +401,9 @@ def main(argv: list[str] | None = None) -> int:
                         'process each; default: N / cores, rounded up)')
     parser.add_argument('--executor', choices=EXECUTORS, default='events',
                         help='executor of every node process (default: events)')
+    parser.add_argument('--rt-priority', type=int, default=0, metavar='P',
+                        help='run the world, the slaves and the bridge under SCHED_FIFO at '
+                        'priority P (1..99; needs root or an rtprio limit; default 0: off)')
     parser.add_argument('--monitor-every', type=int, default=1, metavar='M',
                         help='publish monitoring topics (controller state, world status, '
                         'markers) every M steps; control topics go out every step')

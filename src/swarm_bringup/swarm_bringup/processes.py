@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import time
@@ -30,6 +31,29 @@ def executable(package: str, name: str) -> Path:
 
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def realtime_prefix(priority: int) -> tuple[str, ...]:
+    """Command prefix that runs a process (and every thread it starts) under SCHED_FIFO at
+    ``priority`` (1..99); none for 0."""
+    return ('chrt', '--fifo', str(priority)) if priority else ()
+
+
+def check_realtime_priority(priority: int) -> None:
+    """Refuse early, with the reason, a priority that is out of range or not permitted."""
+    if priority == 0:
+        return
+    if not 1 <= priority <= 99:
+        raise SwarmTeleopError(f'--rt-priority: must be 0 (off) or in 1..99, got {priority}')
+    if shutil.which('chrt') is None:
+        raise SwarmTeleopError("--rt-priority needs util-linux's `chrt` command, which is not "
+                               'installed')
+    tried = subprocess.run([*realtime_prefix(priority), 'true'], capture_output=True,
+                           text=True)
+    if tried.returncode != 0:
+        raise SwarmTeleopError(f'--rt-priority {priority}: SCHED_FIFO is not permitted here '
+                               f'({tried.stderr.strip()}); run as root, raise the rtprio '
+                               'limit (ulimit -r), or leave the option out')
 
 
 def dds_profiles() -> str | None:
@@ -164,12 +188,15 @@ class ProcessGroup:
                 self.usage[n.name] = sample
 
     def start(self, name: str, package: str, exe: str, params: dict[str, Any],
-              arguments: tuple[str, ...] = (), host: int = 0) -> NodeProcess:
-        """Start an executable (on emulated host ``host`` when the group has hosts)."""
-        prefix, env = self.hosts(host) if self.hosts is not None else ([], self.env)
+              arguments: tuple[str, ...] = (), host: int = 0,
+              prefix: tuple[str, ...] = ()) -> NodeProcess:
+        """Start an executable (on emulated host ``host`` when the group has hosts), after
+        ``prefix`` (e.g. ``realtime_prefix``)."""
+        host_prefix, env = self.hosts(host) if self.hosts is not None else ([], self.env)
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
-        popen = subprocess.Popen([*prefix, str(executable(package, exe)), *arguments,
+        popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
+                                  *arguments,
                                   *param_args(params)],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True)

@@ -64,7 +64,8 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                    'runtime': {'executor': getattr(args, 'executor', None),
                                'slaves_per_process': getattr(args, 'slaves_per_process', None),
                                'monitor_every': getattr(args, 'monitor_every', 1),
-                               'on_overload': getattr(args, 'on_overload', None)},
+                               'on_overload': getattr(args, 'on_overload', None),
+                               'rt_priority': getattr(args, 'rt_priority', 0)},
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     if hosts is not None:
         result['hosts'] = hosts

@@ -71,6 +71,16 @@ def stamp_ns(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
+def scheduling() -> str:
+    """This process's scheduling policy, for its start-up log line: ``SCHED_FIFO 50`` under
+    ``experiment --rt-priority 50`` (or ``chrt -f 50``), else ``SCHED_OTHER``."""
+    policy = os.sched_getscheduler(0)
+    names = {os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR'}
+    if policy in names:
+        return f'{names[policy]} {os.sched_getparam(0).sched_priority}'
+    return 'SCHED_OTHER'
+
+
 def to_ns(seconds: float) -> int:
     """Seconds to integer nanoseconds (rounded)."""
     return int(round(seconds * 1e9))

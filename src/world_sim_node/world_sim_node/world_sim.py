@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
-    MONITOR_QOS, request_exit, run_node, to_ns, wire
+    MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.physics import PointMassBackend
@@ -109,7 +109,7 @@ class WorldSim(Node):
         self.clock = CLOCKS[c.mode](self)
         self.get_logger().info(
             f'{s.name}: {self.n} slaves, {c.physics} physics, {c.mode} at h = {s.period:g} s, '
-            f'r = {s.radius:g}, f_bar = {s.f_bar:g}')
+            f'r = {s.radius:g}, f_bar = {s.f_bar:g}, {scheduling()}')
         log = self.get_logger()
         # one call site per kind of warning, so each is throttled on its own
         self._warn = {'non_finite': lambda m: log.warning(m, throttle_duration_sec=5.0),
