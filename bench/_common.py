@@ -12,7 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Any, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 for _package in ('swarm_teleop_core', 'swarm_ros_common', 'world_sim_node',
@@ -50,6 +50,18 @@ def experiment(scenario: Path, *args: str) -> Iterator[tuple[dict[str, Any], Pat
             raise SystemExit(f'{scenario.name} {" ".join(args)}: run failed:\n'
                              f'{done.stderr[-2000:]}')
         yield json.loads((out / 'metrics.json').read_text()), out
+
+
+def alternated(rounds: int, names: Sequence[str],
+               run_one: Callable[[str, int], dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each configuration once per round, in turn, so that the machine's drift hits all of
+    them alike; every row is printed as it comes."""
+    rows = []
+    for k in range(rounds):
+        for name in names:
+            rows.append(run_one(name, k))
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
 
 
 def machine() -> dict[str, Any]:

@@ -34,7 +34,8 @@ import sys
 import tempfile
 import time
 
-from _common import main_or_tables, markdown, ROOT, save, write_random_scenario
+from _common import alternated, main_or_tables, markdown, ROOT, save, \
+    write_random_scenario
 import numpy as np
 from swarm_bringup.bag import read_messages
 from swarm_bringup.processes import process_usage, ros_environment
@@ -206,16 +207,12 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
     comparison is of the spreads (bench/results/runtime_ab.md for PREVIOUS, else
     runtime_ab_N_COMMIT.md)."""
     builds = {'today': ROOT / 'install', commit: build_commit(commit)}
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         scenario = write_random_scenario(tmp, n, n, duration=DURATION['lockstep'],
                                          push_time=DURATION['lockstep'] / 2)
-        for k in range(repeats):
-            for name, install in builds.items():
-                row = {'mode': 'lockstep', 'config': name, 'repeat': k,
-                       **summarise(run(install, scenario, 'lockstep', []), n)}
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+        rows = alternated(repeats, list(builds), lambda name, k: {
+            'mode': 'lockstep', 'config': name, 'repeat': k,
+            **summarise(run(builds[name], scenario, 'lockstep', []), n)})
     lines = ['| build | steady real-time factors (runs in order) | median | CPU ms/step world, '
              'slaves, runner (medians) |', '|---|---|---|---|']
     for name in builds:
@@ -236,16 +233,12 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
 def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None:
     """Today's build under configurations of CONFIGS, alternated ``repeats`` times on one
     scenario (bench/results/runtime_configs_MODE_N.md)."""
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         scenario = write_random_scenario(tmp, n, n, duration=DURATION[mode],
                                          push_time=DURATION[mode] / 2)
-        for k in range(repeats):
-            for name in names:
-                row = {'mode': mode, 'config': name, 'repeat': k, 'slave_clock': False,
-                       **summarise(run(ROOT / 'install', scenario, mode, CONFIGS[name]), n)}
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+        rows = alternated(repeats, names, lambda name, k: {
+            'mode': mode, 'config': name, 'repeat': k, 'slave_clock': False,
+            **summarise(run(ROOT / 'install', scenario, mode, CONFIGS[name]), n)})
     table = []
     for name in names:
         mine = [r for r in rows if r['config'] == name]

@@ -18,7 +18,7 @@ import subprocess
 import sys
 import tempfile
 
-from _common import markdown, ROOT, save, write_random_scenario
+from _common import alternated, markdown, ROOT, save, write_random_scenario
 import numpy as np
 from swarm_bringup.bag import read_messages
 from swarm_bringup.processes import DDS_PROFILES_VARIABLE, dds_profiles, ros_environment
@@ -53,14 +53,11 @@ def run(scenario: Path, profile: bool, domain: int) -> dict:
 
 def main() -> None:
     n, rounds = (int(sys.argv[1]), int(sys.argv[2])) if len(sys.argv) > 2 else (48, 4)
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         scenario = write_random_scenario(tmp, n, n, duration=4.0, push_time=2.0)
-        for r in range(rounds):
-            for name, profile in zip(CONFIGS, (False, True)):
-                row = {'N': n, 'config': name, 'round': r, **run(scenario, profile, 81)}
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+        rows = alternated(rounds, CONFIGS, lambda name, k: {
+            'N': n, 'config': name, 'round': k,
+            **run(scenario, name == CONFIGS[1], 81)})
     table = []
     for name in CONFIGS:
         mine = [r for r in rows if r['config'] == name]
