@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import subprocess
 
 import pytest
 from swarm_bringup.bag import read_messages, read_metadata
+from swarm_bringup.processes import executable, ros_environment
 from swarm_bringup.rundata import load_bag, metrics
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design
 from swarm_teleop_core.scenario import load_scenario
 
-from .harness import child_pid, DEFAULT_SCENARIO, default_scenario_data, start_runner, \
-    wait_for_progress, write_scenario
+from .harness import child_pid, DEFAULT_SCENARIO, default_scenario_data, fresh_domain_id, \
+    start_runner, wait_for_progress, write_scenario
 
 
 @pytest.fixture(scope='module')
@@ -54,9 +57,7 @@ def test_metrics_carry_definitions_and_provenance(short_run) -> None:
 
 def test_replot_rebuilds_every_figure_and_the_metrics_from_the_bag_alone(short_run,
                                                                          tmp_path) -> None:
-    import subprocess
     from PIL import Image
-    from swarm_bringup.processes import executable
     out, _ = short_run
     recorded = json.loads((out / 'metrics.json').read_text())
     bag = tmp_path / 'shared.mcap'
@@ -199,12 +200,6 @@ def test_unvalidated_design_needs_force(tmp_path) -> None:
 def test_rt_priority_runs_the_control_loop_under_sched_fifo_or_says_why_not(tmp_path):
     """Where SCHED_FIFO is permitted (root here) the world reports it and the run completes;
     elsewhere the runner refuses before starting anything, with the reason and exit 2."""
-    import shutil
-    import subprocess
-
-    from swarm_bringup.processes import executable, ros_environment
-
-    from .harness import fresh_domain_id
     permitted = shutil.which('chrt') is not None and subprocess.run(
         ['chrt', '--fifo', '10', 'true'], capture_output=True).returncode == 0
     domain = fresh_domain_id()

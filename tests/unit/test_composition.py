@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
 from types import SimpleNamespace
 
 from hypothesis import given, strategies as st
 import pytest
 
+from swarm_bringup import processes
 from swarm_bringup.experiment import default_slaves_per_process, start_nodes
 from swarm_bringup.processes import check_realtime_priority, slave_chunks, \
     slave_process_name, slaves_in
@@ -65,44 +67,45 @@ class RecordingGroup:
 
     def __init__(self):
         self.started = []
+        self.prefixes = {}
 
     def start(self, name, package, exe, params, arguments=(), host=0, prefix=()):
         self.started.append((name, exe, params, arguments))
-        self.prefixes = {**getattr(self, 'prefixes', {}), name: prefix}
+        self.prefixes[name] = prefix
+
+
+def started_by_runner(tmp_path, **changes) -> RecordingGroup:
+    """What ``start_nodes`` starts for the default scenario, with the runner's defaults
+    changed as given."""
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    args = SimpleNamespace(**{
+        'executor': 'events', 'relay_drop': 0.0, 'relay_delay': None, 'fault_seed': 0,
+        'mode': 'lockstep', 'monitor_every': 1, 'on_overload': 'slow',
+        'controller': 'tree_connectivity', 'live': None, 'slaves_per_process': 3,
+        'rt_priority': 0, **changes})
+    group = RecordingGroup()
+    start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
+                SimpleNamespace(compute_delay_steps=0), args, 2.0,
+                {0: list(range(1, scenario.n_slaves + 1))})
+    return group
 
 
 @pytest.mark.parametrize('per_process', [1, 3])
 def test_the_runner_subscribes_no_slave_to_the_clock(tmp_path, per_process):
     """A slave's time is its own state's stamp: only the bridge (its force profile is a
     function of sim time) runs on /clock, so a /clock write has 2 readers, not N + 2."""
-    scenario = load_scenario(DEFAULT_SCENARIO)
-    args = SimpleNamespace(executor='events', relay_drop=0.0, relay_delay=None, fault_seed=0,
-                           mode='lockstep', monitor_every=1, on_overload='slow',
-                           controller='tree_connectivity', live=None,
-                           slaves_per_process=per_process)
-    group = RecordingGroup()
-    start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
-                SimpleNamespace(compute_delay_steps=0), args, 2.0,
-                {0: list(range(1, scenario.n_slaves + 1))})
+    group = started_by_runner(tmp_path, slaves_per_process=per_process)
     on_sim_time = {name for name, _, params, _ in group.started if params.get('use_sim_time')}
     slaves = [name for name, exe, _, _ in group.started if exe in ('slave', 'slave_group')]
     assert on_sim_time == {'master_bridge'}
-    assert len(slaves) == -(-scenario.n_slaves // per_process)
+    assert len(slaves) == -(-load_scenario(DEFAULT_SCENARIO).n_slaves // per_process)
 
 
 @pytest.mark.parametrize('priority', [0, 50])
 def test_rt_priority_puts_the_control_loop_under_sched_fifo(tmp_path, priority):
     """World, slaves and bridge under ``chrt --fifo P``; nothing else (the recorder runs in
     the runner itself), and no prefix at all without the option."""
-    scenario = load_scenario(DEFAULT_SCENARIO)
-    args = SimpleNamespace(executor='events', relay_drop=0.0, relay_delay=None, fault_seed=0,
-                           mode='realtime', monitor_every=1, on_overload='slow',
-                           controller='tree_connectivity', live=None, slaves_per_process=3,
-                           rt_priority=priority)
-    group = RecordingGroup()
-    start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
-                SimpleNamespace(compute_delay_steps=1), args, 2.0,
-                {0: list(range(1, scenario.n_slaves + 1))})
+    group = started_by_runner(tmp_path, mode='realtime', rt_priority=priority)
     expected = ('chrt', '--fifo', '50') if priority else ()
     assert set(group.prefixes) == {'world_sim', 'slaves_1-3', 'slaves_4-6', 'master_bridge'}
     assert all(prefix == expected for prefix in group.prefixes.values())
@@ -115,9 +118,6 @@ def test_rt_priority_out_of_range_is_refused(priority, reason):
 
 
 def test_rt_priority_not_permitted_is_refused_with_chrts_reason(monkeypatch):
-    import subprocess
-
-    from swarm_bringup import processes
     refused = subprocess.CompletedProcess([], 1, '', "chrt: failed to set pid 0's policy: "
                                           'Operation not permitted')
     monkeypatch.setattr(processes.subprocess, 'run', lambda *a, **k: refused)
