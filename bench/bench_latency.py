@@ -1,10 +1,21 @@
-"""Realtime mode: pose -> force latency of the running system against the bare DDS round trip.
+"""Realtime pose -> force latency of the system against the bare DDS round trip, in one run.
 
-Both measured in this one run: first 2,000 PoseStamped -> WrenchStamped round trips between
-this process and an echo process (same QoS as the control loop), then the default scenario in
-realtime mode through the experiment runner, whose world_sim measures, for every state it
-publishes, the wall time until each slave's force for that state arrives.
-Run: source install/setup.bash && .venv/bin/python bench/bench_latency.py
+The system's latency is one DDS hop world -> slave, the slave's step, and one hop back: a
+round trip. So it is compared with bare round trips (PoseStamped -> WrenchStamped) between
+this process and an echo process that moves data as a slave does (raw CDR, EventsExecutor):
+
+- ``back to back``: the next request goes out as soon as the answer is in, both processes
+  stay hot (the usual DDS latency figure);
+- ``one per period``: one request every h = 20 ms, as the control loop runs; both processes
+  sleep between requests, as the world and the slaves do;
+- the same under SCHED_FIFO 50 (``chrt``), when permitted.
+
+Then the default scenario (6 slaves) in realtime through the experiment runner, by default
+and with ``--rt-priority 50``; world_sim measures, for every state it publishes, the wall
+time until each slave's force for that state arrives. Rounds alternate so that the machine's
+drift hits every row alike.
+
+Run: source install/setup.bash && .venv/bin/python bench/bench_latency.py [ROUNDS]
 """
 
 from __future__ import annotations
@@ -15,36 +26,43 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import _common
-from _common import markdown, save
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from _common import alternated, experiment, markdown, save
 import numpy as np
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
-from swarm_bringup.processes import executable, ros_environment
-from swarm_ros_common import CONTROL_QOS
 
-SAMPLES = 2000
+SAMPLES = 1000
+WARM_UP = 50
+PERIOD = 0.02
+FIFO = ('chrt', '--fifo', '50')
 
 
-def dds_round_trip(domain: int) -> np.ndarray:
-    env = ros_environment(domain)
+def round_trips(period: float, samples: int) -> np.ndarray:
+    """Round-trip times [ms] against an echo process; a request every ``period`` s (0: at
+    once after the answer). Runs in this process, with the scheduling it was started with
+    (the echo inherits it)."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+    from swarm_bringup.processes import ros_environment
+    from swarm_ros_common import CONTROL_QOS, make_executor, wire
+    domain = int(os.environ['ROS_DOMAIN_ID'])
     echo = subprocess.Popen([sys.executable, str(Path(__file__).with_name('_echo_node.py'))],
-                            env=env)
+                            env=ros_environment(domain))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     node = Node('bench_ping', context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor('events', context)
     executor.add_node(node)
-    got: list[int] = []
+    answered: list[int] = []
     node.create_subscription(WrenchStamped, '/bench/pong',
-                             lambda m: got.append(m.header.stamp.nanosec), CONTROL_QOS)
+                             lambda data: answered.append(wire.read_stamp(data)), CONTROL_QOS,
+                             raw=True)
     pub = node.create_publisher(PoseStamped, '/bench/ping', CONTROL_QOS)
+    request = wire.pose_template('bench')
+    origin = np.zeros(3)
     try:
         deadline = time.monotonic() + 60
         while pub.get_subscription_count() == 0 or node.count_publishers('/bench/pong') == 0:
@@ -52,16 +70,21 @@ def dds_round_trip(domain: int) -> np.ndarray:
             if time.monotonic() > deadline:
                 raise SystemExit('echo node did not come up')
         times = []
-        for k in range(SAMPLES + 50):
-            msg = PoseStamped()
-            msg.header.stamp.nanosec = k
-            start = time.perf_counter()
-            pub.publish(msg)
-            while not got or got[-1] != k:
-                executor.spin_once(timeout_sec=1.0)
-            if k >= 50:  # warm-up
-                times.append(time.perf_counter() - start)
-        return 1e3 * np.array(times)
+        next_at = time.monotonic()
+        for k in range(1, samples + WARM_UP + 1):
+            if period > 0:
+                next_at += period
+                time.sleep(max(0.0, next_at - time.monotonic()))
+            start = time.perf_counter_ns()
+            pub.publish(request.fill(k, origin))
+            give_up = time.monotonic() + 5.0
+            while not answered or answered[-1] != k:
+                executor.spin_once(timeout_sec=0.5)
+                if time.monotonic() > give_up:
+                    raise SystemExit(f'no answer to request {k} within 5 s')
+            if k > WARM_UP:
+                times.append((time.perf_counter_ns() - start) / 1e6)
+        return np.array(times)
     finally:
         executor.remove_node(node)
         node.destroy_node()
@@ -73,39 +96,78 @@ def dds_round_trip(domain: int) -> np.ndarray:
             echo.kill()
 
 
-def system_latency(domain: int) -> dict:
+def round_trip_row(name: str, period: float, fifo: bool, domain: int) -> dict:
+    """``round_trips`` in a child process (under SCHED_FIFO when ``fifo``)."""
+    from swarm_bringup.processes import ros_environment
+    command = [*(FIFO if fifo else ()), sys.executable, __file__, '--round-trips',
+               str(period), str(SAMPLES)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600,
+                          env=ros_environment(domain))
+    if done.returncode != 0:
+        return {'what': name, 'error': (done.stderr.strip().splitlines() or ['failed'])[-1]}
+    times = np.array(json.loads(done.stdout.strip().splitlines()[-1]))
+    return {'what': name, 'median_ms': float(np.median(times)),
+            'p99_ms': float(np.percentile(times, 99)), 'samples': int(times.size)}
+
+
+def system_row(name: str, extra: list[str]) -> dict:
     scenario = _common.ROOT / 'config' / 'scenarios' / 'default.yaml'
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / 'out'
-        done = subprocess.run(
-            [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
-             '--mode', 'realtime', '--duration', '15', '--no-plots', '--domain-id',
-             str(domain)], capture_output=True, text=True, env=ros_environment(domain),
-            timeout=600)
-        if done.returncode != 0:
-            raise SystemExit(done.stderr[-2000:])
-        return json.loads((out / 'metrics.json').read_text())
+    with experiment(scenario, '--mode', 'realtime', '--duration', '10', *extra) as (m, _out):
+        return {'what': name, 'median_ms': m['latency_median_ms'], 'p99_ms': m['latency_p99_ms'],
+                'control_rate_hz': m['control_rate_median_hz'],
+                'links_kept': m['connectivity_preserved']}
+
+
+def fifo_permitted() -> bool:
+    try:
+        return subprocess.run([*FIFO, 'true'], capture_output=True).returncode == 0
+    except FileNotFoundError:
+        return False
 
 
 def main() -> None:
+    rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     domain = 1 + os.getpid() % 100
-    rtt = dds_round_trip(domain)
-    metrics = system_latency(domain)
-    rows = [{'what': 'bare DDS round trip (PoseStamped -> WrenchStamped, 2 processes)',
-             'median_ms': float(np.median(rtt)), 'p99_ms': float(np.percentile(rtt, 99))},
-            {'what': 'realtime system: state published -> slave force received (6 slaves)',
-             'median_ms': metrics['latency_median_ms'], 'p99_ms': metrics['latency_p99_ms'],
-             'links_kept': metrics['connectivity_preserved']}]
-    for row in rows:
-        row['median_ratio_to_dds'] = row['median_ms'] / rows[0]['median_ms']
-    table = markdown(['path', 'median [ms]', 'p99 [ms]', 'median / DDS round trip'],
-                     [(r['what'], r['median_ms'], r['p99_ms'], r['median_ratio_to_dds'])
-                      for r in rows])
-    table += ('\n\nThe system figure includes the wait for the slave\'s next timer tick '
-              '(uniform in 0..h, h = 20 ms): realtime slaves sample on their own timers.')
-    save('latency', rows, table,
-         'source install/setup.bash && .venv/bin/python bench/bench_latency.py')
+    fifo = fifo_permitted()
+    plan = {
+        'DDS round trip, back to back': lambda: round_trip_row(
+            'DDS round trip, back to back', 0.0, False, domain),
+        'DDS round trip, one per period (20 ms)': lambda: round_trip_row(
+            'DDS round trip, one per period (20 ms)', PERIOD, False, domain),
+        'system, 6 slaves, realtime': lambda: system_row('system, 6 slaves, realtime', []),
+    }
+    if fifo:
+        plan['DDS round trip, one per period, SCHED_FIFO 50'] = lambda: round_trip_row(
+            'DDS round trip, one per period, SCHED_FIFO 50', PERIOD, True, domain)
+        plan['system, 6 slaves, realtime, --rt-priority 50'] = lambda: system_row(
+            'system, 6 slaves, realtime, --rt-priority 50', ['--rt-priority', '50'])
+    rows = alternated(rounds, list(plan), lambda name, k: {'round': k, **plan[name]()})
+    table = []
+    reference = [r['median_ms'] for r in rows if r['what'] == 'DDS round trip, back to back'
+                 and 'median_ms' in r]
+    for name in plan:
+        mine = [r for r in rows if r['what'] == name and 'median_ms' in r]
+        if not mine:
+            table.append([name, 'failed', '', '', ''])
+            continue
+        medians = [r['median_ms'] for r in mine]
+        p99 = [r['p99_ms'] for r in mine]
+        table.append([name, ', '.join(f'{x:.2f}' for x in medians),
+                      ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                      f'{np.median(medians) / np.median(reference):.1f}' if reference else ''])
+    text = markdown(['path', 'median [ms] (rounds)', 'p99 [ms] (rounds)', 'p99 median',
+                     'median / back-to-back round trip'], table)
+    text += ('\n\nRound trips: this process and an echo process, raw CDR and the EventsExecutor '
+             f'as the slaves use, {SAMPLES} requests per round. System: the default scenario, '
+             '10 s realtime, latency measured by world_sim from publishing a state to taking '
+             'the force for it (one round trip through a slave).'
+             + ('' if fifo else ' SCHED_FIFO rows: not permitted on this machine.'))
+    save('latency', rows, text,
+         f'source install/setup.bash && .venv/bin/python bench/bench_latency.py {rounds}')
 
 
 if __name__ == '__main__':
-    main()
+    if sys.argv[1:2] == ['--round-trips']:
+        print(json.dumps(round_trips(float(sys.argv[2]), int(sys.argv[3])).tolist()))
+    else:
+        main()

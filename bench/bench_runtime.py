@@ -22,6 +22,8 @@ slope between the 5th and the last step (start-up excluded), the steps' wall tim
 from the world's status messages in the bag.
 
 Run (idle machine): source install/setup.bash && .venv/bin/python bench/bench_runtime.py
+A/B against a commit: ... bench_runtime.py --ab N ROUNDS [COMMIT [MODE [RUNNER OPTIONS...]]]
+Configurations of CONFIGS: ... bench_runtime.py --configs MODE N ROUNDS "NAME" "NAME" ...
 """
 
 from __future__ import annotations
@@ -201,33 +203,49 @@ def summarise(result: dict, n: int) -> dict:
         'memory_per_slave_mib': result['memory_mib'] / n}
 
 
-def alternate(n: int, repeats: int, commit: str = PREVIOUS) -> None:
-    """Lockstep, the default against ``commit``'s, alternated ``repeats`` times on one
-    scenario: run-to-run noise on a shared machine is larger than one lever, so the
-    comparison is of the spreads (bench/results/runtime_ab.md for PREVIOUS, else
-    runtime_ab_N_COMMIT.md)."""
+def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockstep',
+              extra: tuple[str, ...] = ()) -> None:
+    """The default (plus runner options ``extra``) against ``commit``'s, alternated
+    ``repeats`` times on one scenario: run-to-run noise on a shared machine is larger than
+    one lever, so the comparison is of the spreads (bench/results/runtime_ab.md for PREVIOUS
+    in lockstep, else runtime_ab_N_COMMIT[_realtime].md)."""
     builds = {'today': ROOT / 'install', commit: build_commit(commit)}
     with tempfile.TemporaryDirectory() as tmp:
-        scenario = write_random_scenario(tmp, n, n, duration=DURATION['lockstep'],
-                                         push_time=DURATION['lockstep'] / 2)
+        scenario = write_random_scenario(tmp, n, n, duration=DURATION[mode],
+                                         push_time=DURATION[mode] / 2)
         rows = alternated(repeats, list(builds), lambda name, k: {
-            'mode': 'lockstep', 'config': name, 'repeat': k,
-            **summarise(run(builds[name], scenario, 'lockstep', []), n)})
-    lines = ['| build | steady real-time factors (runs in order) | median | CPU ms/step world, '
-             'slaves, runner (medians) |', '|---|---|---|---|']
+            'mode': mode, 'config': name, 'repeat': k, 'extra': list(extra),
+            **summarise(run(builds[name], scenario, mode, list(extra)), n)})
+    table = []
     for name in builds:
         mine = [r for r in rows if r['config'] == name]
-        factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
         cpu = {k: float(np.median([r['cpu_ms_per_step'].get(k, np.nan) for r in mine]))
                for k in ('world', 'slaves', 'runner')}
-        lines.append(f'| {name} | {", ".join(f"{f:.2f}" for f in factors)} | '
-                     f'{np.median(factors):.2f} | {cpu["world"]:.2f}, {cpu["slaves"]:.2f}, '
-                     f'{cpu["runner"]:.2f} |')
-    result = 'runtime_ab' if commit == PREVIOUS else f'runtime_ab_{n}_{commit}'
-    save(result, rows, f'N = {n}, lockstep, h = 20 ms, {repeats} alternated pairs\n\n'
-         + '\n'.join(lines),
+        cpu_text = f'{cpu["world"]:.2f}, {cpu["slaves"]:.2f}, {cpu["runner"]:.2f}'
+        if mode == 'lockstep':
+            factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
+            table.append([name, ', '.join(f'{f:.2f}' for f in factors),
+                          f'{np.median(factors):.2f}', cpu_text])
+        else:
+            p99 = [r['latency_p99_ms'] for r in mine]
+            table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
+                          ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                          ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
+                          all(r['links_kept'] for r in mine), cpu_text])
+    cpu_header = 'CPU ms/step world, slaves, runner (medians)'
+    header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header]
+              if mode == 'lockstep' else
+              ['build', 'latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
+               'control rate median [Hz]', 'links kept', cpu_header])
+    result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
+              f'runtime_ab_{n}_{commit}' + ('' if mode == 'lockstep' else f'_{mode}')
+              + ''.join(f'_{word.strip("-")}' for word in extra))
+    options = f' {mode} {" ".join(extra)}'.rstrip() if mode != 'lockstep' or extra else ''
+    save(result, rows, f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} '
+         f'alternated pairs{", options " + " ".join(extra) if extra else ""}\n\n'
+         + markdown(header, table),
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --ab {n} '
-         f'{repeats} {commit}')
+         f'{repeats} {commit}{options}')
 
 
 def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None:
@@ -258,7 +276,10 @@ def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None
 
 def main() -> None:
     if sys.argv[1:2] == ['--ab']:
-        alternate(int(sys.argv[2]), int(sys.argv[3]), *sys.argv[4:5])
+        # --ab N ROUNDS [COMMIT [MODE [RUNNER OPTIONS...]]]
+        words = sys.argv[4:]
+        alternate(int(sys.argv[2]), int(sys.argv[3]), words[0] if words else PREVIOUS,
+                  words[1] if len(words) > 1 else 'lockstep', tuple(words[2:]))
         return
     if sys.argv[1:2] == ['--configs']:
         alternate_configs(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5:])

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
-from swarm_ros_common import LATCHED_QOS, stamp_ns
+from swarm_ros_common import codec, LATCHED_QOS, stamp_ns
 from swarm_teleop_core import topics
 
 from .harness import odom_state, TWO_SLAVES, wrench, write_scenario
@@ -134,3 +135,35 @@ def test_step_0_waits_for_the_recorders_start_signal(system, tmp_path) -> None:
     probe.node.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS).publish(Empty())
     probe.spin_until(lambda: all(states), 30, 'step 0 after the start signal', system.group)
     assert stamp_ns(states[0][0].header.stamp) == 0
+
+
+@pytest.mark.parametrize('answering', [(1, 2), (2,)], ids=['every slave answers',
+                                                           'slave 1 is silent'])
+def test_realtime_monitoring_goes_out_once_per_step_after_the_answers_or_before_the_next(
+        system, tmp_path, answering) -> None:
+    """Realtime: /world/links and /world/status of a step go out once every slave answered
+    it, or, when one did not, before the next step; either way exactly once per step, in
+    order, the last step included."""
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    forces = {i: probe.publisher(topics.cmd_force(i), WrenchStamped) for i in answering}
+
+    def answer(i: int):
+        return lambda msg: forces[i].publish(wrench(odom_state(msg)[0], topics.slave_name(i),
+                                                    [0.0, 0.0]))
+
+    for i in (1, 2):
+        probe.subscribe(topics.odom(i), Odometry, answer(i) if i in answering else None)
+    links = probe.subscribe(topics.WORLD_LINKS, JointState)
+    status = probe.subscribe(topics.WORLD_STATUS, DiagnosticArray)
+    # a slow pace (0.25 real-time): a busy machine must not make the steps overload
+    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
+                 clock_mode='realtime', physics='point_mass', real_time_factor=0.25,
+                 on_overload='warn', duration=1.0, exit_at_end=True, linger=0.5,
+                 min_subscribers=1)
+    probe.spin_until(lambda: len(status) > 0 and codec.decode_world_status(
+        status[-1])['sim_time'] >= 1.0 - 1e-9 and len(links) >= 51, 60,
+        'the last step\'s monitoring', system.group)
+    steps = [round(stamp_ns(m.header.stamp) / 20_000_000) for m in links]
+    assert steps == list(range(51)), 'each step\'s /world/links exactly once, in order'
+    assert [codec.decode_world_status(m)['step'] for m in status] == list(range(51))

@@ -99,6 +99,28 @@ def test_the_vectorised_barrier_is_the_definition(case):
     assert barrier.complete(H, np.array(stamps)) == (expected == [])
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 12).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.sampled_from([-1, 0, H, 2 * H]), min_size=n + 1, max_size=n + 1),
+    st.lists(st.booleans(), min_size=n + 1, max_size=n + 1))))
+def test_slaves_answered_means_every_present_slave_has_a_force_for_the_step_or_later(case):
+    """Realtime (the world's deferred monitoring): the operator does not count, a newer
+    force does, an absent slave is not waited for."""
+    n, stamps, absent = case
+    barrier = StepBarrier(n)
+    barrier.absent[:] = absent
+    expected = all(stamps[i] >= H or absent[i] for i in range(n))
+    assert barrier.slaves_answered(H, np.array(stamps)) == expected
+
+
+def test_slaves_answered_by_hand():
+    barrier = StepBarrier(2)
+    assert not barrier.slaves_answered(H, np.array([H, 0, H]))
+    assert barrier.slaves_answered(H, np.array([H, 2 * H, -1]))  # no operator force: still in
+    barrier.absent[1] = True
+    assert barrier.slaves_answered(H, np.array([H, -1, -1]))
+
+
 def test_a_sender_missing_absent_after_steps_is_no_longer_waited_for_until_it_is_back():
     barrier = StepBarrier(2, absent_after=3)
     stamps = np.array([0, -1, 0])

@@ -26,6 +26,7 @@ class LockstepClock:
     times steps out and re-sends the current one while waiting."""
 
     announce_drops = True
+    defer_monitoring = False  # the world waits for the forces anyway
 
     def __init__(self, world: 'WorldSim') -> None:
         self.world = world
@@ -72,6 +73,8 @@ class RealtimeClock:
     the ``OverloadPacer`` watches how late the forces are and applies ``on_overload``."""
 
     announce_drops = False
+    # the monitoring topics go out after the forces: they must not delay the control loop
+    defer_monitoring = True
 
     def __init__(self, world: 'WorldSim') -> None:
         self.world = world

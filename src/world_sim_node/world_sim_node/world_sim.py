@@ -76,6 +76,8 @@ class WorldSim(Node):
         self.step_wall_time = 0.0
         self.latency = LatencyMeter(self.h_ns)
         self.latency_summary = [float('nan'), float('nan')]
+        self.lengths = np.zeros(len(s.tree.edges))
+        self.monitoring_due = False  # this step's monitoring topics are still to go out
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
         self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
@@ -164,6 +166,8 @@ class WorldSim(Node):
             self.get_logger().info(f't = {self.t_ns / 1e9:.3f} s: {topics.slave_name(i + 1)} '
                                    'is publishing again; relaying its pose again')
         self.clock.on_input()
+        if self.monitoring_due and self.barrier.slaves_answered(self.t_ns, self.inbox.stamps):
+            self.publish_monitoring()
 
     def _on_operator(self, data: bytes) -> None:
         force = self._read_force(self.operator, data)
@@ -227,6 +231,7 @@ class WorldSim(Node):
 
     def advance(self) -> None:
         started = time.monotonic()
+        self.publish_monitoring()  # realtime: a slave did not answer in this period
         self.backend.step(self._applied_forces(), self.scenario.period)
         self.k += 1
         if self.end_step is not None and self.k >= self.end_step:
@@ -272,13 +277,16 @@ class WorldSim(Node):
                 self.relay_wire.fill(d.step * self.h_ns, d.position)))
 
     def publish_step(self, new_step: bool = True) -> None:
+        """The control topics of step k (relays, states, /clock) at once, then the monitoring
+        topics: at once in lockstep; in realtime once every slave has answered (or before
+        the next step), so that they never delay a state or the taking of a force."""
         s = self.scenario
         x, v = self.backend.positions, self.backend.velocities
         now = self.t_ns
         self.latency.published(self.t_ns, self.k, time.monotonic_ns())
-        lengths = s.tree.link_lengths(x)
+        self.lengths = s.tree.link_lengths(x)
         if new_step:
-            self._relay_messages(now, x, lengths)
+            self._relay_messages(now, x, self.lengths)
         # slave by slave, its relays then its state (a re-send: the same relays): the first
         # slaves compute while the world still publishes for the others
         for relays, pub, template, xi, vi in zip(self.delivered, self.odom_pubs,
@@ -287,6 +295,19 @@ class WorldSim(Node):
                 relay_pub.publish(data)
             pub.publish(template.fill(now, xi, vi))
         self.clock_pub.publish(self.clock_wire.fill(now))
+        self.last_publish = time.monotonic()
+        self.monitoring_due = True
+        if not self.clock.defer_monitoring or self.finished:
+            self.publish_monitoring()
+
+    def publish_monitoring(self) -> None:
+        """``/world/links``, and (decimated) ``/world/status`` and markers, of the current
+        step, once: the physics has not stepped since ``publish_step``."""
+        if not self.monitoring_due:
+            return
+        self.monitoring_due = False
+        s, now, lengths = self.scenario, self.t_ns, self.lengths
+        x, v = self.backend.positions, self.backend.velocities
         self.links_pub.publish(self.links_wire.fill(now, lengths, s.tree.link_rates(x, v),
                                                     s.radius - lengths))
         if self.k % 25 == 0 and self.latency.latencies:
@@ -295,9 +316,8 @@ class WorldSim(Node):
             self.publish_status()
         if self.k % max(1, self.config.marker_every) == 0 or self.finished:
             operator = self.inbox.forces[self.operator] if \
-                self.inbox.stamps[self.operator] >= 0 else None  # the last one applied
+                self.inbox.stamps[self.operator] >= 0 else None  # the last one received
             self.marker_pub.publish(self.marker_wire.fill(now, x, lengths, operator))
-        self.last_publish = time.monotonic()
 
     def publish_status(self) -> None:
         pacer = getattr(self.clock, 'pacer', None)

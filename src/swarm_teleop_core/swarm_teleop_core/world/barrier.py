@@ -51,6 +51,12 @@ class StepBarrier:
         return not (missing[:self.n_slaves].any() or
                     (self.expect_operator and missing[self.operator]))
 
+    def slaves_answered(self, t: int, stamps: np.ndarray) -> bool:
+        """Realtime: whether every slave not absent has a force stamped t or later (the
+        operator is not counted: its force is not an answer to a state)."""
+        slaves = stamps[:self.n_slaves]
+        return not ((slaves < t) & ~self.absent[:self.n_slaves]).any()
+
     def arrived(self, sender: int) -> bool:
         """A sender's input arrived; True when it was absent until now."""
         was_absent = bool(self.absent[sender])
