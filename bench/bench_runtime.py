@@ -195,12 +195,21 @@ def summarise(result: dict, n: int) -> dict:
         'control_rate_median_hz': m.get('control_rate_median_hz'),
         'latency_median_ms': m.get('latency_median_ms'),
         'latency_p99_ms': m.get('latency_p99_ms'),
+        # the world's share of the latency (builds before 786b601: not measured)
+        'publish_median_ms': m.get('publish_median_ms'),
+        'publish_p99_ms': m.get('publish_p99_ms'),
         'links_kept': m.get('connectivity_preserved'),
         'max_link': m.get('max_link_distance'),
         'rtf_changes': len(m.get('real_time_factor_changes', [])),
         'min_rtf': min([c['to'] for c in m.get('real_time_factor_changes', [])] or [1.0]),
         'memory_mib': result['memory_mib'],
         'memory_per_slave_mib': result['memory_mib'] / n}
+
+
+def publishing_p99(rows: list[dict]) -> str:
+    """Median over runs of the world's publishing p99 ('-' for builds that lack it)."""
+    values = [r['publish_p99_ms'] for r in rows if r.get('publish_p99_ms') is not None]
+    return f'{np.median(values):.2f}' if values else '-'
 
 
 def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockstep',
@@ -230,13 +239,15 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
             p99 = [r['latency_p99_ms'] for r in mine]
             table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
                           ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                          publishing_p99(mine),
                           ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
                           all(r['links_kept'] for r in mine), cpu_text])
     cpu_header = 'CPU ms/step world, slaves, runner (medians)'
     header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header]
               if mode == 'lockstep' else
               ['build', 'latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
-               'control rate median [Hz]', 'links kept', cpu_header])
+               'world publishing p99 median [ms]', 'control rate median [Hz]', 'links kept',
+               cpu_header])
     result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
               f'runtime_ab_{n}_{commit}' + ('' if mode == 'lockstep' else f'_{mode}')
               + ''.join(f'_{word.strip("-")}' for word in extra))
@@ -263,13 +274,15 @@ def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None
         p99 = [r['latency_p99_ms'] for r in mine]
         table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
                       ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                      publishing_p99(mine),
                       ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
                       all(r['links_kept'] for r in mine)])
     quoted = ' '.join(f'"{name}"' for name in names)
     save(f'runtime_configs_{mode}_{n}', rows,
          f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} alternated rounds\n\n'
          + markdown(['configuration', 'latency median [ms] (runs in order)', 'p99 [ms]',
-                     'p99 median', 'control rate median [Hz]', 'links kept'], table),
+                     'p99 median', 'world publishing p99 median [ms]',
+                     'control rate median [Hz]', 'links kept'], table),
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --configs '
          f'{mode} {n} {repeats} {quoted}')
 
@@ -322,6 +335,11 @@ def tables(rows: list[dict]) -> str:
     def cpu(r: dict, k: str) -> str:
         return f"{r['cpu_ms_per_step'].get(k, float('nan')):.2f}"
 
+    def publishing(r: dict) -> str:
+        if r.get('publish_median_ms') is None:
+            return '-'
+        return f"{r['publish_median_ms']:.3g} / {r['publish_p99_ms']:.3g}"
+
     table = '### Lockstep\n\n' + markdown(
         ['N', 'configuration', 'real-time factor', 'x before', 'wall/step [ms]',
          'CPU ms/step world', 'slaves', 'bridge', 'runner+recorder', 'memory [MiB]',
@@ -340,11 +358,12 @@ def tables(rows: list[dict]) -> str:
     table += '\n\n### Realtime\n\n' + markdown(
         ['N', 'configuration', 'control rate median [Hz]', 'of 50 Hz', 'run real-time factor',
          'lowest factor (slow)', 'factor changes', 'latency median / p99 [ms]',
-         'CPU ms/step world / slaves / runner', 'links kept', 'max link [m]', 'memory [MiB]'],
+         'of which world publishing median / p99 [ms]', 'CPU ms/step world / slaves / runner',
+         'links kept', 'max link [m]', 'memory [MiB]'],
         [(r['N'], r['config'], r['control_rate_median_hz'],
           f"{100 * (r['control_rate_median_hz'] or 0) / 50:.0f}%", r['real_time_factor'],
           r['min_rtf'], r['rtf_changes'],
-          f"{r['latency_median_ms']:.3g} / {r['latency_p99_ms']:.3g}",
+          f"{r['latency_median_ms']:.3g} / {r['latency_p99_ms']:.3g}", publishing(r),
           f"{cpu(r, 'world')} / {cpu(r, 'slaves')} / {cpu(r, 'runner')}", r['links_kept'],
           r['max_link'], r['memory_mib']) for r in real])
     return table

@@ -123,6 +123,9 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     # event-driven slaves answer a state when it comes, not on a timer of their own: the
     # typical answer is in well within the period (the world applies it at the next tick)
     assert m['latency_median_ms'] < 1000 * scenario.period
+    # the world's own share: publishing the step's control topics, part of every latency
+    assert 0 < m['publish_median_ms'] <= m['publish_p99_ms']
+    assert m['publish_median_ms'] < m['latency_p99_ms']
     assert m['memory_total_mib'] > 0 and all(p['cpu_s'] > 0 for p in m['processes'].values())
     assert m['samples'] > 100  # about 200 steps of 20 ms; a loaded machine may record fewer
 

@@ -139,11 +139,11 @@ def test_step_0_waits_for_the_recorders_start_signal(system, tmp_path) -> None:
 
 @pytest.mark.parametrize('answering', [(1, 2), (2,)], ids=['every slave answers',
                                                            'slave 1 is silent'])
-def test_realtime_monitoring_goes_out_once_per_step_after_the_answers_or_before_the_next(
+def test_realtime_monitoring_goes_out_once_per_step_after_the_answers_or_the_next_states(
         system, tmp_path, answering) -> None:
     """Realtime: /world/links and /world/status of a step go out once every slave answered
-    it, or, when one did not, before the next step; either way exactly once per step, in
-    order, the last step included."""
+    it, or, when one did not, after the next step's states; either way exactly once per
+    step, in order, with the step's own stamp, the last step included."""
     scenario = write_scenario(tmp_path, TWO_SLAVES)
     probe = system.probe
     forces = {i: probe.publisher(topics.cmd_force(i), WrenchStamped) for i in answering}
@@ -167,3 +167,4 @@ def test_realtime_monitoring_goes_out_once_per_step_after_the_answers_or_before_
     steps = [round(stamp_ns(m.header.stamp) / 20_000_000) for m in links]
     assert steps == list(range(51)), 'each step\'s /world/links exactly once, in order'
     assert [codec.decode_world_status(m)['step'] for m in status] == list(range(51))
+    assert [stamp_ns(m.header.stamp) for m in status] == [k * 20_000_000 for k in range(51)]

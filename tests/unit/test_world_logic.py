@@ -232,3 +232,17 @@ def test_latency_counts_the_first_answer_of_each_sender_per_step():
     assert list(meter.latencies) == [2.0, 4.0]
     assert meter.percentiles()[0] == pytest.approx(3.0)
     assert all(np.isnan(LatencyMeter(H).percentiles()))
+
+
+def test_publishing_time_counts_each_step_once_from_its_first_publication():
+    meter = LatencyMeter(H)
+    meter.sent(0, now_ns=2_000_000)  # never published: not counted
+    meter.published(0, 0, now_ns=1_000_000)
+    meter.sent(0, now_ns=1_500_000)
+    meter.published(0, 0, now_ns=9_000_000)  # a re-send: neither counted again
+    meter.sent(0, now_ns=9_200_000)
+    meter.published(H, 1, now_ns=21_000_000)
+    meter.sent(H, now_ns=23_000_000)
+    assert list(meter.publishing) == [0.5, 2.0]
+    assert meter.publishing_percentiles()[0] == pytest.approx(1.25)
+    assert all(np.isnan(LatencyMeter(H).publishing_percentiles()))

@@ -209,6 +209,8 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'missed_steps': int(data.last_status.get('missed_steps', 0)),
         'latency_median_ms': data.last_status.get('latency_median_ms'),
         'latency_p99_ms': data.last_status.get('latency_p99_ms'),
+        'publish_median_ms': data.last_status.get('publish_median_ms'),
+        'publish_p99_ms': data.last_status.get('publish_p99_ms'),
         'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
         'late_steps': int(data.last_status.get('late_steps', 0)),
         'worst_lateness_periods': int(data.last_status.get('worst_lateness', 0)),

@@ -89,6 +89,9 @@ DEFINITIONS = {
     'missed_steps': 'count: lockstep steps taken without some input (timed out)',
     'latency_median_ms': 'ms (wall): state published -> first force for it, median',
     'latency_p99_ms': 'ms (wall): the same, 99th percentile',
+    'publish_median_ms': 'ms (wall): from the start of a step\'s publication to its last '
+                         'state out (the world\'s own share of the latency), median',
+    'publish_p99_ms': 'ms (wall): the same, 99th percentile',
     'relays_dropped': 'count: relayed poses dropped by fault injection',
     'sim_time': 's (sim): the last recorded step',
     'wall_time': 's (wall): the whole run, start-up included',

@@ -8,11 +8,15 @@ Clock modes:
 - ``lockstep``: publishes /clock and step k's states, then waits until every slave's force (and
   the operator's) stamped t_k has arrived, or ``step_timeout`` wall seconds (missed steps are
   counted and logged); results do not depend on CPU load.
-- ``realtime``: steps at wall-clock rate and applies the latest fresh forces.
+- ``realtime``: steps at wall-clock rate and applies the latest fresh forces. The monitoring
+  topics of a step (links, status, markers) go out once every slave has answered it, or
+  else right after the next step's states: they never stand between a state and the force
+  for it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import sys
 import time
 
@@ -40,6 +44,19 @@ from visualization_msgs.msg import MarkerArray
 from . import messages
 from .clocks import CLOCKS, STEADY
 from .config import declare_world_config
+
+
+@dataclass(frozen=True)
+class StepSnapshot:
+    """What the monitoring topics of step k show, kept while they wait to go out."""
+
+    k: int
+    t: int  # ns
+    x: np.ndarray
+    v: np.ndarray
+    lengths: np.ndarray
+    operator: np.ndarray | None  # the last operator force received
+    last: bool  # the final step
 
 
 class WorldSim(Node):
@@ -76,8 +93,9 @@ class WorldSim(Node):
         self.step_wall_time = 0.0
         self.latency = LatencyMeter(self.h_ns)
         self.latency_summary = [float('nan'), float('nan')]
-        self.lengths = np.zeros(len(s.tree.edges))
-        self.monitoring_due = False  # this step's monitoring topics are still to go out
+        self.publishing_summary = [float('nan'), float('nan')]
+        # realtime: the current step's monitoring, until every slave has answered the step
+        self.unsent_monitoring: StepSnapshot | None = None
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
         self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
@@ -166,8 +184,9 @@ class WorldSim(Node):
             self.get_logger().info(f't = {self.t_ns / 1e9:.3f} s: {topics.slave_name(i + 1)} '
                                    'is publishing again; relaying its pose again')
         self.clock.on_input()
-        if self.monitoring_due and self.barrier.slaves_answered(self.t_ns, self.inbox.stamps):
-            self.publish_monitoring()
+        if self.unsent_monitoring is not None and \
+                self.barrier.slaves_answered(self.t_ns, self.inbox.stamps):
+            self.publish_unsent_monitoring()
 
     def _on_operator(self, data: bytes) -> None:
         force = self._read_force(self.operator, data)
@@ -231,12 +250,13 @@ class WorldSim(Node):
 
     def advance(self) -> None:
         started = time.monotonic()
-        self.publish_monitoring()  # realtime: a slave did not answer in this period
+        unsent = self.unsent_monitoring  # realtime: a slave did not answer in this period
+        self.unsent_monitoring = None
         self.backend.step(self._applied_forces(), self.scenario.period)
         self.k += 1
         if self.end_step is not None and self.k >= self.end_step:
             self.finished = True
-        self.publish_step()
+        self.publish_step(earlier=unsent)  # after the new states, which it must not delay
         self.step_started = time.monotonic()
         self.step_wall_time = time.monotonic() - started
         if self.finished:
@@ -276,17 +296,18 @@ class WorldSim(Node):
                 self.dropped_wire.fill(now, nowhere) if d.position is None else
                 self.relay_wire.fill(d.step * self.h_ns, d.position)))
 
-    def publish_step(self, new_step: bool = True) -> None:
+    def publish_step(self, new_step: bool = True,
+                     earlier: StepSnapshot | None = None) -> None:
         """The control topics of step k (relays, states, /clock) at once, then the monitoring
-        topics: at once in lockstep; in realtime once every slave has answered (or before
-        the next step), so that they never delay a state or the taking of a force."""
+        topics: at once in lockstep; in realtime once every slave has answered, or else after
+        the next step's states, so that they never delay a state or the taking of a force."""
         s = self.scenario
         x, v = self.backend.positions, self.backend.velocities
         now = self.t_ns
         self.latency.published(self.t_ns, self.k, time.monotonic_ns())
-        self.lengths = s.tree.link_lengths(x)
+        lengths = s.tree.link_lengths(x)
         if new_step:
-            self._relay_messages(now, x, self.lengths)
+            self._relay_messages(now, x, lengths)
         # slave by slave, its relays then its state (a re-send: the same relays): the first
         # slaves compute while the world still publishes for the others
         for relays, pub, template, xi, vi in zip(self.delivered, self.odom_pubs,
@@ -295,43 +316,56 @@ class WorldSim(Node):
                 relay_pub.publish(data)
             pub.publish(template.fill(now, xi, vi))
         self.clock_pub.publish(self.clock_wire.fill(now))
+        self.latency.sent(now, time.monotonic_ns())
         self.last_publish = time.monotonic()
-        self.monitoring_due = True
-        if not self.clock.defer_monitoring or self.finished:
-            self.publish_monitoring()
+        operator = self.inbox.forces[self.operator].copy() if \
+            self.inbox.stamps[self.operator] >= 0 else None  # the last one received
+        snapshot = StepSnapshot(self.k, now, x.copy(), v.copy(), lengths, operator,
+                                self.finished)
+        if earlier is not None:  # the previous step's, not sent for want of an answer
+            self.publish_monitoring(earlier)
+        if self.clock.defer_monitoring and not self.finished:
+            self.unsent_monitoring = snapshot
+        else:
+            self.publish_monitoring(snapshot)
 
-    def publish_monitoring(self) -> None:
-        """``/world/links``, and (decimated) ``/world/status`` and markers, of the current
-        step, once: the physics has not stepped since ``publish_step``."""
-        if not self.monitoring_due:
-            return
-        self.monitoring_due = False
-        s, now, lengths = self.scenario, self.t_ns, self.lengths
-        x, v = self.backend.positions, self.backend.velocities
-        self.links_pub.publish(self.links_wire.fill(now, lengths, s.tree.link_rates(x, v),
-                                                    s.radius - lengths))
-        if self.k % 25 == 0 and self.latency.latencies:
+    def publish_unsent_monitoring(self) -> None:
+        """Realtime: every slave answered the current step; its monitoring goes out now."""
+        snapshot, self.unsent_monitoring = self.unsent_monitoring, None
+        if snapshot is not None:
+            self.publish_monitoring(snapshot)
+
+    def publish_monitoring(self, step: 'StepSnapshot') -> None:
+        """``/world/links``, and (decimated) ``/world/status`` and markers, of one step."""
+        s = self.scenario
+        self.links_pub.publish(self.links_wire.fill(
+            step.t, step.lengths, s.tree.link_rates(step.x, step.v), s.radius - step.lengths))
+        if step.k % 25 == 0 and self.latency.latencies:
             self.latency_summary = self.latency.percentiles()
-        if self.k % self.config.monitor_every == 0 or self.finished:
-            self.publish_status()
-        if self.k % max(1, self.config.marker_every) == 0 or self.finished:
-            operator = self.inbox.forces[self.operator] if \
-                self.inbox.stamps[self.operator] >= 0 else None  # the last one received
-            self.marker_pub.publish(self.marker_wire.fill(now, x, lengths, operator))
+            self.publishing_summary = self.latency.publishing_percentiles()
+        if step.k % self.config.monitor_every == 0 or step.last:
+            self.publish_status(step.k)
+        if step.k % max(1, self.config.marker_every) == 0 or step.last:
+            self.marker_pub.publish(self.marker_wire.fill(step.t, step.x, step.lengths,
+                                                          step.operator))
 
-    def publish_status(self) -> None:
+    def publish_status(self, k: int | None = None) -> None:
+        """/world/status of step k (default: the current one) with today's counters."""
+        k = self.k if k is None else k
         pacer = getattr(self.clock, 'pacer', None)
         self.status_pub.publish(codec.encode_world_status({
-            'step': self.k, 'sim_time': self.t_ns / 1e9,
+            'step': k, 'sim_time': k * self.h_ns / 1e9,
             'missed_steps': self.barrier.missed_steps, 'step_wall_time': self.step_wall_time,
             'absent_slaves': int(self.barrier.absent[:self.n].sum()),
             'latency_median_ms': self.latency_summary[0],
             'latency_p99_ms': self.latency_summary[1],
+            'publish_median_ms': self.publishing_summary[0],
+            'publish_p99_ms': self.publishing_summary[1],
             'relays_dropped': self.relays.dropped,
             'real_time_factor': pacer.factor if pacer else float('nan'),
             'late_steps': pacer.late_steps if pacer else 0,
             'worst_lateness': pacer.worst_lateness if pacer else 0},
-            self.t_ns, topics.WORLD_FRAME))
+            k * self.h_ns, topics.WORLD_FRAME))
 
 
 def main(args: list[str] | None = None) -> int:
