@@ -125,3 +125,54 @@ def test_rt_priority_not_permitted_is_refused_with_chrts_reason(monkeypatch):
     with pytest.raises(SwarmTeleopError, match='SCHED_FIFO is not permitted here .*Operation '
                        'not permitted.*ulimit -r'):
         check_realtime_priority(50)
+
+
+class _FakeTimer:
+    def __init__(self) -> None:
+        self.running = True
+        self.resets = 0
+
+    def cancel(self) -> None:
+        self.running = False
+
+    def reset(self) -> None:
+        self.running = True
+        self.resets += 1
+
+
+class _FakeNode:
+    def __init__(self) -> None:
+        self.timers: list[_FakeTimer] = []
+
+    def create_timer(self, _period, _callback, clock=None) -> _FakeTimer:
+        self.timers.append(_FakeTimer())
+        return self.timers[-1]
+
+
+class _FakePublisher:
+    def __init__(self, log: list, name: str) -> None:
+        self.log, self.name = log, name
+
+    def publish(self, data: bytes) -> None:
+        self.log.append((self.name, data))
+
+
+def test_later_writes_go_out_together_in_the_order_given_once():
+    """A composed group's controller states: queued while forces go out, then all at once,
+    in order, each exactly once; the timer is armed by the first write only."""
+    from swarm_ros_common import LaterWrites
+    node, log = _FakeNode(), []
+    later = LaterWrites(node, clock=None)
+    timer = node.timers[0]
+    assert not timer.running  # idle until something is queued
+    a, b = _FakePublisher(log, 'a'), _FakePublisher(log, 'b')
+    later.publish(a, b'1')
+    later.publish(b, b'2')
+    later.publish(a, b'3')
+    assert log == [] and timer.running and timer.resets == 1
+    later.flush()
+    assert log == [('a', b'1'), ('b', b'2'), ('a', b'3')] and not timer.running
+    later.flush()  # nothing left
+    assert len(log) == 3
+    later.publish(b, b'4')
+    assert timer.resets == 2
