@@ -55,33 +55,6 @@ def request_exit(node: Node, code: int, message: str = '') -> None:
     _EXIT_REQUESTS.append(node.exit_request)
 
 
-class LaterWrites:
-    """Writes that can wait until the callbacks already queued in this process have run.
-
-    Nodes composed in one process share one executor: a slave's controller state written
-    right after its force would delay the next slave's force by one more DDS write. Queued
-    here, the states go out together from a timer that expires at once, whose event the
-    EventsExecutor takes after the events already queued (the SingleThreadedExecutor takes
-    timers first: there the writes are merely batched). Content and order per topic are
-    unchanged."""
-
-    def __init__(self, node: Node, clock: Any) -> None:
-        self.queue: list[tuple[Any, bytes]] = []
-        self.timer = node.create_timer(1e-4, self.flush, clock=clock)
-        self.timer.cancel()
-
-    def publish(self, publisher: Any, data: bytes) -> None:
-        self.queue.append((publisher, data))
-        if len(self.queue) == 1:
-            self.timer.reset()
-
-    def flush(self) -> None:
-        self.timer.cancel()
-        queue, self.queue = self.queue, []
-        for publisher, data in queue:
-            publisher.publish(data)
-
-
 def declare(node: Node, name: str, default: Any, description: str) -> Any:
     """Declare a typed parameter (type from the default) with a description; return its value."""
     return node.declare_parameter(

@@ -22,7 +22,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from swarm_ros_common import codec, CONTROL_QOS, declare, LaterWrites, load_design_param, \
+from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
 from swarm_teleop_core import smallvec, topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
@@ -110,11 +110,8 @@ SCHEDULES = {'lockstep': LockstepSchedule, 'realtime': RealtimeSchedule}
 class SwarmSlave(Node):
     """Slave ``slave_id`` (1-based)."""
 
-    def __init__(self, name: str = 'slave', later: LaterWrites | None = None,
-                 **kwargs: Any) -> None:
+    def __init__(self, name: str = 'slave', **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
-        # composed: the controller state waits for the other slaves' queued callbacks
-        self.later = later
         self.slave_id = declare(self, 'slave_id', 0, 'This slave\'s id, 1-based (1: informed)')
         self.scenario = s = load_scenario_param(self)
         if not 1 <= self.slave_id <= s.n_slaves:
@@ -280,14 +277,11 @@ class SwarmSlave(Node):
         self.computed += 1
         if (self.computed - 1) % self.monitor_every:
             return
-        state = self.state_wire.fill(t, codec.controller_state_values(codec.ControllerState(
-            t=t / 1e9, K=command.K, s_norm=smallvec.norm(command.s),
-            theta_norm=smallvec.norm(command.theta), force=command.force,
-            neighbours=self.neighbour_ids, links=self.neighbours.report(x))))
-        if self.later is None:
-            self.state_pub.publish(state)
-        else:
-            self.later.publish(self.state_pub, state)
+        self.state_pub.publish(self.state_wire.fill(t, codec.controller_state_values(
+            codec.ControllerState(
+                t=t / 1e9, K=command.K, s_norm=smallvec.norm(command.s),
+                theta_norm=smallvec.norm(command.theta), force=command.force,
+                neighbours=self.neighbour_ids, links=self.neighbours.report(x)))))
 
     def _log_transition(self, j: int, status: int, t: int) -> None:
         name = topics.slave_name(j + 1)

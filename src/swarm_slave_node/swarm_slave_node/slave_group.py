@@ -14,11 +14,11 @@ import sys
 
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
-from swarm_ros_common import LaterWrites, run_nodes
+from swarm_ros_common import run_nodes
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 
-from .slave import STEADY, SwarmSlave
+from .slave import SwarmSlave
 
 
 def parse_slave_ids(text: str) -> list[int]:
@@ -46,20 +46,8 @@ def main(args: list[str] | None = None) -> int:
     except SwarmTeleopError as exc:
         print(f'slave_group: error: {exc}', file=sys.stderr)
         return 2
-    return run_nodes(lambda: make_slaves(ids), argv)
-
-
-def make_slaves(ids: list[int]) -> list[SwarmSlave]:
-    """The group's nodes; their controller states share one ``LaterWrites`` (on the first
-    node), so that every force of a step goes out before any of them."""
-    nodes: list[SwarmSlave] = []
-    later = None
-    for i in ids:
-        nodes.append(SwarmSlave(topics.slave_name(i), later=later, parameter_overrides=[
-            Parameter('slave_id', Parameter.Type.INTEGER, i)]))
-        if later is None and len(ids) > 1:
-            later = nodes[0].later = LaterWrites(nodes[0], STEADY)
-    return nodes
+    return run_nodes(lambda: [SwarmSlave(topics.slave_name(i), parameter_overrides=[
+        Parameter('slave_id', Parameter.Type.INTEGER, i)]) for i in ids], argv)
 
 
 if __name__ == '__main__':
