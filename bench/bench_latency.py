@@ -64,11 +64,15 @@ def round_trips(period: float, samples: int) -> np.ndarray:
     request = wire.pose_template('bench')
     origin = np.zeros(3)
     try:
+        # until the echo answers: matching is not symmetric at once (a reader the echo sees
+        # may not see the echo's writer yet), so an early answer can be lost
         deadline = time.monotonic() + 60
-        while pub.get_subscription_count() == 0 or node.count_publishers('/bench/pong') == 0:
+        while not answered:
+            if pub.get_subscription_count() > 0:
+                pub.publish(request.fill(0, origin))
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline:
-                raise SystemExit('echo node did not come up')
+                raise SystemExit('echo node did not answer within 60 s')
         times = []
         next_at = time.monotonic()
         for k in range(1, samples + WARM_UP + 1):
@@ -114,6 +118,8 @@ def system_row(name: str, extra: list[str]) -> dict:
     scenario = _common.ROOT / 'config' / 'scenarios' / 'default.yaml'
     with experiment(scenario, '--mode', 'realtime', '--duration', '10', *extra) as (m, _out):
         return {'what': name, 'median_ms': m['latency_median_ms'], 'p99_ms': m['latency_p99_ms'],
+                'publish_median_ms': m['publish_median_ms'],
+                'publish_p99_ms': m['publish_p99_ms'],
                 'control_rate_hz': m['control_rate_median_hz'],
                 'links_kept': m['connectivity_preserved']}
 
@@ -148,19 +154,24 @@ def main() -> None:
     for name in plan:
         mine = [r for r in rows if r['what'] == name and 'median_ms' in r]
         if not mine:
-            table.append([name, 'failed', '', '', ''])
+            table.append([name, 'failed', '', '', '', ''])
             continue
         medians = [r['median_ms'] for r in mine]
         p99 = [r['p99_ms'] for r in mine]
+        world = (f'{np.median([r["publish_median_ms"] for r in mine]):.2f} / '
+                 f'{np.median([r["publish_p99_ms"] for r in mine]):.2f}'
+                 if 'publish_median_ms' in mine[0] else '')
         table.append([name, ', '.join(f'{x:.2f}' for x in medians),
-                      ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
+                      ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}', world,
                       f'{np.median(medians) / np.median(reference):.1f}' if reference else ''])
     text = markdown(['path', 'median [ms] (rounds)', 'p99 [ms] (rounds)', 'p99 median',
+                     'of which the world publishing the step, median / p99 (medians) [ms]',
                      'median / back-to-back round trip'], table)
     text += ('\n\nRound trips: this process and an echo process, raw CDR and the EventsExecutor '
              f'as the slaves use, {SAMPLES} requests per round. System: the default scenario, '
-             '10 s realtime, latency measured by world_sim from publishing a state to taking '
-             'the force for it (one round trip through a slave).'
+             '10 s realtime, latency measured by world_sim from starting to publish a step to '
+             'taking a slave\'s force for it (one round trip through a slave, after the '
+             'world\'s own publishing of the states before it).'
              + ('' if fifo else ' SCHED_FIFO rows: not permitted on this machine.'))
     save('latency', rows, text,
          f'source install/setup.bash && .venv/bin/python bench/bench_latency.py {rounds}')
