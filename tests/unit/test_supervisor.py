@@ -107,3 +107,49 @@ def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
     assert clock.monotonic() - started < 5 and experiment._TEARDOWN_BLOCKED
     release.set()  # the teardown then completes on its own
     assert finished.wait(10)
+
+
+GIL_HOLDING_TEARDOWN = '''
+import ctypes, sys
+from pathlib import Path
+from swarm_bringup import experiment
+experiment.rclpy.try_shutdown = lambda context=None: None
+
+class StuckExecutor:
+    def remove_node(self, node):
+        ctypes.PyDLL(None).sleep(60)  # a native call that blocks and keeps the GIL
+
+class Recorder:
+    def destroy_node(self):
+        pass
+
+experiment._shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5,
+                          report=Path(sys.argv[1]))
+print('not reached')
+'''
+
+
+def test_a_teardown_blocked_while_holding_the_gil_still_ends_the_runner(tmp_path):
+    """No Python thread can time out a native call that keeps the GIL: the C watchdog ends
+    the process (exit 1) within limit + 5 s and says why in the report file."""
+    import subprocess
+    import sys
+    import time as clock
+    report = tmp_path / 'ros_teardown_blocked.txt'
+    started = clock.monotonic()
+    import os
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(p for p in sys.path if p)}
+    done = subprocess.run([sys.executable, '-c', GIL_HOLDING_TEARDOWN, str(report)],
+                          capture_output=True, text=True, timeout=50, env=env)
+    assert clock.monotonic() - started < 40
+    assert done.returncode == 1 and 'not reached' not in done.stdout
+    text = report.read_text()
+    assert 'the ROS teardown blocked inside Fast DDS' in text and 'remove_node' in text
+
+
+def test_a_teardown_that_finishes_leaves_no_report(tmp_path, monkeypatch):
+    from swarm_bringup import experiment
+    monkeypatch.setattr(experiment.rclpy, 'try_shutdown', lambda context=None: None)
+    report = tmp_path / 'ros_teardown_blocked.txt'
+    experiment._shut_down_ros(None, None, None, limit=5.0, report=report)
+    assert not report.exists()

@@ -8,6 +8,7 @@ at the end, on Ctrl-C or when a node dies, and writes ``DIR/metrics.json`` and `
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import math
 import os
@@ -281,7 +282,7 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
         bag.add_metadata('events', {'json': json.dumps(supervisor.events),
                                     'reason': supervisor.reason})
         bag.close()
-        _shut_down_ros(executor, recorder, context)
+        _shut_down_ros(executor, recorder, context, report=out / 'ros_teardown_blocked.txt')
     usage = dict(group.usage)
     own = process_usage(os.getpid()) or {}
     usage['experiment (recorder)'] = {**own, 'cpu_s': time.process_time() - own_cpu}
@@ -316,18 +317,37 @@ def hosts_report(network: HostNetwork, nodes: dict[int, list[str]],
 
 
 def _shut_down_ros(executor: Any, recorder: Recorder | None,
-                   context: rclpy.Context, limit: float = TEARDOWN_LIMIT) -> None:
-    """Destroy the recorder and the context, giving up after ``limit`` seconds: what the run
-    produced is saved by then, and a blocked teardown must not hang the runner (the process
-    then exits without waiting for it, see ``main``)."""
+                   context: rclpy.Context, limit: float = TEARDOWN_LIMIT,
+                   report: Path | None = None) -> None:
+    """Destroy the recorder and the context, giving up after ``limit`` seconds: the bag is
+    closed by then, and a blocked teardown must not hang the runner (the process then exits
+    without waiting for it, see ``main``).
+
+    A Fast DDS call can also block for good while holding the GIL (seen: a shared-memory port
+    whose mutex a killed process held, locked from inside ``rcl_logging_fini``); then no Python
+    thread runs again, so a watchdog in C (faulthandler) ends the process with exit code 1
+    after ``limit`` + 5 s, writing why and where to ``report``."""
     def teardown() -> None:
         if recorder is not None:
             executor.remove_node(recorder)
             recorder.destroy_node()
         rclpy.try_shutdown(context=context)
+    watchdog = None
+    if report is not None:
+        watchdog = report.open('w')
+        watchdog.write('experiment: the ROS teardown blocked inside Fast DDS while holding '
+                       "Python's lock, so the runner ended itself (exit code 1). The bag is "
+                       'complete: `replot` recomputes the figures and metrics from it. Where '
+                       'it blocked:\n')
+        watchdog.flush()
+        faulthandler.dump_traceback_later(limit + 5.0, exit=True, file=watchdog)
     worker = threading.Thread(target=teardown, name='ros-teardown', daemon=True)
     worker.start()
     worker.join(limit)
+    if watchdog is not None:
+        faulthandler.cancel_dump_traceback_later()
+        watchdog.close()
+        report.unlink()
     if worker.is_alive():
         global _TEARDOWN_BLOCKED
         _TEARDOWN_BLOCKED = True
