@@ -324,7 +324,7 @@ def _shut_down_ros(executor: Any, recorder: Recorder | None,
     without waiting for it, see ``main``).
 
     A Fast DDS call can also block for good while holding the GIL (seen: a shared-memory port
-    whose mutex a killed process held, locked from inside ``rcl_logging_fini``); then no Python
+    whose mutex was never released, locked from inside ``rcl_logging_fini``); then no Python
     thread runs again, so a watchdog in C (faulthandler) ends the process with exit code 1
     after ``limit`` + 5 s, writing why and where to ``report``."""
     def teardown() -> None:
