@@ -335,7 +335,7 @@ class WorldSim(Node):
         if snapshot is not None:
             self.publish_monitoring(snapshot)
 
-    def publish_monitoring(self, step: 'StepSnapshot') -> None:
+    def publish_monitoring(self, step: StepSnapshot) -> None:
         """``/world/links``, and (decimated) ``/world/status`` and markers, of one step."""
         s = self.scenario
         self.links_pub.publish(self.links_wire.fill(

@@ -12,7 +12,7 @@ KEEP_STEPS = 200  # publication times kept, in steps
 
 class LatencyMeter:
     """Publication times of recent steps, the latency of each sender's first answer (ms) and
-how long each step's control topics took to publish (ms).
+    how long each step's control topics took to publish (ms).
 
     Times are integers in ns from any monotonic clock the caller reads."""
 
