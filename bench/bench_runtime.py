@@ -206,6 +206,20 @@ def summarise(result: dict, n: int) -> dict:
         'memory_per_slave_mib': result['memory_mib'] / n}
 
 
+REALTIME_COLUMNS = ['latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
+                    'world publishing p99 median [ms]', 'control rate median [Hz]',
+                    'links kept']
+
+
+def realtime_cells(rows: list[dict]) -> list:
+    """One configuration's alternated realtime runs, as the cells of REALTIME_COLUMNS."""
+    p99 = [r['latency_p99_ms'] for r in rows]
+    return [', '.join(f'{r["latency_median_ms"]:.2f}' for r in rows),
+            ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}', publishing_p99(rows),
+            ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in rows),
+            all(r['links_kept'] for r in rows)]
+
+
 def publishing_p99(rows: list[dict]) -> str:
     """Median over runs of the world's publishing p99 ('-' for builds that lack it)."""
     values = [r['publish_p99_ms'] for r in rows if r.get('publish_p99_ms') is not None]
@@ -236,18 +250,11 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
             table.append([name, ', '.join(f'{f:.2f}' for f in factors),
                           f'{np.median(factors):.2f}', cpu_text])
         else:
-            p99 = [r['latency_p99_ms'] for r in mine]
-            table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
-                          ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
-                          publishing_p99(mine),
-                          ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
-                          all(r['links_kept'] for r in mine), cpu_text])
+            table.append([name, *realtime_cells(mine), cpu_text])
     cpu_header = 'CPU ms/step world, slaves, runner (medians)'
     header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header]
               if mode == 'lockstep' else
-              ['build', 'latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
-               'world publishing p99 median [ms]', 'control rate median [Hz]', 'links kept',
-               cpu_header])
+              ['build', *REALTIME_COLUMNS, cpu_header])
     result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
               f'runtime_ab_{n}_{commit}' + ('' if mode == 'lockstep' else f'_{mode}')
               + ''.join(f'_{word.strip("-")}' for word in extra))
@@ -268,21 +275,12 @@ def alternate_configs(mode: str, n: int, repeats: int, names: list[str]) -> None
         rows = alternated(repeats, names, lambda name, k: {
             'mode': mode, 'config': name, 'repeat': k, 'slave_clock': False,
             **summarise(run(ROOT / 'install', scenario, mode, CONFIGS[name]), n)})
-    table = []
-    for name in names:
-        mine = [r for r in rows if r['config'] == name]
-        p99 = [r['latency_p99_ms'] for r in mine]
-        table.append([name, ', '.join(f'{r["latency_median_ms"]:.2f}' for r in mine),
-                      ', '.join(f'{x:.2f}' for x in p99), f'{np.median(p99):.2f}',
-                      publishing_p99(mine),
-                      ', '.join(f'{r["control_rate_median_hz"]:.1f}' for r in mine),
-                      all(r['links_kept'] for r in mine)])
+    table = [[name, *realtime_cells([r for r in rows if r['config'] == name])]
+             for name in names]
     quoted = ' '.join(f'"{name}"' for name in names)
     save(f'runtime_configs_{mode}_{n}', rows,
          f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} alternated rounds\n\n'
-         + markdown(['configuration', 'latency median [ms] (runs in order)', 'p99 [ms]',
-                     'p99 median', 'world publishing p99 median [ms]',
-                     'control rate median [Hz]', 'links kept'], table),
+         + markdown(['configuration', *REALTIME_COLUMNS], table),
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --configs '
          f'{mode} {n} {repeats} {quoted}')
 

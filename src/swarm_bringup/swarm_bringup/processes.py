@@ -196,8 +196,7 @@ class ProcessGroup:
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
         popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
-                                  *arguments,
-                                  *param_args(params)],
+                                  *arguments, *param_args(params)],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True)
         node = NodeProcess(name, popen, log, log_path, host)
