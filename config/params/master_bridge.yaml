@@ -2,9 +2,29 @@
 /**:
   ros__parameters:
     use_sim_time: true
-    mode: profile                 # profile | topic | spring
+    mode: profile                 # profile | topic | twist | joy | spring
     tick_source: clock            # clock: one force per /clock tick; timer: own wall timer
     input_timeout: 0.5            # wall s after which operator input is stale (f = 0)
+    wrench_topic: /master/wrench_input  # topic mode: WrenchStamped force (haptic device)
+    twist_topic: /cmd_vel         # twist mode: Twist or TwistStamped commands
+    twist_type: auto              # twist mode: Twist | TwistStamped | auto (what is offered)
+    twist_scale: 5.0              # twist and joy modes: N of force per m/s (then <= f_bar)
+    joy_topic: /joy               # joy mode: sensor_msgs/Joy (the joy node)
+    axis_linear:                  # joy mode, as teleop_twist_joy: axis per component (-1: none)
+      x: 1
+      y: 0
+      z: -1
+    scale_linear:                 # joy mode: m/s at full deflection
+      x: 0.5
+      y: 0.5
+      z: 0.5
+    scale_linear_turbo:           # joy mode: m/s at full deflection with the turbo button
+      x: 1.0
+      y: 1.0
+      z: 1.0
+    enable_button: 0              # joy mode: deadman button, held to move
+    enable_turbo_button: -1       # joy mode: turbo button (-1: none)
+    require_enable_button: true   # joy mode: nothing moves unless the deadman is held
     spring_stiffness: 10.0        # spring mode: k_s [N/m]
     spring_damping: 2.0           # spring mode: b_s [N s/m]
     handle_scale: 1.0             # spring mode: slave-workspace m per handle m

@@ -12,7 +12,7 @@
     absent_after_missed: 5        # lockstep: stop waiting for a silent sender after N misses
     expect_operator: true         # lockstep: wait for the master bridge too
     force_timeout: 0.1            # realtime: forces older than this (sim s) are not applied
-    silent_after: 1.0             # realtime: a slave silent this long (sim s) is absent
+    silent_after: 0.5             # realtime: a slave silent this long (wall s) is absent
     max_control_force: 10000.0    # |u_i| bound where slave forces enter the world [N]
     real_time_factor: 1.0         # realtime: sim s per wall s
     marker_every: 5               # steps between RViz marker updates

@@ -101,6 +101,9 @@ def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(
         proc.communicate(timeout=120)
     assert proc.returncode == 130  # interrupted: the run still ends cleanly with its bag
     assert (tmp_path / 'run.mcap').stat().st_size > 0
+    # a client subscribing and leaving is handled without errors (the SDK's listener calls)
+    view_log = (tmp_path / 'logs' / 'live_view.log').read_text()
+    assert 'Callback failed' not in view_log and 'AttributeError' not in view_log, view_log
     assert json.loads((tmp_path / 'foxglove_layout.json').read_text()) == \
         json.loads(layout_json(scenario))
 

@@ -49,6 +49,18 @@ def test_an_answer_beyond_the_design_slows_at_once():
     assert pacer.worst_lateness == 2 and pacer.late_steps == 2
 
 
+def test_by_default_the_factor_recovers_as_fast_as_it_fell():
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1, window=25)
+    fell = _feed(pacer, [3, 0, 0, 0, 0] * 6)  # answers beyond the design, every 5 steps
+    assert len(fell) >= 3 and all(c.action == 'slow' for c in fell)
+    steps_down = fell[-1].step - fell[0].step + 1
+    back = _feed(pacer, [0] * 400, start=30)
+    rose = [c for c in back if c.action == 'recover']
+    assert pacer.factor == 1.0 and len(rose) == len(fell)  # one step up per step down
+    # each step up waits one window of on-time answers: at most a window more per change
+    assert rose[-1].step - 30 <= steps_down + 25 * len(fell)
+
+
 def test_the_factor_does_not_fall_below_its_floor():
     pacer = OverloadPacer('slow', 1.0, min_factor=0.1)
     _feed(pacer, [5] * 500)

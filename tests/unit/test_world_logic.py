@@ -143,12 +143,25 @@ def test_only_a_slave_that_published_and_fell_silent_is_gone():
     np.testing.assert_array_equal(barrier.gone(np.array([-1, 0, H, H])), [False, True, True])
 
 
-def test_realtime_silence_marks_senders_after_silent_after():
+def test_realtime_silence_is_counted_on_the_wall_clock_from_the_last_input_heard():
     barrier = StepBarrier(3)
-    stamps = np.array([10 * H, 40 * H, -1, 40 * H])
-    assert barrier.silent(50 * H, stamps, silent_after_ns=20 * H) == [0]
+    second = 1_000_000_000
+    barrier.heard(0, 10 * second)
+    barrier.heard(1, 40 * second)  # slave 3 never published: not silent, just not there yet
+    barrier.heard(3, 10 * second)  # the operator is not a slave: never silent here
+    assert barrier.silent(50 * second, silent_after_ns=20 * second) == [0]
+    assert barrier.silent(50 * second, silent_after_ns=5 * second) == [0, 1]
     barrier.absent[0] = True
-    assert barrier.silent(50 * H, stamps, silent_after_ns=20 * H) == []
+    assert barrier.silent(50 * second, silent_after_ns=20 * second) == []
+
+
+def test_only_slaves_heard_from_since_the_last_tick_are_answering():
+    barrier = StepBarrier(4)
+    for sender, at in ((0, 100), (1, 80), (2, 10)):  # slave 4 never published
+        barrier.heard(sender, at)
+    np.testing.assert_array_equal(barrier.answering(80), [True, True, False, False])
+    barrier.absent[1] = True
+    np.testing.assert_array_equal(barrier.answering(0), [True, False, True, False])
 
 
 @pytest.mark.parametrize('waited, since_publish, expected', [

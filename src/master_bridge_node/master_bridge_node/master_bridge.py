@@ -2,16 +2,22 @@
 
 Modes:
 - ``profile``: the scenario's piecewise-constant force segments, evaluated at sim time;
-- ``topic``: geometry_msgs/WrenchStamped on ``/master/wrench_input`` (joystick, haptic driver);
-- ``twist``: geometry_msgs/Twist on ``twist_topic`` (default ``/cmd_vel``: what
-  teleop_twist_keyboard, joystick teleop nodes, Foxglove's teleop panel and this package's
-  ``teleop_keyboard`` publish), f = ``twist_scale`` * linear velocity;
+- ``topic``: geometry_msgs/WrenchStamped on ``wrench_topic`` (default ``/master/wrench_input``):
+  the force itself, from a haptic master device's driver (the path for a force device);
+- ``twist``: geometry_msgs/Twist, or TwistStamped (``twist_type``: ``auto`` follows whichever
+  the publishers offer), on ``twist_topic`` (default ``/cmd_vel``: what teleop_twist_keyboard,
+  teleop_twist_joy, Nav2, Foxglove's Teleop panel and this package's ``teleop_keyboard``
+  publish), f = ``twist_scale`` * linear velocity;
+- ``joy``: sensor_msgs/Joy on ``joy_topic`` (default ``/joy``, what the ``joy`` node publishes),
+  mapped as teleop_twist_joy maps it (``axis_linear.*``, ``scale_linear.*``, an
+  ``enable_button`` deadman, ``enable_turbo_button``), then f = ``twist_scale`` * velocity;
 - ``spring``: f = k_s (p_handle - x_1) - b_s xdot_1, a virtual spring-damper between the master
   handle pose (``/master/handle_pose``, scaled and offset into the slave workspace) and slave 1.
 
 |f| <= f_bar always (saturated, direction kept); non-finite input is ignored with a warning;
-input older than ``input_timeout`` wall seconds gives f = 0. The force is published once per
-tick of /clock (so it is stamped with the step it belongs to) and fed back as -f.
+input older than ``input_timeout`` wall seconds gives f = 0, and so does releasing the joy
+deadman. The force is published once per tick of /clock (so it is stamped with the step it
+belongs to) and fed back as -f.
 """
 
 from __future__ import annotations
@@ -19,18 +25,22 @@ from __future__ import annotations
 import sys
 import time
 
-from geometry_msgs.msg import PoseStamped, Twist, WrenchStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Joy
 from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, \
     run_node, vector, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.operator_input import joy_velocity, JoyMapping
 from swarm_teleop_core.world.inbox import clip_force
 
-MODES = ('profile', 'topic', 'twist', 'spring')
+MODES = ('profile', 'topic', 'twist', 'joy', 'spring')
+TWIST_TYPES = {'Twist': Twist, 'TwistStamped': TwistStamped}
 
 
 class MasterBridge(Node):
@@ -50,11 +60,20 @@ class MasterBridge(Node):
                                     'spring mode: slave-workspace metres per handle metre')
         offset = declare(self, 'handle_offset', [0.0, 0.0, 0.0],
                          'spring mode: handle origin in the slave workspace')
+        self.wrench_topic = declare(self, 'wrench_topic', topics.MASTER_WRENCH_INPUT,
+                                    'topic mode: the geometry_msgs/WrenchStamped force input '
+                                    '(a haptic master device)')
         self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
-                                   'twist mode: the geometry_msgs/Twist topic to follow')
+                                   'twist mode: the geometry_msgs/Twist or TwistStamped topic')
+        self.twist_type = declare(self, 'twist_type', 'auto',
+                                  'twist mode: Twist | TwistStamped | auto (the type its '
+                                  'publishers offer; Twist until one is seen)')
         self.twist_scale = declare(self, 'twist_scale', 5.0,
-                                   'twist mode: newtons of operator force per m/s of linear '
-                                   'velocity (then saturated at f_bar)')
+                                   'twist and joy modes: newtons of operator force per m/s of '
+                                   'commanded velocity (then saturated at f_bar)')
+        self.joy_topic = declare(self, 'joy_topic', '/joy',
+                                 'joy mode: the sensor_msgs/Joy topic (the joy node)')
+        self.joy = self._declare_joy_mapping()
         self.tick_source = declare(self, 'tick_source', 'clock',
                                    'clock: one force per /clock tick; timer: own wall timer')
         if self.mode not in MODES:
@@ -65,6 +84,12 @@ class MasterBridge(Node):
                                    f'{self.tick_source!r}')
         if len(offset) != 3:
             raise SwarmTeleopError('parameter handle_offset: must have 3 numbers')
+        if self.twist_type not in ('auto', *TWIST_TYPES):
+            raise SwarmTeleopError(f'parameter twist_type: must be auto, Twist or '
+                                   f'TwistStamped, got {self.twist_type!r}')
+        problems = self.joy.check()
+        if problems and self.mode == 'joy':
+            raise SwarmTeleopError('parameter ' + '; '.join(problems))
         self.handle_offset = np.array(offset[:s.dim], dtype=float)
         self.input: tuple[float, np.ndarray] | None = None  # (wall receipt time, vector)
         self.slave1: tuple[np.ndarray, np.ndarray] | None = None
@@ -75,11 +100,17 @@ class MasterBridge(Node):
         self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
         self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
                                                   MONITOR_QOS)
+        self.twist_sub = None
         if self.mode == 'topic':
-            self.create_subscription(WrenchStamped, topics.MASTER_WRENCH_INPUT, self._on_wrench,
+            self.create_subscription(WrenchStamped, self.wrench_topic, self._on_wrench,
                                      CONTROL_QOS)
         elif self.mode == 'twist':
-            self.create_subscription(Twist, self.twist_topic, self._on_twist, CONTROL_QOS)
+            self._subscribe_twist('Twist' if self.twist_type == 'auto' else self.twist_type)
+            if self.twist_type == 'auto':  # a steady timer: it runs before /clock does too
+                self.create_timer(0.25, self._follow_twist_type,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        elif self.mode == 'joy':
+            self.create_subscription(Joy, self.joy_topic, self._on_joy, CONTROL_QOS)
         elif self.mode == 'spring':
             self.create_subscription(PoseStamped, topics.MASTER_HANDLE_POSE, self._on_handle,
                                      CONTROL_QOS)
@@ -89,13 +120,73 @@ class MasterBridge(Node):
                                      raw=True)
         else:
             self.create_timer(s.period, self._on_timer)
-        self.get_logger().info(f'{self.mode} mode, f_bar = {s.f_bar:g}')
+        self.get_logger().info(f'{self.mode} mode, f_bar = {s.f_bar:g}{self._input_summary()}')
+
+    def _declare_joy_mapping(self) -> JoyMapping:
+        """teleop_twist_joy's parameters (its names; linear components only: a point mass
+        has no heading). Defaults: left stick (axes 1 and 0) for x and y, button 0 to enable.
+        """
+        axis = tuple(declare(self, f'axis_linear.{c}', default, f'joy mode: axis of the {c} '
+                             'command (-1: none)') for c, default in zip('xyz', (1, 0, -1)))
+        scale = tuple(declare(self, f'scale_linear.{c}', 0.5, f'joy mode: {c} velocity at '
+                              'full deflection [m/s]') for c in 'xyz')
+        turbo = tuple(declare(self, f'scale_linear_turbo.{c}', 1.0, f'joy mode: {c} velocity '
+                              'at full deflection with the turbo button [m/s]') for c in 'xyz')
+        return JoyMapping(
+            axis=axis, scale=scale, turbo_scale=turbo,
+            enable_button=declare(self, 'enable_button', 0,
+                                  'joy mode: deadman button (held: the stick commands)'),
+            turbo_button=declare(self, 'enable_turbo_button', -1,
+                                 'joy mode: turbo button (-1: none)'),
+            require_enable=declare(self, 'require_enable_button', True,
+                                   'joy mode: only move while the enable button is held'))
+
+    def _input_summary(self) -> str:
+        if self.mode == 'twist':
+            return (f', {self.twist_type} on {self.twist_topic}, {self.twist_scale:g} N per '
+                    'm/s')
+        if self.mode == 'joy':
+            return (f', {self.joy_topic}: axes {list(self.joy.axis)}, enable button '
+                    f'{self.joy.enable_button}, {self.twist_scale:g} N per m/s')
+        if self.mode == 'topic':
+            return f', force from {self.wrench_topic}'
+        return ''
+
+    def _subscribe_twist(self, type_name: str) -> None:
+        if self.twist_sub is not None:
+            self.destroy_subscription(self.twist_sub)
+        self.twist_sub_type = type_name
+        callback = self._on_twist if type_name == 'Twist' else self._on_twist_stamped
+        self.twist_sub = self.create_subscription(TWIST_TYPES[type_name], self.twist_topic,
+                                                  callback, CONTROL_QOS)
+
+    def _follow_twist_type(self) -> None:
+        """``twist_type: auto``: subscribe with the type the topic's publishers offer (a ROS
+        topic has one type per reader; Jazzy's controllers and Nav2 moved to TwistStamped)."""
+        offered = {info.topic_type.rsplit('/', 1)[-1]
+                   for info in self.get_publishers_info_by_topic(self.twist_topic)}
+        offered &= set(TWIST_TYPES)
+        if len(offered) == 1 and self.twist_sub_type not in offered:
+            (type_name,) = offered
+            self._subscribe_twist(type_name)
+            self.get_logger().info(f'{self.twist_topic}: following {type_name} commands')
+        elif len(offered) > 1:
+            self.get_logger().warning(f'{self.twist_topic} has Twist and TwistStamped '
+                                      f'publishers; following the {self.twist_sub_type} ones',
+                                      throttle_duration_sec=10.0)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         self._store_input(vector(msg.wrench.force, self.scenario.dim), 'wrench input')
 
     def _on_twist(self, msg: Twist) -> None:
         self._store_input(vector(msg.linear, self.scenario.dim), 'twist input')
+
+    def _on_twist_stamped(self, msg: TwistStamped) -> None:
+        self._on_twist(msg.twist)
+
+    def _on_joy(self, msg: Joy) -> None:
+        velocity = joy_velocity(self.joy, msg.axes, msg.buttons)[:self.scenario.dim]
+        self._store_input(velocity, 'joy input')  # zero at once when the deadman is released
 
     def _on_handle(self, msg: PoseStamped) -> None:
         self._store_input(vector(msg.pose.position, self.scenario.dim), 'handle pose')
@@ -126,7 +217,7 @@ class MasterBridge(Node):
             return zero
         if self.mode == 'topic':
             return value
-        if self.mode == 'twist':
+        if self.mode in ('twist', 'joy'):
             return self.twist_scale * value
         if self.slave1 is None:
             return zero

@@ -1,11 +1,14 @@
 """Drive the swarm from a terminal: keys -> geometry_msgs/Twist (for ``master_bridge`` in
 ``twist`` mode, which turns it into the bounded operator force on slave 1).
 
-    w / s : +x / -x      a / d : +y / -y      r / f : +z / -z (3-D scenarios)
-    space or k : stop    + / - : speed up / down    q or Ctrl-C : quit
+Layouts (parameter ``layout``):
+- ``wasd`` (default): w/s +x/-x, a/d +y/-y, r/f +z/-z, space or k stop, +/- speed, q quits;
+- ``twist_keyboard``: teleop_twist_keyboard's keys (u i o / j k l / m , . move, t/b for z,
+  q/z and w/x speed, any other key stops, Ctrl-C quits), holonomic.
 
 The last command is published at ``rate`` Hz until another key changes it, so the bridge's
-``input_timeout`` only zeroes the force when this program stops.
+``input_timeout`` only zeroes the force when this program stops. The screen shows the command
+and, with ``scenario_file`` set, the force it asks for against the bound f_bar.
 """
 
 from __future__ import annotations
@@ -19,24 +22,18 @@ import tty
 from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.node import Node
-from swarm_ros_common import CONTROL_QOS, declare, request_exit, run_node
+from swarm_ros_common import CONTROL_QOS, declare, installed_config, request_exit, run_node
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.operator_input import describe_command, key_layout, KeyCommand, press
+from swarm_teleop_core.scenario import load_scenario
 
-DIRECTIONS = {'w': (1, 0, 0), 's': (-1, 0, 0), 'a': (0, 1, 0), 'd': (0, -1, 0),
-              'r': (0, 0, 1), 'f': (0, 0, -1), ' ': (0, 0, 0), 'k': (0, 0, 0)}
-SPEED_STEP = 1.25
 
-
-def command_for(key: str, direction: np.ndarray, speed: float) -> tuple[np.ndarray, float, bool]:
-    """(direction, speed, quit) after one key press."""
-    if key in ('q', '\x03'):
-        return direction, speed, True
-    if key == '+':
-        return direction, speed * SPEED_STEP, False
-    if key == '-':
-        return direction, speed / SPEED_STEP, False
-    if key in DIRECTIONS:
-        return np.array(DIRECTIONS[key], dtype=float), speed, False
-    return direction, speed, False
+def command_for(key: str, direction: np.ndarray, speed: float,
+                layout: str = 'wasd') -> tuple[np.ndarray, float, bool]:
+    """(direction, speed, quit) after one key press (``operator_input.press``)."""
+    command = press(key_layout(layout), key,
+                    KeyCommand(tuple(float(v) for v in direction), speed))
+    return np.array(command.direction), command.speed, command.quit
 
 
 class TeleopKeyboard(Node):
@@ -45,17 +42,39 @@ class TeleopKeyboard(Node):
     def __init__(self) -> None:
         super().__init__('teleop_keyboard')
         topic = declare(self, 'twist_topic', '/cmd_vel', 'Where the Twist commands go')
-        self.speed = declare(self, 'speed', 0.5, 'Linear speed of a key press [m/s]')
+        speed = declare(self, 'speed', 0.5, 'Linear speed of a key press [m/s]')
         rate = declare(self, 'rate', 10.0, 'Publishing rate [Hz]')
-        self.direction = np.zeros(3)
+        layout = declare(self, 'layout', 'wasd', 'Key layout: wasd | twist_keyboard')
+        scenario_file = declare(self, 'scenario_file', '',
+                                'Optional: the scenario, to show the force against f_bar')
+        self.twist_scale = declare(self, 'twist_scale', 5.0,
+                                   "The bridge's N per m/s, to show the force it asks for")
+        try:
+            self.layout = key_layout(layout)
+        except ValueError as exc:
+            raise SwarmTeleopError(f'parameter {exc}') from None
+        if not rate > 0:
+            raise SwarmTeleopError(f'parameter rate: must be positive, got {rate:g}')
+        self.scenario = load_scenario(installed_config(scenario_file)) if scenario_file \
+            else None
+        self.command = KeyCommand(speed=speed)
         self.pub = self.create_publisher(Twist, topic, CONTROL_QOS)
         self.fd = sys.stdin.fileno()
         self.saved = termios.tcgetattr(self.fd) if os.isatty(self.fd) else None
         if self.saved is not None:
             tty.setcbreak(self.fd)
         self.create_timer(1.0 / rate, self._tick)
-        print(__doc__.split('\n\n')[1], flush=True)
+        print(self.layout.help, flush=True)
         print(f'publishing on {topic} at {rate:g} Hz', flush=True)
+        self._show()
+
+    def _show(self) -> None:
+        v = self.command.velocity
+        if self.scenario is not None:
+            print(describe_command(v, self.twist_scale, self.scenario.f_bar, self.scenario.dim),
+                  flush=True)
+        else:
+            print(f'velocity {np.round(v, 3).tolist()} m/s', flush=True)
 
     def _tick(self) -> None:
         while select.select([self.fd], [], [], 0.0)[0]:
@@ -63,14 +82,13 @@ class TeleopKeyboard(Node):
             if not key:
                 request_exit(self, 0)
                 return
-            self.direction, self.speed, done = command_for(key, self.direction, self.speed)
-            if done:
+            self.command = press(self.layout, key, self.command)
+            if self.command.quit:
                 self._publish(np.zeros(3))
                 request_exit(self, 0)
                 return
-            print(f'velocity {np.round(self.speed * self.direction, 3).tolist()} m/s',
-                  flush=True)
-        self._publish(self.speed * self.direction)
+            self._show()
+        self._publish(self.command.velocity)
 
     def _publish(self, velocity: np.ndarray) -> None:
         msg = Twist()

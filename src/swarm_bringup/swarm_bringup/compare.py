@@ -19,24 +19,29 @@ from swarm_teleop_core.design import jsonable
 from swarm_teleop_core.errors import ScenarioError
 from swarm_teleop_core.metrics import link_lengths, push_direction
 
-from .rundata import load_recorded_run, metrics
+from .rundata import load_recorded_run, metrics, recorded_run_config, run_fields
 
 
 def _bag_of(run: str) -> tuple[Path, str]:
-    """(bag path, label): the label is the run's controller when its metrics.json says it."""
+    """(bag path, label): the label is the run's name and controller, from the bag's own
+    record of what ran (or, for older bags, from the metrics.json next to it)."""
     path = Path(run)
     bag = path / 'run.mcap' if path.is_dir() else path
     label = path.name if path.is_dir() else path.parent.name or path.stem
-    saved = bag.parent / 'metrics.json'
-    if saved.is_file():
-        try:
-            controller = json.loads(saved.read_text()).get('controller')
-            label = f'{label} ({controller})' if controller and controller not in label \
-                else label
-        except json.JSONDecodeError:
-            pass
     if not bag.is_file():
         raise ScenarioError(run, '', 'neither a run directory with run.mcap nor a bag')
+    try:
+        controller = recorded_run_config(bag).get('controller')
+    except Exception:  # unreadable: load_recorded_run below says why, naming the file
+        controller = None
+    saved = bag.parent / 'metrics.json'
+    if controller is None and saved.is_file():
+        try:
+            controller = json.loads(saved.read_text()).get('controller')
+        except json.JSONDecodeError:
+            pass
+    if controller and controller not in label:
+        label = f'{label} ({controller})'
     return bag, label
 
 
@@ -74,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         radius = scenario.radius if radius is None else radius
         m = metrics(data, design)
         rows.append({'run': label, 'bag': str(bag), 'scenario': scenario.name,
+                     **run_fields(recorded_run_config(bag)),
                      'connectivity_preserved': m['connectivity_preserved'],
                      'max_link_distance': m['max_link_distance'], 'min_margin': m['min_margin'],
                      'centroid_displacement_along_f': m['centroid_displacement_along_f'],

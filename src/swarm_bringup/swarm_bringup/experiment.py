@@ -3,6 +3,10 @@
 Starts the world simulator, one process per slave and the master bridge (the executables
 ``ros2 run`` starts), records every topic to ``DIR/run.mcap``, shows progress, stops everything
 at the end, on Ctrl-C or when a node dies, and writes ``DIR/metrics.json`` and ``DIR/*.png``.
+
+``--drive twist|joy|keyboard|wrench`` makes it an operator's session: realtime, the design
+made for the realtime loop, the bridge listening to the device, open-ended until the operator
+ends it (``q`` on the keyboard, Ctrl-C) unless ``--duration`` is given.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from typing import Any
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
-from swarm_ros_common import codec, EXECUTORS, installed_config, make_executor
+from std_msgs.msg import UInt32MultiArray
+from swarm_ros_common import codec, EXECUTORS, installed_config, LATCHED_QOS, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -33,6 +38,7 @@ from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
+from .drive import BRIDGE_MODES, device_help, DRIVES, INPUT_TOPICS, TerminalKeyboard
 from .hosts import default_host_map, host_environment, HostNetwork, load_host_map
 from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
     ProcessGroup, realtime_prefix, ros_environment, slave_process_name, split_evenly
@@ -171,12 +177,42 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                             ('--slaves', topics.format_slave_ids(chunk), *executor), host=host,
                             prefix=rt)
     group.start('master_bridge', 'master_bridge_node', 'master_bridge',
-                {**common, 'mode': 'profile', 'use_sim_time': True}, executor, prefix=rt)
+                {**common, 'mode': input_mode(args), 'use_sim_time': True}, executor,
+                prefix=rt)
     if args.live is not None:
         group.start('live_view', 'swarm_bringup', 'live_view',
                     {**common, 'port': args.live, 'design_file': str(design_file)}, executor)
         names[0].append('live_view')
     return names
+
+
+def input_mode(args: argparse.Namespace) -> str:
+    """The master bridge's mode: the scenario's force profile, or the driving device's."""
+    return BRIDGE_MODES.get(getattr(args, 'drive', None), 'profile')
+
+
+def run_config(args: argparse.Namespace, design: Design, scenario: Scenario) -> dict[str, str]:
+    """What ran, as the bag's ``run`` metadata (so replot and compare know it from the bag)."""
+    return {'controller': args.controller, 'clock_mode': args.mode,
+            'input_mode': input_mode(args), 'drive': args.drive or '',
+            'input_topic': INPUT_TOPICS[args.drive] if args.drive else '',
+            'design': design.method,
+            'design_relay_delay_steps': str(design.relay_delay_steps),
+            'design_compute_delay_steps': str(design.compute_delay_steps),
+            'relay_delay_steps': str(args.relay_delay or 0),
+            'relay_drop_probability': repr(args.relay_drop),
+            'duration': repr(_world_duration(args, scenario)),
+            'command': ' '.join(sys.argv)}
+
+
+def _world_duration(args: argparse.Namespace, scenario: Scenario | None) -> float:
+    """The world's duration: a driven session without ``--duration`` never ends by itself
+    (0); otherwise the scenario's, or ``--duration``."""
+    if getattr(args, 'drive', None) and args.duration is None:
+        return 0.0
+    if args.duration is not None:
+        return float(args.duration)
+    return float(scenario.duration) if scenario is not None else float('nan')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -226,6 +262,7 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     bag.add_metadata('scenario', {'file': str(args.scenario),
                                   'text': Path(args.scenario).read_text()})
     bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
+    bag.add_metadata('run', run_config(args, design, scenario))
     live = RunData(scenario)  # what the progress line and the supervisor need
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id,
@@ -233,8 +270,10 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     executor = make_executor(args.executor, context)
     group = ProcessGroup(env, out / 'logs', None if network is None else (
         lambda host: (network.command(host), env if host == 0 else host_environment(env))))
-    progress = Progress(scenario)
-    supervisor = Supervisor(group, live, args.timeout or 60.0 + 30.0 * scenario.duration,
+    world_duration = _world_duration(args, scenario)
+    progress = Progress(scenario, duration=world_duration)
+    limit = args.timeout or (math.inf if world_duration == 0 else 60.0 + 30.0 * world_duration)
+    supervisor = Supervisor(group, live, limit,
                             args.tolerate_slave_death, say=lambda text: _say(progress, text),
                             network=network, placement=hosts)
     # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
@@ -243,6 +282,7 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
+    keyboard: TerminalKeyboard | None = None
     nodes: dict[int, list[str]] = {}
     started = time.monotonic()
     sampled = 0.0
@@ -253,12 +293,28 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
                             sim_stamped_topics(scenario), live.add_raw, raw_topics(scenario),
                             context=context)
         executor.add_node(recorder)
+        deaths = recorder.create_publisher(UInt32MultiArray, topics.WORLD_DEAD_SLAVES,
+                                           LATCHED_QOS)
+        supervisor.on_slave_death = lambda ids: deaths.publish(UInt32MultiArray(data=ids))
+        if args.drive == 'keyboard':
+            keyboard = TerminalKeyboard(recorder, scenario, args.keys, args.speed)
         nodes = start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
-                            scenario.duration, hosts)
+                            _world_duration(args, scenario), hosts)
+        if args.drive:
+            _say(progress, f'experiment: driving session: {device_help(args.drive)}; '
+                 f'|f| <= f_bar = {scenario.f_bar:g} N; '
+                 + (keyboard.layout.help if keyboard else 'Ctrl-C ends it'))
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
             drain(executor, recorder, 0.0)
+            if keyboard is not None:
+                keyboard.poll()
+                progress.command = keyboard.status()
+                if keyboard.quit:
+                    _end_by_operator(supervisor, started, 'q pressed')
+                    drain(executor, recorder, 0.3)  # the zero command, and what came with it
+                    break
             wall = time.monotonic() - started
             if wall - sampled > 0.5:
                 group.sample_usage()
@@ -267,10 +323,20 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
             if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
                 break
     except KeyboardInterrupt:
-        supervisor.code, supervisor.reason = EXIT_INTERRUPTED, 'interrupted (Ctrl-C)'
-        supervisor.events.append({'event': 'interrupted', 'wall_time': time.monotonic() - started})
-        _say(progress, 'experiment: interrupted; stopping the nodes and saving what was recorded')
+        if args.drive:  # how an operator ends a session: not an error
+            _end_by_operator(supervisor, started, 'Ctrl-C' if stop_requested.is_set() else
+                             'interrupted')
+            _say(progress, 'experiment: session ended by the operator; stopping the nodes and '
+                 'saving the record')
+        else:
+            supervisor.code, supervisor.reason = EXIT_INTERRUPTED, 'interrupted (Ctrl-C)'
+            supervisor.events.append({'event': 'interrupted',
+                                      'wall_time': time.monotonic() - started})
+            _say(progress, 'experiment: interrupted; stopping the nodes and saving what was '
+                 'recorded')
     finally:
+        if keyboard is not None:
+            keyboard.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         group.stop()
@@ -295,6 +361,14 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
         hosts_report(network, nodes, hosts, traffic, data.answer_latencies())
     return report(out, scenario, design, data, supervisor.events, args, supervisor.code,
                   supervisor.reason, time.monotonic() - started, usage, host_report)
+
+
+def _end_by_operator(supervisor: Supervisor, started: float, how: str) -> None:
+    """A driven session ends when the operator says so: recorded, exit code 0."""
+    supervisor.reason = f'ended by the operator ({how})'
+    supervisor.events.append({'event': 'ended_by_operator', 'how': how,
+                              'sim_time': supervisor.data.last_status.get('sim_time', 0.0),
+                              'wall_time': time.monotonic() - started})
 
 
 def hosts_report(network: HostNetwork, nodes: dict[int, list[str]],
@@ -396,7 +470,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('scenario', help='scenario YAML file')
     parser.add_argument('--out', required=True, help='output directory')
     parser.add_argument('--controller', choices=CONTROLLERS, default='tree_connectivity')
-    parser.add_argument('--mode', choices=topics.CLOCK_MODES, default='lockstep')
+    parser.add_argument('--mode', choices=topics.CLOCK_MODES, default=None,
+                        help='clock mode (default lockstep; realtime with --drive)')
+    parser.add_argument('--drive', choices=DRIVES, default=None,
+                        help="an operator's session: realtime, the bridge listening to this "
+                        'device (twist: /cmd_vel; joy: /joy; keyboard: this terminal; wrench: '
+                        '/master/wrench_input), open-ended unless --duration; see README, '
+                        '"Driving the swarm"')
+    parser.add_argument('--keys', default='wasd', choices=('wasd', 'twist_keyboard'),
+                        help='--drive keyboard: key layout (default wasd; twist_keyboard: '
+                        "teleop_twist_keyboard's)")
+    parser.add_argument('--speed', type=float, default=0.5,
+                        help='--drive keyboard: speed of a key press [m/s] (the bridge asks '
+                        '5 N per m/s, saturated at f_bar)')
     parser.add_argument('--force', action='store_true',
                         help='run a design that failed its sampled-stability check')
     parser.add_argument('--duration', type=float, default=None,
@@ -444,6 +530,14 @@ def main(argv: list[str] | None = None) -> int:
                         help='with --hosts: YAML "hosts: {1: [1, 2], 2: \'3-6\'}" saying '
                         'which slaves run on which host (default: contiguous blocks)')
     args = parser.parse_args(argv)
+    if args.drive and args.mode == 'lockstep':
+        parser.error('--drive runs in realtime (an operator drives in wall-clock time); leave '
+                     '--mode out or give --mode realtime')
+    args.mode = args.mode or ('realtime' if args.drive else 'lockstep')
+    if not args.speed > 0:
+        parser.error('--speed must be positive')
+    if args.drive and args.hosts:
+        parser.error('--drive cannot be combined with --hosts yet')
     if args.hosts is not None and args.hosts < 2:
         parser.error('--hosts must be >= 2 (host 0 runs the world, the others the slaves)')
     if args.host_map and not args.hosts:

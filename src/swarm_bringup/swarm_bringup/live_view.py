@@ -1,8 +1,9 @@
 """``live_view``: the run, live in Foxglove (WebSocket on localhost, subprotocol foxglove.sdk.v1).
 
 Relays the monitoring topics as they are on the wire (CDR with their ros2msg schemas, as in
-``run.mcap``), so one Foxglove layout (``config/foxglove/swarm_layout.json``) shows a live run
-and a recorded bag alike:
+``run.mcap``), so one Foxglove layout (``config/foxglove/default_layout.json``, installed to
+``share/swarm_bringup/config/foxglove/``; each run also writes ``foxglove_layout.json``) shows
+a live run and a recorded bag alike:
 
 - ``/world/markers``: the 3-D scene (slaves with ids, the radius r around each, links coloured
   by margin, the operator force on slave 1);
@@ -31,7 +32,7 @@ import time
 from typing import Any
 
 import foxglove
-from foxglove.websocket import Capability
+from foxglove.websocket import Capability, ServerListener
 from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.node import Node
@@ -76,12 +77,11 @@ class LiveView(Node):
                                    'panel) is published; empty: the view is read-only')
         self.twist_pub = self.create_publisher(Twist, self.twist_topic, CONTROL_QOS) \
             if self.twist_topic else None
-        self.client_channels: dict[tuple[int, int], Any] = {}
         publish = [Capability.ClientPublish] if self.twist_pub else []
         try:
             self.server = foxglove.start_server(
                 name='swarm_teleop', host=host, port=port, capabilities=publish,
-                server_listener=self, supported_encodings=['json'])
+                server_listener=ClientInput(self), supported_encodings=['json'])
         except Exception as exc:  # the SDK raises its own error types for a busy port
             raise SwarmTeleopError(f'live view: cannot serve on {host}:{port}: {exc}') from None
         self.channels: dict[str, Any] = {}
@@ -97,16 +97,9 @@ class LiveView(Node):
         self.get_logger().info(f'live view on ws://{host}:{self.server.port} '
                                f'({len(self.channels)} channels)')
 
-    # --- what a client publishes (ServerListener; called from the server's thread) ------------
-    def on_client_advertise(self, client: Any, channel: Any) -> None:
-        self.client_channels[(client.id, channel.id)] = channel
-
-    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
-        self.client_channels.pop((client.id, client_channel_id), None)
-
-    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
-        channel = self.client_channels.get((client.id, client_channel_id))
-        if channel is None or self.twist_pub is None or channel.topic != self.twist_topic:
+    def publish_client_twist(self, channel: Any, data: bytes) -> None:
+        """A client's message on ``twist_topic`` (Foxglove's Teleop panel), to ROS."""
+        if self.twist_pub is None or channel.topic != self.twist_topic:
             return
         twist = twist_from_json(data) if channel.encoding == 'json' and \
             channel.schema_name in TWIST_SCHEMAS else None
@@ -127,6 +120,27 @@ class LiveView(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+class ClientInput(ServerListener):
+    """The server's callbacks (called from its thread): what clients advertise and publish.
+    Subclassing ``ServerListener`` gives every callback this view does not need (subscribe,
+    unsubscribe, parameters, ...) the SDK's do-nothing default."""
+
+    def __init__(self, view: LiveView) -> None:
+        self.view = view
+        self.channels: dict[tuple[int, int], Any] = {}
+
+    def on_client_advertise(self, client: Any, channel: Any) -> None:
+        self.channels[(client.id, channel.id)] = channel
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
+        self.channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
+        channel = self.channels.get((client.id, client_channel_id))
+        if channel is not None:
+            self.view.publish_client_twist(channel, data)
 
 
 ENERGY_TOPIC = '/live/energy'

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 import os
 from pathlib import Path
@@ -86,6 +87,20 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
 
 
 PARAMS_FILE = 'params_file'
+_PR_SET_PDEATHSIG = 1
+try:  # looked up before any fork: the child only makes the call
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux
+    _prctl = None
+
+
+def _die_with_parent() -> None:
+    """In a started child, before exec: SIGTERM when the process that started it ends, so
+    nothing is left running even when the runner is killed (SIGKILL)."""
+    if _prctl is not None:
+        _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 _TICK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
 
 
@@ -198,7 +213,8 @@ class ProcessGroup:
         popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
                                   *arguments, *param_args(params)],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
-                                 stdin=subprocess.DEVNULL, start_new_session=True)
+                                 stdin=subprocess.DEVNULL, start_new_session=True,
+                                 preexec_fn=_die_with_parent)
         node = NodeProcess(name, popen, log, log_path, host)
         self.nodes.append(node)
         return node

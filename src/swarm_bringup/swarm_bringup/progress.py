@@ -34,36 +34,51 @@ def drain(executor: Any, recorder: Recorder, quiet: float,
 
 
 class Progress:
-    """One status line: sim time, links in range, smallest margin, missed steps, wall time
-    and, when the world takes some for absent, how many slaves."""
+    """One status line: sim time, links in range, the smallest margin so far (over the run,
+    not the current one), missed steps, wall time, how many slaves the world takes for absent
+    when some are and, in a driven session, the operator's command against f_bar."""
 
-    def __init__(self, scenario: Scenario, stream=sys.stdout) -> None:
+    def __init__(self, scenario: Scenario, stream=sys.stdout,
+                 duration: float | None = None) -> None:
         self.scenario = scenario
         self.stream = stream
         self.tty = stream.isatty()
         self.last = 0.0
+        self.duration = scenario.duration if duration is None else duration  # 0: open-ended
+        self.smallest_margin = float('inf')
+        self.command: str | None = None  # the operator's command, in a driven session
+
+    def watch(self, data: RunData) -> None:
+        """Fold the newest link table into the run's smallest margin (call at every poll)."""
+        links = data.last_links
+        if links is not None and len(links):
+            self.smallest_margin = min(self.smallest_margin, float(links[:, 1].min()))
 
     def show(self, data: RunData, wall: float, force: bool = False) -> None:
+        self.watch(data)
         now = time.monotonic()
         if not force and now - self.last < (0.25 if self.tty else 2.0):
             return
         self.last = now
         sim = data.last_status.get('sim_time', 0.0)
         links = data.last_links
-        if links is not None and len(links):
-            in_range = int(links[:, 2].sum())
-            margin = f'{links[:, 1].min():.3f}'
-        else:
-            in_range, margin = 0, '-'
-        line = (f't = {sim:7.2f} / {self.scenario.duration:.2f} s | links in range '
+        in_range = int(links[:, 2].sum()) if links is not None and len(links) else 0
+        margin = f'{self.smallest_margin:.3f}' if self.smallest_margin < float('inf') else '-'
+        until = f'{self.duration:.2f} s' if self.duration > 0 else 'open'
+        line = (f't = {sim:7.2f} / {until} | links in range '
                 f'{in_range}/{len(self.scenario.tree.edges)} | smallest margin {margin} m | '
                 f'missed steps {int(data.last_status.get("missed_steps", 0))} | '
                 f'wall {wall:6.1f} s')
         absent = int(data.last_status.get('absent_slaves', 0))
         if absent:
             line += f' | absent {absent}'
+        factor = data.last_status.get('real_time_factor')
+        if factor is not None and factor == factor and factor < 0.99:  # not NaN: realtime
+            line += f' | real-time factor {factor:.2f}'
+        if self.command:
+            line += f' | {self.command}'
         if self.tty:
-            self.stream.write('\r' + line)
+            self.stream.write('\r\x1b[K' + line)
         else:
             self.stream.write(line + '\n')
         self.stream.flush()

@@ -16,7 +16,7 @@ from swarm_teleop_core.design import jsonable
 from swarm_teleop_core.metrics import DEFINITIONS
 
 from .report import provenance
-from .rundata import load_recorded_run, metrics
+from .rundata import load_recorded_run, metrics, recorded_run_config, run_fields
 
 
 @friendly_errors
@@ -30,14 +30,18 @@ def main(argv: list[str] | None = None) -> int:
     scenario, design, data = load_recorded_run(args.bag)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    config = recorded_run_config(args.bag)
     result = metrics(data, design)
-    result.update({'recomputed_from': str(args.bag), 'scenario': scenario.name,
+    result.update({**run_fields(config), 'recomputed_from': str(args.bag),
+                   'scenario': scenario.name,
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1:
         from .plots import plot_run
-        figures = plot_run(data.series(), scenario, design, out, args.title or scenario.name)
+        what = ', '.join(config[k] for k in ('controller', 'clock_mode') if config.get(k))
+        title = args.title or (f'{scenario.name} ({what})' if what else scenario.name)
+        figures = plot_run(data.series(), scenario, design, out, title)
     print(f'{result.get("samples", 0)} samples from {args.bag}; results in {out}/: '
           f'metrics.json' + ''.join(f', {p.stem}.png/.svg/.pdf' for p in figures))
     return 0

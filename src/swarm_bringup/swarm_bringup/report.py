@@ -12,6 +12,7 @@ from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.metrics import DEFINITIONS
 from swarm_teleop_core.scenario import Scenario
 
+from .drive import BRIDGE_MODES
 from .rundata import metrics, RunData
 
 OVERLOAD_FRACTION = 0.8  # realtime: warn below this share of the nominal control rate
@@ -50,7 +51,9 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            hosts: dict[str, Any] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
     result = metrics(data, design)
-    result.update({'controller': args.controller, 'mode': args.mode, 'wall_time': wall,
+    result.update({'controller': args.controller, 'mode': args.mode,
+                   'input_mode': BRIDGE_MODES.get(getattr(args, 'drive', None), 'profile'),
+                   'drive': getattr(args, 'drive', None), 'wall_time': wall,
                    'complete': code == 0, 'end_reason': reason, 'events': events,
                    'scenario': scenario.name, 'design': design.to_dict(),
                    'faults': {'relay_drop_probability': args.relay_drop,

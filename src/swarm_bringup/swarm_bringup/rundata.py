@@ -250,3 +250,17 @@ def load_recorded_run(path: str | Path) -> tuple[Scenario, Design, RunData]:
                               f'{path} (recorded scenario)')
     design = Design.from_dict(json.loads(meta['design']['json']))
     return scenario, design, load_bag(path, scenario)
+
+
+def recorded_run_config(path: str | Path) -> dict[str, str]:
+    """What ran, from the bag's ``run`` metadata (controller, clock mode, input mode, drive,
+    design, delays, command); empty for bags of versions that did not record it."""
+    from .bag import read_metadata
+    return dict(read_metadata(path).get('run', {}))
+
+
+def run_fields(config: dict[str, str]) -> dict[str, str]:
+    """The metrics.json fields of a run's configuration (``recorded_run_config``)."""
+    names = {'controller': 'controller', 'clock_mode': 'mode', 'input_mode': 'input_mode',
+             'drive': 'drive', 'design': 'design_method'}
+    return {field: config[key] for key, field in names.items() if key in config}

@@ -31,6 +31,10 @@ class Supervisor:
     network: HostNetwork | None = None  # --hosts: whose links are watched
     placement: dict[int, list[int]] = field(default_factory=dict)
     link_check_every: float = 0.25  # wall seconds
+    # told the ids of every slave whose process ended, at once (the world then stops waiting
+    # for them and relaying them, instead of noticing their silence)
+    on_slave_death: Callable[[list[int]], None] | None = None
+    dead_slaves: list[int] = field(default_factory=list)
     _links: dict[int, bool] = field(default_factory=dict)
     _links_checked: float = -1e9
 
@@ -57,6 +61,9 @@ class Supervisor:
                     self.tolerated.add(name)
                     self.say(f'experiment: {name} died (exit code {rc}) at t = {sim:.2f} s; '
                              'continuing without it')
+                    self.dead_slaves += [i for i in slaves_in(name) if i not in self.dead_slaves]
+                    if self.on_slave_death is not None:
+                        self.on_slave_death(list(self.dead_slaves))
             failed = [(n, rc) for n, rc in failed if n not in self.tolerated]
         if failed:
             name, rc = failed[0]

@@ -103,8 +103,15 @@ DEFINITIONS = {
     'neighbour_reports': 'what slaves said of their neighbours: lost (silent beyond hold_time; '
                          'held_since: when it was first held at its last position) or back, '
                          'at sim time [s]',
-    'events': 'nodes that died (sim_time: last step answered), interruptions and, with '
-              '--hosts, host_down / host_up (host, address, its slaves, sim and wall time)',
+    'events': 'nodes that died (sim_time: last step answered), interruptions, the end of a '
+              'driven session by the operator (ended_by_operator: how) and, with --hosts, '
+              'host_down / host_up (host, address, its slaves, sim and wall time)',
+    'controller': 'the law the slaves ran (tree_connectivity, or a baseline)',
+    'mode': 'clock mode: lockstep or realtime',
+    'input_mode': "the master bridge's mode: profile (the scenario's force), twist, joy or "
+                  'topic (a force device)',
+    'drive': 'the device of a driven session (--drive), null otherwise',
+    'design_method': 'auto (searched) or explicit (the scenario\'s parameters)',
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
     'design_compute_delay_steps': 'periods: the compute delay the design was validated for',

@@ -14,6 +14,10 @@ WORLD_LINKS = '/world/links'
 WORLD_MARKERS = '/world/markers'
 WORLD_STATUS = '/world/status'
 WORLD_START = '/world/start'  # std_msgs/Empty: a recorder is listening to every topic
+# std_msgs/UInt32MultiArray, latched: the 1-based ids of slaves whose process the runner saw end
+WORLD_DEAD_SLAVES = '/world/dead_slaves'
+OPERATOR_COMMAND = '/cmd_vel'  # geometry_msgs/Twist (or TwistStamped): twist-mode input
+OPERATOR_JOY = '/joy'  # sensor_msgs/Joy: joy-mode input
 WORLD_FRAME = 'world'
 # how world_sim advances time, and how slaves and the bridge follow it
 CLOCK_MODES = ('lockstep', 'realtime')

@@ -84,6 +84,7 @@ class RealtimeClock:
         self.timer = world.create_timer(world.scenario.period / self.pacer.factor, self._tick,
                                         clock=STEADY)
         self.retired: list = []
+        self.last_tick = 0  # wall ns of the previous tick
 
     def on_input(self) -> None:
         pass
@@ -101,9 +102,13 @@ class RealtimeClock:
         if not w.started:
             w.try_start()
         elif not w.finished:
-            for i in w.barrier.silent(w.t_ns, w.inbox.stamps, to_ns(w.config.silent_after)):
-                w.mark_absent(i, f'no force for {w.config.silent_after:g} s')
-            live = ~w.barrier.absent[:w.n]
+            now = time.monotonic_ns()
+            for i in w.barrier.silent(now, to_ns(w.config.silent_after)):
+                w.mark_absent(i, f'no force for {w.config.silent_after:g} s (wall clock)')
+            # only answers that came in this period can be late ones: a slave that sent none
+            # is silent (dead or stuck), and the silence rule, not the pacer, deals with it
+            live = w.barrier.answering(self.last_tick)
+            self.last_tick = now
             lateness = OverloadPacer.lateness(w.inbox.stamps[:w.n], live, w.t_ns, w.h_ns)
             change = self.pacer.observe(w.k, lateness)
             if change is not None:

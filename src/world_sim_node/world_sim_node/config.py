@@ -64,9 +64,9 @@ def declare_world_config(node: Node, s: Scenario) -> WorldConfig:
         force_timeout=declare(node, 'force_timeout', 0.1,
                               'realtime: forces older than this many sim seconds are not '
                               'applied'),
-        silent_after=declare(node, 'silent_after', 1.0,
+        silent_after=declare(node, 'silent_after', 0.5,
                              'realtime: a slave that published once and then not for this '
-                             'many sim seconds is absent (its pose is no longer relayed) '
+                             'many wall seconds is absent (its pose is no longer relayed) '
                              'until it publishes again'),
         expect_operator=declare(node, 'expect_operator', True,
                                 'lockstep: also wait for the operator force of a step'),

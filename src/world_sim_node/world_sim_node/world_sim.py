@@ -28,7 +28,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty
+from std_msgs.msg import Empty, UInt32MultiArray
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
 from swarm_teleop_core import topics
@@ -124,6 +124,8 @@ class WorldSim(Node):
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                  CONTROL_QOS, raw=True)
         self.create_subscription(Empty, topics.WORLD_START, self._on_start_signal, LATCHED_QOS)
+        self.create_subscription(UInt32MultiArray, topics.WORLD_DEAD_SLAVES, self._on_deaths,
+                                 LATCHED_QOS)
         self.publisher_counts: dict[str, int] = {}
         self.create_timer(2.0, self._check_publishers, clock=STEADY)
         self.clock = CLOCKS[c.mode](self)
@@ -165,8 +167,11 @@ class WorldSim(Node):
         received = self.inbox.offer(sender, t, force[:self.scenario.dim], self.t_ns)
         for kind, text in received.warnings:
             self._warn[kind](text)
-        if received.valid and sender != self.operator:
-            self.latency.answered_by(sender, t, time.monotonic_ns())
+        if received.valid:
+            now = time.monotonic_ns()
+            self.barrier.heard(sender, now)
+            if sender != self.operator:
+                self.latency.answered_by(sender, t, now)
         return received.kept
 
     def _on_force(self, i: int, data: bytes) -> None:
@@ -198,6 +203,14 @@ class WorldSim(Node):
     def _on_start_signal(self, _msg: Empty) -> None:
         self.start_signal = True
         self.clock.on_start_signal()
+
+    def _on_deaths(self, msg: UInt32MultiArray) -> None:
+        """The runner saw these slaves' processes end: absent at once (no waiting for a
+        silence to be noticed), until they publish again."""
+        for slave_id in msg.data:
+            i = int(slave_id) - 1
+            if 0 <= i < self.n and not self.barrier.absent[i]:
+                self.mark_absent(i, 'its process ended (reported by the runner)')
 
     def _check_publishers(self) -> None:
         """Warn (once per change) when a force topic has more than one publisher."""

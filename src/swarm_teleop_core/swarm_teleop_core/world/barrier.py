@@ -1,8 +1,10 @@
 """Which inputs a step waits for, and who is absent: the lockstep barrier and silence rules.
 
 Senders are the N slaves (0..N-1) and the operator (``operator`` = N). A sender is *absent*
-after ``absent_after`` consecutive missed steps (lockstep) or ``silent_after`` of silence
-(realtime); an absent sender is not waited for, its force is zero and, for a slave that had
+after ``absent_after`` consecutive missed steps (lockstep), after ``silent_after`` wall
+seconds of silence (realtime: counted on the wall clock, so a world slowed down by overload
+does not take longer to notice a dead robot), or at once when the runner reports its process
+dead; an absent sender is not waited for, its force is zero and, for a slave that had
 published, its pose is no longer relayed, until it publishes again.
 """
 
@@ -36,6 +38,7 @@ class StepBarrier:
         self.consecutive_missed = np.zeros(self.n_slaves + 1, dtype=int)
         self.missed_by_slave = np.zeros(self.n_slaves, dtype=int)
         self.missed_steps = 0
+        self.last_heard = np.full(self.n_slaves + 1, -1, dtype=np.int64)  # wall ns
 
     def waiting_for(self, t: int, stamps: np.ndarray) -> list[int]:
         """Senders whose input stamped t is missing (absent ones are not waited for)."""
@@ -64,6 +67,19 @@ class StepBarrier:
         self.consecutive_missed[sender] = 0
         return was_absent
 
+    def heard(self, sender: int, wall_ns: int) -> None:
+        """A valid input of ``sender`` arrived at wall time ``wall_ns`` (monotonic)."""
+        self.last_heard[sender] = wall_ns
+
+    def answering(self, since_ns: int) -> np.ndarray:
+        """Realtime: slaves not absent that were heard from at or after wall time
+        ``since_ns`` (the previous tick). Only an answer that came in this period can be a
+        late one; a slave that sent nothing is silent (dead, stuck, cut off), not late, and
+        its stale stamp must not be counted as overload (``OverloadPacer.lateness``): the
+        silence rule deals with it."""
+        heard = self.last_heard[:self.n_slaves]
+        return ~self.absent[:self.n_slaves] & (heard >= 0) & (heard >= since_ns)
+
     def timed_out(self, missing: list[int]) -> list[int]:
         """The step goes on without ``missing``: count it; returns the newly absent senders."""
         newly_absent = []
@@ -76,11 +92,11 @@ class StepBarrier:
         self.missed_steps += 1
         return newly_absent
 
-    def silent(self, t: int, stamps: np.ndarray, silent_after_ns: int) -> list[int]:
-        """Realtime: slaves that published once and then not for ``silent_after_ns``."""
-        horizon = t - silent_after_ns
-        slaves = stamps[:self.n_slaves]
-        return [int(i) for i in np.flatnonzero((slaves >= 0) & (slaves < horizon)
+    def silent(self, wall_ns: int, silent_after_ns: int) -> list[int]:
+        """Realtime: slaves not absent that published once and then not for
+        ``silent_after_ns`` wall nanoseconds."""
+        heard = self.last_heard[:self.n_slaves]
+        return [int(i) for i in np.flatnonzero((heard >= 0) & (heard < wall_ns - silent_after_ns)
                                                & ~self.absent[:self.n_slaves])]
 
     def gone(self, stamps: np.ndarray) -> np.ndarray:

@@ -9,9 +9,14 @@ were checked for, and a link may break.
 
 Policies (``on_overload``):
 - ``slow``: lower the world's real-time factor while answers are late, raise it back once they
-  have been in time for a while; every change is a logged event;
+  have been in time for a window, as fast as it was lowered; every change is a logged event;
 - ``stop``: end the run with the reason at the first overloaded window;
 - ``warn``: log it and go on (links may break).
+
+Only slaves that are answering count: one that has gone silent (a dead process, a robot out
+of the network) is not late but absent, and the world decides that on the wall clock
+(``StepBarrier.answering`` / ``silent``); slowing the world for it would only freeze the
+operator's session.
 
 No ROS, no clock: the world reports each step's lateness and applies the decisions.
 """
@@ -43,12 +48,13 @@ class OverloadPacer:
     had a late answer, or when any answer was later than ``covered_delay`` periods (beyond
     the design). ``slow`` then multiplies the factor by ``slow_by`` (not below
     ``min_factor``); after ``recover_after`` steps without a late answer it divides it by
-    ``recover_by`` (not above the nominal factor).
+    ``recover_by`` (not above the nominal factor). By default recovery mirrors slowing: the
+    same factor, once per window of on-time steps.
     """
 
     def __init__(self, policy: str, nominal_factor: float, covered_delay: int = 1,
                  window: int = 25, late_fraction: float = 0.1, slow_by: float = 0.7,
-                 recover_by: float = 0.85, recover_after: int = 100,
+                 recover_by: float = 0.7, recover_after: int = 25,
                  min_factor: float = 0.02) -> None:
         if policy not in OVERLOAD_POLICIES:
             raise ValueError(f'on_overload: must be one of {", ".join(OVERLOAD_POLICIES)}, '

@@ -1,0 +1,100 @@
+"""``experiment --drive DEVICE``: an operator's session, driven from an input device.
+
+- ``twist``: any geometry_msgs/Twist or TwistStamped on ``/cmd_vel`` (teleop_twist_keyboard,
+  teleop_twist_joy, Foxglove's Teleop panel with ``--live``, your own node);
+- ``joy``: sensor_msgs/Joy on ``/joy`` (the ``joy`` node), with a deadman button;
+- ``keyboard``: the runner's own terminal (``--keys wasd|twist_keyboard``), no other program;
+- ``wrench``: geometry_msgs/WrenchStamped on ``/master/wrench_input``, the force itself (a
+  haptic master device's driver).
+
+The master bridge turns each into the bounded operator force on slave 1; this module holds
+what the runner needs to know about the devices, and the runner's keyboard.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import termios
+import time
+import tty
+from typing import Any
+
+from geometry_msgs.msg import Twist
+import numpy as np
+from swarm_ros_common import CONTROL_QOS
+from swarm_teleop_core import topics
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.operator_input import describe_command, key_layout, KeyCommand, press
+from swarm_teleop_core.scenario import Scenario
+
+DRIVES = ('twist', 'joy', 'keyboard', 'wrench')
+# the master bridge's mode for each device
+BRIDGE_MODES = {'twist': 'twist', 'keyboard': 'twist', 'joy': 'joy', 'wrench': 'topic'}
+INPUT_TOPICS = {'twist': topics.OPERATOR_COMMAND, 'keyboard': topics.OPERATOR_COMMAND,
+                'joy': topics.OPERATOR_JOY, 'wrench': topics.MASTER_WRENCH_INPUT}
+TWIST_SCALE = 5.0  # the bridge's default newtons per m/s
+
+
+def device_help(drive: str) -> str:
+    """One line saying what the session listens to."""
+    return {'twist': f'publish geometry_msgs/Twist (or TwistStamped) on '
+                     f'{topics.OPERATOR_COMMAND}',
+            'joy': f'publish sensor_msgs/Joy on {topics.OPERATOR_JOY} (hold button 0 to move)',
+            'keyboard': 'keys in this terminal',
+            'wrench': f'publish geometry_msgs/WrenchStamped on {topics.MASTER_WRENCH_INPUT}'}[
+                drive]
+
+
+class TerminalKeyboard:
+    """The runner's terminal as the input device: keys -> Twist on /cmd_vel at ``rate`` Hz.
+
+    The terminal is put in cbreak mode (keys arrive without Enter, Ctrl-C still signals) and
+    restored by ``close``, however the session ends."""
+
+    def __init__(self, node: Any, scenario: Scenario, layout: str = 'wasd',
+                 speed: float = 0.5, rate: float = 10.0, fd: int | None = None) -> None:
+        self.fd = fd if fd is not None else 0
+        if not os.isatty(self.fd):
+            raise SwarmTeleopError('--drive keyboard needs a terminal on standard input (use '
+                                   '--drive twist with a teleop node otherwise)')
+        try:
+            self.layout = key_layout(layout)
+        except ValueError as exc:
+            raise SwarmTeleopError(f'--keys: {exc}') from None
+        self.scenario = scenario
+        self.command = KeyCommand(speed=speed)
+        self.period = 1.0 / rate
+        self.next_publish = 0.0
+        self.publisher = node.create_publisher(Twist, topics.OPERATOR_COMMAND, CONTROL_QOS)
+        self.saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)
+
+    @property
+    def quit(self) -> bool:
+        return self.command.quit
+
+    def poll(self) -> None:
+        """Read the keys pressed since the last call; publish the command when due."""
+        while not self.command.quit and select.select([self.fd], [], [], 0.0)[0]:
+            key = os.read(self.fd, 1).decode(errors='ignore')
+            if not key:  # the terminal closed
+                self.command = KeyCommand(quit=True)
+                break
+            self.command = press(self.layout, key, self.command)
+        now = time.monotonic()
+        if self.command.quit or now >= self.next_publish:
+            self.next_publish = now + self.period
+            self._publish(np.zeros(3) if self.command.quit else self.command.velocity)
+
+    def _publish(self, velocity: np.ndarray) -> None:
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.linear.z = (float(v) for v in velocity)
+        self.publisher.publish(msg)
+
+    def status(self) -> str:
+        return describe_command(self.command.velocity, TWIST_SCALE, self.scenario.f_bar,
+                                self.scenario.dim)
+
+    def close(self) -> None:
+        termios.tcsetattr(self.fd, termios.TCSADRAIN, self.saved)

@@ -1,0 +1,168 @@
+"""Operator input devices -> the operator's velocity command, and that command -> the bounded
+force f on slave 1 (Assumption 2: |f| <= f_bar). No ROS here: the master bridge, the keyboard
+teleop and the runner's keyboard all use these functions.
+
+Devices:
+- keyboard: key layouts ``wasd`` (this package's) and ``twist_keyboard`` (the layout of ROS's
+  teleop_twist_keyboard, holonomic: a point mass has no heading, so the keys that turn there
+  strafe here);
+- joystick: ``sensor_msgs/Joy`` axes and buttons mapped as teleop_twist_joy maps them (an
+  enable, or deadman, button; a turbo button; one axis and scale per component);
+- twist: any ``geometry_msgs/Twist`` / ``TwistStamped`` (Nav2, Foxglove's Teleop panel).
+Every command is a linear velocity [m/s]; the bridge turns it into f = twist_scale * v and
+saturates it at f_bar (``command_force``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .world.inbox import clip_force
+
+QUIT_KEYS = ('\x03', '\x04')  # Ctrl-C, Ctrl-D: quit in every layout
+
+
+@dataclass(frozen=True)
+class KeyCommand:
+    """What the keyboard asks for: a unit-ish direction, a speed [m/s], and whether to quit."""
+
+    direction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    speed: float = 0.5
+    quit: bool = False
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.speed * np.asarray(self.direction, dtype=float)
+
+
+@dataclass(frozen=True)
+class KeyLayout:
+    """A key map: direction keys, speed keys (factor per press), quit keys, and what any other
+    key does (``None``: nothing; else stop)."""
+
+    name: str
+    moves: dict[str, tuple[float, float, float]]
+    speed_keys: dict[str, float]
+    quit_keys: tuple[str, ...]
+    other_keys_stop: bool
+    help: str
+
+
+WASD = KeyLayout(
+    'wasd',
+    moves={'w': (1, 0, 0), 's': (-1, 0, 0), 'a': (0, 1, 0), 'd': (0, -1, 0),
+           'r': (0, 0, 1), 'f': (0, 0, -1), ' ': (0, 0, 0), 'k': (0, 0, 0)},
+    speed_keys={'+': 1.25, '=': 1.25, '-': 0.8},
+    quit_keys=('q',), other_keys_stop=False,
+    help='w/s: +x/-x   a/d: +y/-y   r/f: +z/-z   space or k: stop   +/-: speed x1.25 / '
+         '/1.25   q or Ctrl-C: quit')
+
+TWIST_KEYBOARD = KeyLayout(
+    'twist_keyboard',
+    # teleop_twist_keyboard's holonomic (shift) table; its lower-case turning keys strafe
+    moves={'i': (1, 0, 0), ',': (-1, 0, 0), 'j': (0, 1, 0), 'l': (0, -1, 0),
+           'u': (1, 1, 0), 'o': (1, -1, 0), 'm': (-1, 1, 0), '.': (-1, -1, 0),
+           'I': (1, 0, 0), '<': (-1, 0, 0), 'J': (0, 1, 0), 'L': (0, -1, 0),
+           'U': (1, 1, 0), 'O': (1, -1, 0), 'M': (-1, 1, 0), '>': (-1, -1, 0),
+           't': (0, 0, 1), 'b': (0, 0, -1), 'k': (0, 0, 0), 'K': (0, 0, 0)},
+    speed_keys={'q': 1.1, 'z': 0.9, 'w': 1.1, 'x': 0.9},
+    quit_keys=(), other_keys_stop=True,
+    help='u i o / j k l / m , . : move (k: stop; shift: the same)   t/b: +z/-z   q/z or '
+         'w/x: speed x1.1 / x0.9   any other key: stop   Ctrl-C: quit')
+
+KEY_LAYOUTS = {layout.name: layout for layout in (WASD, TWIST_KEYBOARD)}
+
+
+def key_layout(name: str) -> KeyLayout:
+    """The layout called ``name``; a clear error naming the choices otherwise."""
+    if name not in KEY_LAYOUTS:
+        raise ValueError(f'key layout: must be one of {", ".join(KEY_LAYOUTS)}, got {name!r}')
+    return KEY_LAYOUTS[name]
+
+
+def press(layout: KeyLayout, key: str, command: KeyCommand) -> KeyCommand:
+    """The command after one key press."""
+    if key in QUIT_KEYS or key in layout.quit_keys:
+        return replace(command, quit=True)
+    if key in layout.speed_keys:
+        return replace(command, speed=command.speed * layout.speed_keys[key])
+    if key in layout.moves:
+        return replace(command, direction=tuple(float(v) for v in layout.moves[key]))
+    if layout.other_keys_stop and key.isprintable():
+        return replace(command, direction=(0.0, 0.0, 0.0))
+    return command
+
+
+@dataclass(frozen=True)
+class JoyMapping:
+    """sensor_msgs/Joy -> velocity, as teleop_twist_joy maps it: component c is
+    ``scale[c] * axes[axis[c]]`` (``turbo_scale`` while the turbo button is held), an axis of
+    -1 leaves the component at zero, and with ``require_enable`` nothing moves unless the
+    enable (deadman) button, or the turbo button, is held."""
+
+    axis: tuple[int, int, int] = (1, 0, -1)
+    scale: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    turbo_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    enable_button: int = 0
+    turbo_button: int = -1
+    require_enable: bool = True
+
+    def check(self) -> list[str]:
+        """Problems with the mapping, as ``parameter: reason`` lines (empty: usable)."""
+        problems = []
+        for name, values in (('scale_linear', self.scale),
+                             ('scale_linear_turbo', self.turbo_scale)):
+            if not all(math.isfinite(v) for v in values):
+                problems.append(f'{name}: must be finite numbers, got {list(values)}')
+        for name, index in (('axis_linear.x', self.axis[0]), ('axis_linear.y', self.axis[1]),
+                            ('axis_linear.z', self.axis[2]), ('enable_button',
+                                                              self.enable_button),
+                            ('enable_turbo_button', self.turbo_button)):
+            if index < -1:
+                problems.append(f'{name}: must be an index >= 0, or -1 for none, got {index}')
+        if self.require_enable and self.enable_button < 0 and self.turbo_button < 0:
+            problems.append('enable_button: require_enable_button needs an enable (or turbo) '
+                            'button, got -1')
+        return problems
+
+
+def _held(buttons: Sequence[int], index: int) -> bool:
+    return 0 <= index < len(buttons) and bool(buttons[index])
+
+
+def joy_velocity(mapping: JoyMapping, axes: Sequence[float],
+                 buttons: Sequence[int]) -> np.ndarray:
+    """The velocity command of one Joy message (zero when the deadman is released; an axis
+    the message does not have reads as zero)."""
+    turbo = _held(buttons, mapping.turbo_button)
+    enabled = _held(buttons, mapping.enable_button) or turbo or not mapping.require_enable
+    velocity = np.zeros(3)
+    if not enabled:
+        return velocity
+    scale = mapping.turbo_scale if turbo else mapping.scale
+    for c, index in enumerate(mapping.axis):
+        if 0 <= index < len(axes):
+            value = float(axes[index])
+            velocity[c] = scale[c] * value if math.isfinite(value) else 0.0
+    return velocity
+
+
+def command_force(velocity: np.ndarray, force_per_speed: float, f_bar: float) -> np.ndarray:
+    """f = ``force_per_speed`` * v, saturated at f_bar with its direction kept (Assumption 2).
+    """
+    return clip_force(force_per_speed * np.asarray(velocity, dtype=float), f_bar)
+
+
+def describe_command(velocity: np.ndarray, force_per_speed: float, f_bar: float,
+                     dim: int) -> str:
+    """One line for a terminal: the velocity command, the force it asks for and the bound."""
+    v = np.asarray(velocity, dtype=float)[:dim]
+    f = command_force(v, force_per_speed, f_bar)
+    saturated = ' (saturated)' if np.linalg.norm(force_per_speed * v) > f_bar else ''
+    return (f'command v = [{", ".join(f"{c:+.2f}" for c in v)}] m/s -> f = '
+            f'[{", ".join(f"{c:+.2f}" for c in f)}] N, |f| {np.linalg.norm(f):.2f} <= f_bar '
+            f'{f_bar:g} N{saturated}')

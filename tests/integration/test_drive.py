@@ -1,0 +1,311 @@
+"""An operator's session, as an operator runs it: ``experiment --drive DEVICE``, commands
+from the device for a few seconds, the input stopped (or the deadman released), the session
+ended by Ctrl-C, SIGTERM or ``q``; then the bag alone is checked, and that nothing is left
+running."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+from typing import Callable
+
+from geometry_msgs.msg import Twist, TwistStamped, WrenchStamped
+import numpy as np
+import pytest
+from sensor_msgs.msg import Joy
+from swarm_bringup.bag import read_metadata
+from swarm_bringup.processes import executable, ros_environment
+from swarm_bringup.rundata import load_recorded_run
+from swarm_ros_common import stamp_ns
+from swarm_teleop_core import topics
+from swarm_teleop_core.scenario import load_scenario
+
+from .harness import child_pid, DEFAULT_SCENARIO, fresh_domain_id, Probe
+
+SECOND = 1_000_000_000
+
+
+def _processes_mentioning(text: str) -> list[str]:
+    """Command lines of running processes that mention ``text`` (the session's folder)."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+            state = (entry / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+        except OSError:
+            continue
+        if text in cmdline and state != 'Z':
+            found.append(cmdline)
+    return found
+
+
+def _wait_until_gone(text: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while _processes_mentioning(text):
+        if time.monotonic() > deadline:
+            raise AssertionError(f'still running: {_processes_mentioning(text)}')
+        time.sleep(0.1)
+
+
+class Session:
+    """``experiment --drive`` as a child process, with a probe in its domain."""
+
+    def __init__(self, out: Path, drive: str, *extra: str, stdin=subprocess.DEVNULL,
+                 scenario: Path = DEFAULT_SCENARIO) -> None:
+        self.out = out
+        self.domain = fresh_domain_id()
+        self.probe = Probe(self.domain)
+        self.forces = self.probe.subscribe(topics.OPERATOR_FORCE, WrenchStamped)
+        args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
+                str(out), '--domain-id', str(self.domain), '--drive', drive, *extra]
+        self.log = (out.parent / f'{out.name}_runner.log').open('w')
+        self.proc = subprocess.Popen(args, stdin=stdin, stdout=self.log,
+                                     stderr=subprocess.STDOUT, start_new_session=True,
+                                     env=ros_environment(self.domain, dict(os.environ)))
+
+    def now(self) -> int:
+        """Sim time [ns] of the newest operator force seen (the bridge ticks with /clock)."""
+        return stamp_ns(self.forces[-1].header.stamp) if self.forces else -1
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        def check() -> bool:
+            if self.proc.poll() is not None:
+                raise AssertionError(f'the session ended (exit {self.proc.returncode}) while '
+                                     f'waiting for {what}:\n{self.output()[-3000:]}')
+            return predicate()
+        self.probe.spin_until(check, timeout, what)
+
+    def drive_for(self, sim_seconds: float, publish: Callable[[], None],
+                  rate: float = 20.0, timeout: float = 120.0) -> tuple[int, int]:
+        """Publish commands at ``rate`` Hz for ``sim_seconds`` of sim time; (start, end)."""
+        last = [0.0]
+
+        def tick() -> None:
+            if time.monotonic() - last[0] >= 1.0 / rate:
+                publish()
+                last[0] = time.monotonic()
+        self.spin_until(lambda: self.now() >= 0, timeout, 'the first operator force')
+        start = self.now()
+        self.spin_until(lambda: (tick(), self.now() >= start + int(sim_seconds * SECOND))[1],
+                        timeout, f'{sim_seconds} s of driving')
+        return start, self.now()
+
+    def wait(self, sim_seconds: float, timeout: float = 60.0) -> int:
+        target = self.now() + int(sim_seconds * SECOND)
+        self.spin_until(lambda: self.now() >= target, timeout, f'{sim_seconds} s more')
+        return self.now()
+
+    def end(self, sig: int = signal.SIGINT, timeout: float = 180.0) -> int:
+        self.probe.close()
+        self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            self.log.close()
+
+    def output(self) -> str:
+        self.log.flush()
+        return (self.out.parent / f'{self.out.name}_runner.log').read_text()
+
+
+def _check_the_record(out: Path, drive: str, pushed: tuple[int, int], released: int,
+                      direction: np.ndarray) -> dict:
+    """From the bag alone: the swarm moved along ``direction`` while pushed, every link kept,
+    |f| <= f_bar throughout and f = 0 from ``released`` (+ the bridge's 0.5 s input timeout
+    and a margin) on; the metadata says what ran."""
+    scenario, design, data = load_recorded_run(out / 'run.mcap')
+    meta = read_metadata(out / 'run.mcap')['run']
+    assert (meta['drive'], meta['clock_mode'], meta['controller']) == \
+        (drive, 'realtime', 'tree_connectivity')
+    assert design.compute_delay_steps == 1  # designed for the realtime loop
+    series = data.series()
+    t = (series['t'] * SECOND).round().astype(np.int64)
+    f = series['f']
+    assert np.linalg.norm(f, axis=1).max() <= scenario.f_bar * (1 + 1e-9)
+    during = (t > pushed[0] + SECOND // 2) & (t <= pushed[1])
+    assert np.linalg.norm(f[during], axis=1).max() >= 0.4 * scenario.f_bar  # it did push
+    after = t > released + 3 * SECOND // 4
+    assert after.sum() > 10 and not np.abs(f[after]).any(), 'force left on after the input'
+    centroid = series['x'].mean(axis=1)
+    start, end = np.searchsorted(t, pushed[0]), np.searchsorted(t, pushed[1]) - 1
+    moved = centroid[end] - centroid[start]
+    along = float(moved @ direction)
+    across = float(np.linalg.norm(moved - along * direction))
+    assert along > 0.02 and along > 3 * across, (moved, direction)
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['connectivity_preserved'] and metrics['complete'], metrics['end_reason']
+    assert 'ended by the operator' in metrics['end_reason']
+    return metrics
+
+
+def test_a_twist_session_driven_then_ended_with_ctrl_c_leaves_a_complete_record(tmp_path):
+    out = tmp_path / 'twist'
+    session = Session(out, 'twist')
+    command = session.probe.publisher(topics.OPERATOR_COMMAND, Twist)
+    fast = Twist()
+    fast.linear.x = 2.0  # asks 10 N: saturated at f_bar = 5 N
+    try:
+        pushed = session.drive_for(4.0, lambda: command.publish(fast))
+        released = session.wait(2.5)  # no more commands: the bridge zeroes f after 0.5 s
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    metrics = _check_the_record(out, 'twist', pushed, pushed[1], np.array([1.0, 0.0]))
+    assert [e['how'] for e in metrics['events'] if e['event'] == 'ended_by_operator'] == \
+        ['Ctrl-C']
+    for figure in ('links', 'energy', 'trajectories'):
+        assert (out / f'{figure}.png').stat().st_size > 0
+    _wait_until_gone(str(out))
+    # the record alone gives the same metrics again
+    replot = subprocess.run([str(executable('swarm_bringup', 'replot')), str(out / 'run.mcap'),
+                             '--out', str(tmp_path / 'replot')], capture_output=True, text=True,
+                            timeout=300)
+    assert replot.returncode == 0, replot.stderr
+    again = json.loads((tmp_path / 'replot' / 'metrics.json').read_text())
+    assert again['max_link_distance'] == metrics['max_link_distance']
+    assert (again['controller'], again['mode'], again['input_mode']) == \
+        ('tree_connectivity', 'realtime', 'twist')
+
+
+def test_a_joystick_session_moves_only_while_the_deadman_is_held(tmp_path):
+    out = tmp_path / 'joy'
+    session = Session(out, 'joy', '--no-plots')
+    joy = session.probe.publisher(topics.OPERATOR_JOY, Joy)
+    held = Joy(axes=[-1.0, 0.0], buttons=[1])  # left stick sideways (axis 0: y), deadman held
+    released = Joy(axes=[-1.0, 0.0], buttons=[0])  # the stick still deflected
+    try:
+        pushed = session.drive_for(4.0, lambda: joy.publish(held))
+        start = session.now()
+        session.drive_for(2.5, lambda: joy.publish(released))
+    finally:
+        code = session.end(signal.SIGTERM)
+    assert code == 0, session.output()[-3000:]
+    # the deadman released zeroes the force at once, while the joy node still publishes
+    _check_the_record(out, 'joy', pushed, start - 3 * SECOND // 4, np.array([0.0, -1.0]))
+    _wait_until_gone(str(out))
+
+
+def test_a_keyboard_session_in_a_terminal_ends_with_q(tmp_path):
+    out = tmp_path / 'keys'
+    master, slave = os.openpty()
+    session = Session(out, 'keyboard', '--no-plots', stdin=slave)
+    os.close(slave)
+    try:
+        session.spin_until(lambda: session.now() > SECOND, 120, 'the session to run')
+        os.write(master, b'w')
+        session.spin_until(lambda: session.forces[-1].wrench.force.x > 2.0, 30,
+                           'w to push along +x (0.5 m/s: 2.5 N)')
+        os.write(master, b'q')
+        code = session.proc.wait(timeout=180)
+    finally:
+        if session.proc.poll() is None:
+            session.end(signal.SIGKILL)
+        os.close(master)
+    assert code == 0, session.output()[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert [e['how'] for e in metrics['events'] if e['event'] == 'ended_by_operator'] == \
+        ['q pressed']
+    _scenario, _design, data = load_recorded_run(out / 'run.mcap')
+    f = data.series()['f']
+    assert f[:, 0].max() == pytest.approx(2.5) and not f[:, 1].any()  # the key's push
+    assert metrics['push_direction'] == pytest.approx([1.0, 0.0])
+    _wait_until_gone(str(out))
+
+
+def test_a_session_with_a_duration_ends_by_itself(tmp_path):
+    out = tmp_path / 'timed'
+    session = Session(out, 'wrench', '--no-plots', '--duration', '3')
+    wrench = session.probe.publisher(topics.MASTER_WRENCH_INPUT, WrenchStamped)
+    push = WrenchStamped()
+    push.wrench.force.x = 50.0  # a haptic device asking too much: bounded at f_bar
+    try:
+        session.drive_for(1.5, lambda: wrench.publish(push))
+        code = session.proc.wait(timeout=120)
+    finally:
+        if session.proc.poll() is None:
+            session.end(signal.SIGKILL)
+        session.log.close()
+    assert code == 0, session.output()[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['sim_time'] == pytest.approx(3.0) and metrics['complete']
+    assert metrics['end_reason'] == 'finished'
+    scenario, _design, data = load_recorded_run(out / 'run.mcap')
+    f = np.linalg.norm(data.series()['f'], axis=1)
+    assert f.max() == pytest.approx(scenario.f_bar)  # saturated where it enters
+    _wait_until_gone(str(out))
+
+
+def test_nothing_is_left_running_when_the_runner_itself_is_killed(tmp_path):
+    out = tmp_path / 'killed'
+    session = Session(out, 'twist', '--no-plots')
+    try:
+        session.spin_until(lambda: session.now() >= SECOND // 2, 120, 'the session to run')
+        assert _processes_mentioning(str(out))
+    finally:
+        session.end(signal.SIGKILL, timeout=30)
+    _wait_until_gone(str(out))  # the children follow their parent (PR_SET_PDEATHSIG)
+
+
+def test_a_robot_dying_in_a_driven_session_costs_the_others_a_few_periods(tmp_path):
+    out = tmp_path / 'death'
+    session = Session(out, 'twist', '--no-plots', '--tolerate-slave-death',
+                      '--slaves-per-process', '1')
+    command = session.probe.publisher(topics.OPERATOR_COMMAND, Twist)
+    push = Twist()
+    push.linear.x = 0.5
+    try:
+        session.drive_for(2.0, lambda: command.publish(push))
+        os.kill(child_pid(session.proc.pid, 'slave_id:=6'), signal.SIGKILL)
+        killed = session.now()
+        session.drive_for(4.0, lambda: command.publish(push))
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    # the world did not slow down for the dead slave: it was taken for absent, not late
+    assert not [c for c in metrics['real_time_factor_changes'] if c['action'] == 'slow'], \
+        metrics['real_time_factor_changes']
+    assert metrics['real_time_factor'] > 0.8
+    world = (out / 'logs' / 'world_sim.log').read_text()
+    assert 'slave_6: its process ended (reported by the runner)' in world
+    # every link but the dead slave's (3-6) is kept
+    kept = [link for link in metrics['links'] if 6 not in (link['i'], link['j'])]
+    assert len(kept) == len(scenario.tree.edges) - 1 and not any(k['broken'] for k in kept)
+    assert metrics['sim_time'] > killed / SECOND + 3.5
+
+
+def test_a_slave_that_goes_silent_is_absent_on_the_wall_clock_not_an_overload(tmp_path):
+    """SIGSTOP: the process is alive (the runner sees no death), it just sends nothing. The
+    world must not take its stale stamp for lateness; it takes it for absent after
+    ``silent_after`` (0.5 s) of wall time."""
+    out = tmp_path / 'silent'
+    session = Session(out, 'twist', '--no-plots', '--tolerate-slave-death',
+                      '--slaves-per-process', '1')
+    command = session.probe.publisher(topics.OPERATOR_COMMAND, Twist)
+    push = Twist()
+    push.linear.x = 0.5
+    victim = None
+    try:
+        session.drive_for(2.0, lambda: command.publish(push))
+        victim = child_pid(session.proc.pid, 'slave_id:=6')
+        os.kill(victim, signal.SIGSTOP)
+        session.drive_for(3.0, lambda: command.publish(push))
+    finally:
+        if victim is not None:
+            os.kill(victim, signal.SIGKILL)
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert not [c for c in metrics['real_time_factor_changes'] if c['action'] == 'slow'], \
+        metrics['real_time_factor_changes']
+    world = (out / 'logs' / 'world_sim.log').read_text()
+    assert 'slave_6: no force for 0.5 s (wall clock); absent' in world
