@@ -10,6 +10,7 @@
   <exec_depend>swarm_teleop_core</exec_depend>
   <exec_depend>swarm_ros_common</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -13,11 +13,11 @@ import subprocess
 import time
 from typing import Callable
 
-from geometry_msgs.msg import Twist, TwistStamped, WrenchStamped
+from geometry_msgs.msg import Twist, WrenchStamped
 import numpy as np
 import pytest
 from sensor_msgs.msg import Joy
-from swarm_bringup.bag import read_metadata
+from swarm_bringup.bag import read_messages, read_metadata
 from swarm_bringup.processes import executable, ros_environment
 from swarm_bringup.rundata import load_recorded_run
 from swarm_ros_common import stamp_ns
@@ -154,7 +154,7 @@ def test_a_twist_session_driven_then_ended_with_ctrl_c_leaves_a_complete_record(
     fast.linear.x = 2.0  # asks 10 N: saturated at f_bar = 5 N
     try:
         pushed = session.drive_for(4.0, lambda: command.publish(fast))
-        released = session.wait(2.5)  # no more commands: the bridge zeroes f after 0.5 s
+        session.wait(2.5)  # no more commands: the bridge zeroes f after 0.5 s
     finally:
         code = session.end(signal.SIGINT)
     assert code == 0, session.output()[-3000:]
@@ -163,6 +163,8 @@ def test_a_twist_session_driven_then_ended_with_ctrl_c_leaves_a_complete_record(
         ['Ctrl-C']
     for figure in ('links', 'energy', 'trajectories'):
         assert (out / f'{figure}.png').stat().st_size > 0
+    commands = list(read_messages(out / 'run.mcap', {topics.OPERATOR_COMMAND}))
+    assert commands and commands[0][1] == 'geometry_msgs/msg/Twist'  # the device is recorded
     _wait_until_gone(str(out))
     # the record alone gives the same metrics again
     replot = subprocess.run([str(executable('swarm_bringup', 'replot')), str(out / 'run.mcap'),

@@ -131,3 +131,63 @@ def test_twist_mode_scales_the_linear_velocity_and_saturates_at_f_bar(system) ->
     system.probe.spin_until(lambda: np.allclose(ticker.tick(send(3.0, 4.0)), [3.0, 4.0]), 10,
                             'the force saturated at f_bar = 5')
     system.probe.spin_until(lambda: np.allclose(ticker.tick(), 0.0), 10, 'the input timeout')
+
+
+def test_twist_mode_follows_twist_stamped_publishers_too(system) -> None:
+    """Jazzy's diff_drive_controller and Nav2 publish TwistStamped: ``twist_type: auto``
+    subscribes with the type the topic's publishers offer."""
+    from geometry_msgs.msg import TwistStamped
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(DEFAULT_SCENARIO), mode='twist', input_timeout=0.3)
+    ticker = Ticker(system)
+    device = system.probe.publisher(topics.OPERATOR_COMMAND, TwistStamped)
+
+    def send() -> None:
+        msg = TwistStamped()
+        msg.twist.linear.x, msg.twist.linear.y = 0.2, -0.4
+        device.publish(msg)
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(send), [1.0, -2.0]), 30,
+                            'the stamped command, at 5 N per m/s')
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(), 0.0), 10, 'the input timeout')
+
+
+def test_joy_mode_maps_axes_and_moves_only_with_the_deadman_held(system) -> None:
+    from sensor_msgs.msg import Joy
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 params_file=str(ROOT / 'config' / 'params' / 'master_bridge.yaml'),
+                 scenario_file=str(DEFAULT_SCENARIO), mode='joy', enable_turbo_button=2,
+                 input_timeout=0.3)
+    ticker = Ticker(system)
+    joy = system.probe.publisher(topics.OPERATOR_JOY, Joy)
+
+    def send(axes, buttons):
+        return lambda: joy.publish(Joy(axes=axes, buttons=buttons))
+    # axis 1 -> x, axis 0 -> y; 0.5 m/s at full deflection, 5 N per m/s
+    system.probe.spin_until(
+        lambda: np.allclose(ticker.tick(send([0.4, 1.0], [1, 0, 0])), [2.5, 1.0]), 30,
+        'the deadman held: the sticks command')
+    # turbo: 1 m/s at full deflection -> 5 N, and 2 N along y: saturated at f_bar keeping
+    # the direction
+    expected = 5.0 * np.array([5.0, 2.0]) / np.hypot(5.0, 2.0)
+    system.probe.spin_until(
+        lambda: np.allclose(ticker.tick(send([0.4, 1.0], [0, 0, 1])), expected), 10, 'turbo')
+    # released with the stick still deflected: zero at once, not after the timeout
+    system.probe.spin_until(
+        lambda: np.allclose(ticker.tick(send([0.4, 1.0], [0, 0, 0])), 0.0), 10,
+        'the deadman released')
+    system.probe.spin_until(
+        lambda: np.allclose(ticker.tick(send([0.4, 1.0], [1, 0, 0])), [2.5, 1.0]), 10,
+        'held again')
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(), 0.0), 10, 'the input timeout')
+
+
+def test_a_bad_joy_mapping_is_refused_with_the_parameter_named(tmp_path) -> None:
+    import subprocess
+    from swarm_bringup.processes import executable
+    done = subprocess.run([str(executable('master_bridge_node', 'master_bridge')), '--ros-args',
+                           '-p', f'scenario_file:={DEFAULT_SCENARIO}', '-p', 'mode:=joy',
+                           '-p', 'enable_button:=-1', '-p', 'enable_turbo_button:=-1'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert 'enable_button: require_enable_button needs an enable' in done.stderr
+    assert 'Traceback' not in done.stderr

@@ -1,5 +1,7 @@
-"""The README's "Running the nodes by hand" block, run as written: the design tool, world_sim,
-six slave processes and the master bridge, from the repository root with the params files.
+"""The README's "Running the nodes by hand" blocks, run as written: the design tool, world_sim,
+six slave processes and the master bridge, from the repository root with the params files;
+the second block driven by Twist commands; each stopped as Ctrl-C stops it (one SIGINT to the
+script's process group), which must leave nothing running.
 
 ``ros2 run PKG EXE`` is a shell function here that starts ``install/PKG/lib/PKG/EXE`` (the
 PyPI set-up has no ros2 CLI); the block's domain id and /tmp/ are replaced by the test's own.
@@ -15,6 +17,8 @@ import signal
 import subprocess
 import time
 
+from geometry_msgs.msg import Twist, WrenchStamped
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
@@ -25,45 +29,73 @@ ROS2_RUN = ('ros2() { [ "$1" = run ] || { echo "only ros2 run here" >&2; return 
             'local package=$2 exe=$3; shift 3; "install/$package/lib/$package/$exe" "$@"; }\n')
 
 
-def by_hand_block() -> str:
+def by_hand_blocks() -> list[str]:
+    """The section's first two bash blocks: running the nodes, and driving them."""
     text = (ROOT / 'README.md').read_text()
-    section = text.split('## Running the nodes by hand', 1)[1]
-    return re.search(r'```bash\n(.*?)```', section, flags=re.S).group(1)
+    section = text.split('## Running the nodes by hand', 1)[1].split('\n## ', 1)[0]
+    return re.findall(r'```bash\n(.*?)```', section, flags=re.S)[:2]
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    """SIGTERM to the block's process group (a non-interactive shell's background jobs ignore
-    SIGINT), and wait until every process of it has ended; SIGKILL after 30 s."""
-    deadline = time.monotonic() + 30
-    try:
-        os.killpg(proc.pid, signal.SIGTERM)
-        while time.monotonic() < deadline:
-            proc.poll()
-            os.killpg(proc.pid, 0)  # raises once the group is empty
-            time.sleep(0.1)
+def _ctrl_c(proc: subprocess.Popen, timeout: float = 30.0) -> list[int]:
+    """What a terminal does on Ctrl-C: SIGINT to the foreground process group (the script's
+    own here). Returns the pids still in the group after ``timeout`` (then SIGKILLed)."""
+    os.killpg(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    left: list[int] = []
+    while time.monotonic() < deadline:
+        proc.poll()
+        left = _group_members(proc.pid)
+        if not left:
+            break
+        time.sleep(0.1)
+    if left:
         os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     proc.wait(timeout=10)
+    return left
+
+
+def _group_members(pgid: int) -> list[int]:
+    members = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != 'Z':
+                members.append(int(entry.name))
+    return members
+
+
+def _start(block: str, tmp_path: Path, domain: int, name: str) -> tuple[subprocess.Popen, Path]:
+    assert 'ROS_DOMAIN_ID=42' in block and '/tmp/design.json' in block
+    script = block.replace('ROS_DOMAIN_ID=42', f'ROS_DOMAIN_ID={domain}') \
+        .replace('/tmp/', f'{tmp_path}/')
+    log_path = tmp_path / f'{name}.log'
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    with log_path.open('w') as log:  # its own process group, as a terminal's foreground job
+        proc = subprocess.Popen(['bash', '-c', ROS2_RUN + script], cwd=ROOT, env=env,
+                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return proc, log_path
+
+
+def test_the_readme_has_the_two_by_hand_blocks() -> None:
+    blocks = by_hand_blocks()
+    assert len(blocks) == 2
+    assert "trap 'kill 0' EXIT" in blocks[0] and "trap 'kill 0' EXIT" in blocks[1]
+    assert '--realtime' in blocks[1] and 'clock_mode:=realtime' in blocks[1] and \
+        'mode:=twist' in blocks[1] and 'duration:=0.0' in blocks[1]
 
 
 def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_links(
         tmp_path: Path) -> None:
-    block = by_hand_block()
-    assert 'ROS_DOMAIN_ID=42' in block and '/tmp/design.json' in block
     domain = fresh_domain_id()
-    script = block.replace('ROS_DOMAIN_ID=42', f'ROS_DOMAIN_ID={domain}') \
-        .replace('/tmp/', f'{tmp_path}/')
-    log_path = tmp_path / 'by_hand.log'
-    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     scenario = load_scenario(DEFAULT_SCENARIO)
     probe = Probe(domain)
     links = probe.subscribe(topics.WORLD_LINKS, JointState)
     states = {i: probe.subscribe(topics.controller_state(i), JointState)
               for i in range(1, scenario.n_slaves + 1)}
-    with log_path.open('w') as log:
-        proc = subprocess.Popen(['bash', '-c', ROS2_RUN + script], cwd=ROOT, env=env,
-                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc, log_path = _start(by_hand_blocks()[0], tmp_path, domain, 'by_hand')
 
     def stepped(sim_seconds: float) -> bool:
         if proc.poll() is not None:
@@ -75,8 +107,9 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     try:
         probe.spin_until(lambda: stepped(3), 240, '3 s of sim time from the by-hand system')
     finally:
-        _stop(proc)
+        left = _ctrl_c(proc)
         probe.close()
+    assert not left, f'Ctrl-C left processes running: {left}'
     design = json.loads((tmp_path / 'design.json').read_text())
     assert design['feasible'] and len(design['B']) == scenario.n_slaves
     assert links[-1].name == [f'{i + 1}-{j + 1}' for i, j in scenario.tree.edges]
@@ -84,3 +117,41 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     assert all(states[i][-1].name[0] == 'K' and states[i][-1].position[0] > 0 for i in states)
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]  # a clean shutdown
+
+
+def test_the_readmes_driving_block_follows_twist_commands_and_ctrl_c_ends_it(
+        tmp_path: Path) -> None:
+    domain = fresh_domain_id()
+    probe = Probe(domain)
+    forces = probe.subscribe(topics.OPERATOR_FORCE, WrenchStamped)
+    links = probe.subscribe(topics.WORLD_LINKS, JointState)
+    odom = probe.subscribe(topics.odom(1), Odometry)
+    command = probe.publisher(topics.OPERATOR_COMMAND, Twist)
+    push = Twist()
+    push.linear.x = 1.0
+    proc, log_path = _start(by_hand_blocks()[1], tmp_path, domain, 'driving')
+    sent = [0.0]
+
+    def driven(sim_seconds: float) -> bool:
+        if proc.poll() is not None:
+            raise AssertionError(f'the block ended (exit {proc.returncode}):\n'
+                                 f'{log_path.read_text()[-3000:]}')
+        if time.monotonic() - sent[0] > 0.05:
+            command.publish(push)
+            sent[0] = time.monotonic()
+        pushing = [f for f in forces if f.wrench.force.x > 4.9]
+        return bool(pushing) and bool(odom) and \
+            odom[-1].header.stamp.sec >= pushing[0].header.stamp.sec + sim_seconds
+    try:
+        probe.spin_until(lambda: driven(3), 240, '3 s of driving the by-hand system')
+        start = next(m for m in odom if m.header.stamp.sec >= 1)
+    finally:
+        left = _ctrl_c(proc)
+        probe.close()
+    assert not left, f'Ctrl-C left processes running: {left}'
+    assert all(abs(f.wrench.force.x) <= 5.0 + 1e-9 for f in forces)  # 5 N per m/s, f_bar 5
+    moved = odom[-1].pose.pose.position.x - start.pose.pose.position.x
+    assert moved > 0.02, moved  # slave 1 went where it was pushed
+    assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
+    log = log_path.read_text()
+    assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]

@@ -58,4 +58,52 @@ def test_teleop_keyboard_in_a_terminal(system) -> None:
         except OSError:
             pass
         os.close(master)
-    assert b'w / s' in output and b'velocity [0.0, 0.625, 0.0]' in output
+    assert b'w/s: +x/-x' in output and b'velocity [0.0, 0.625, 0.0]' in output
+
+
+def _controlling_terminal() -> None:
+    """In the child: the pseudo-terminal on stdin becomes its controlling terminal, so ^C
+    typed there is SIGINT to it, as in a real terminal."""
+    import fcntl
+    import termios
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+
+def test_teleop_twist_keyboards_layout_shows_the_force_against_f_bar(system) -> None:
+    from .harness import DEFAULT_SCENARIO
+    commands = system.probe.subscribe('/cmd_vel', Twist)
+    master, slave = os.openpty()
+    proc = subprocess.Popen([str(executable('master_bridge_node', 'teleop_keyboard')),
+                             '--ros-args', '-p', 'layout:=twist_keyboard', '-p', 'speed:=2.0',
+                             '-p', f'scenario_file:={DEFAULT_SCENARIO}'],
+                            stdin=slave, stdout=slave, stderr=slave, start_new_session=True,
+                            preexec_fn=_controlling_terminal,
+                            env=ros_environment(system.domain_id, dict(os.environ)))
+    os.close(slave)
+    output = b''
+    try:
+        def latest() -> tuple[float, float]:
+            return (commands[-1].linear.x, commands[-1].linear.y) if commands else (None, None)
+        system.probe.spin_until(lambda: latest() == (0.0, 0.0), 30, 'the first (zero) command')
+        os.write(master, b'u')
+        system.probe.spin_until(lambda: latest() == (2.0, 2.0), 10, 'u: forward and left')
+        os.write(master, b'p')
+        system.probe.spin_until(lambda: latest() == (0.0, 0.0), 10, 'any other key stops')
+        os.write(master, b'\x03')  # Ctrl-C: the terminal sends SIGINT
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            while True:
+                chunk = os.read(master, 4096)
+                if not chunk:
+                    break
+                output += chunk
+        except OSError:
+            pass
+        os.close(master)
+    assert b'u i o / j k l / m , .' in output
+    # 2 m/s along x and y asks 14.1 N: shown saturated at the bound
+    assert b'f = [+7.07, +7.07] N' not in output
+    assert b'f = [+3.54, +3.54] N, |f| 5.00 <= f_bar 5 N (saturated)' in output

@@ -66,8 +66,8 @@ class MasterBridge(Node):
         self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
                                    'twist mode: the geometry_msgs/Twist or TwistStamped topic')
         self.twist_type = declare(self, 'twist_type', 'auto',
-                                  'twist mode: Twist | TwistStamped | auto (the type its '
-                                  'publishers offer; Twist until one is seen)')
+                                  'twist mode: Twist | TwistStamped | auto (the type the '
+                                  "topic's first publishers offer)")
         self.twist_scale = declare(self, 'twist_scale', 5.0,
                                    'twist and joy modes: newtons of operator force per m/s of '
                                    'commanded velocity (then saturated at f_bar)')
@@ -105,10 +105,12 @@ class MasterBridge(Node):
             self.create_subscription(WrenchStamped, self.wrench_topic, self._on_wrench,
                                      CONTROL_QOS)
         elif self.mode == 'twist':
-            self._subscribe_twist('Twist' if self.twist_type == 'auto' else self.twist_type)
+            self.twist_sub_type = self.twist_type
             if self.twist_type == 'auto':  # a steady timer: it runs before /clock does too
                 self.create_timer(0.25, self._follow_twist_type,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
+            else:
+                self._subscribe_twist(self.twist_type)
         elif self.mode == 'joy':
             self.create_subscription(Joy, self.joy_topic, self._on_joy, CONTROL_QOS)
         elif self.mode == 'spring':
@@ -153,26 +155,26 @@ class MasterBridge(Node):
         return ''
 
     def _subscribe_twist(self, type_name: str) -> None:
-        if self.twist_sub is not None:
-            self.destroy_subscription(self.twist_sub)
         self.twist_sub_type = type_name
         callback = self._on_twist if type_name == 'Twist' else self._on_twist_stamped
         self.twist_sub = self.create_subscription(TWIST_TYPES[type_name], self.twist_topic,
                                                   callback, CONTROL_QOS)
 
     def _follow_twist_type(self) -> None:
-        """``twist_type: auto``: subscribe with the type the topic's publishers offer (a ROS
-        topic has one type per reader; Jazzy's controllers and Nav2 moved to TwistStamped)."""
+        """``twist_type: auto``: subscribe, once, with the type the topic's first publishers
+        offer (a ROS topic has one type per participant, so the choice is final; Jazzy's
+        controllers and Nav2 moved to TwistStamped, most teleops publish Twist)."""
         offered = {info.topic_type.rsplit('/', 1)[-1]
                    for info in self.get_publishers_info_by_topic(self.twist_topic)}
         offered &= set(TWIST_TYPES)
-        if len(offered) == 1 and self.twist_sub_type not in offered:
-            (type_name,) = offered
+        if self.twist_sub is None and offered:
+            type_name = 'Twist' if 'Twist' in offered else 'TwistStamped'
             self._subscribe_twist(type_name)
             self.get_logger().info(f'{self.twist_topic}: following {type_name} commands')
-        elif len(offered) > 1:
-            self.get_logger().warning(f'{self.twist_topic} has Twist and TwistStamped '
-                                      f'publishers; following the {self.twist_sub_type} ones',
+        elif self.twist_sub is not None and offered - {self.twist_sub_type}:
+            self.get_logger().warning(f'{self.twist_topic} now has a {offered.pop()} publisher; '
+                                      f'this bridge follows {self.twist_sub_type} commands only '
+                                      '(set twist_type, or restart it)',
                                       throttle_duration_sec=10.0)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
