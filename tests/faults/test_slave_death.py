@@ -43,10 +43,11 @@ def test_run_goes_on_without_a_dead_slave_and_says_who_died_when(tmp_path: Path)
     assert m['complete'] and m['sim_time'] == 20.0
     death = [e for e in m['events'] if e['event'] == 'node_died']
     assert [e['node'] for e in death] == ['slave_6'] and 0 < death[0]['sim_time'] < 20
-    # the world stops waiting for the dead slave, applies zero force to it and stops relaying
-    # its pose (a dead robot transmits nothing) ...
+    # the runner tells the world at once: it stops waiting for the dead slave, applies zero
+    # force to it and stops relaying its pose (a dead robot transmits nothing) ...
     world = (tmp_path / 'logs' / 'world_sim.log').read_text()
-    assert 'slave_6: silent for 5 steps' in world and 'no longer relayed' in world
+    assert 'slave_6: its process ended (reported by the runner); absent' in world
+    assert 'no longer relayed' in world
     # ... so its only neighbour, slave 3, notices the silence and reports the link lost
     reports = [e for e in m['neighbour_reports'] if e['neighbour'] == 'slave_6']
     assert [(e['reporter'], e['status']) for e in reports] == [('slave_3', 'lost')]

@@ -53,6 +53,18 @@ def _wait_until_gone(text: str, timeout: float = 30.0) -> None:
         time.sleep(0.1)
 
 
+def _never_slowed_for(world_log: str, slave: str) -> None:
+    """The world did not slow down for ``slave``: every slow-down it logged names the sender
+    that was late, and none names that one. (On a busy machine the world may slow down for
+    the live slaves, rightly; it must not for a dead or silent one, whose stale stamp used to
+    count as lateness and cut the real-time factor to 0.02.)"""
+    slowed = [line for line in world_log.splitlines() if '(slowed: ' in line]
+    assert all(' from slave_' in line or 'late force (the latest' in line
+               for line in slowed), slowed
+    assert not [line for line in slowed if f'from {slave} ' in line or
+                f'from {slave})' in line], slowed
+
+
 class Session:
     """``experiment --drive`` as a child process, with a probe in its domain."""
 
@@ -273,12 +285,9 @@ def test_a_robot_dying_in_a_driven_session_costs_the_others_a_few_periods(tmp_pa
     assert code == 0, session.output()[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
     scenario = load_scenario(DEFAULT_SCENARIO)
-    # the world did not slow down for the dead slave: it was taken for absent, not late
-    assert not [c for c in metrics['real_time_factor_changes'] if c['action'] == 'slow'], \
-        metrics['real_time_factor_changes']
-    assert metrics['real_time_factor'] > 0.8
     world = (out / 'logs' / 'world_sim.log').read_text()
     assert 'slave_6: its process ended (reported by the runner)' in world
+    _never_slowed_for(world, 'slave_6')
     # every link but the dead slave's (3-6) is kept
     kept = [link for link in metrics['links'] if 6 not in (link['i'], link['j'])]
     assert len(kept) == len(scenario.tree.edges) - 1 and not any(k['broken'] for k in kept)
@@ -306,8 +315,38 @@ def test_a_slave_that_goes_silent_is_absent_on_the_wall_clock_not_an_overload(tm
             os.kill(victim, signal.SIGKILL)
         code = session.end(signal.SIGINT)
     assert code == 0, session.output()[-3000:]
-    metrics = json.loads((out / 'metrics.json').read_text())
-    assert not [c for c in metrics['real_time_factor_changes'] if c['action'] == 'slow'], \
-        metrics['real_time_factor_changes']
     world = (out / 'logs' / 'world_sim.log').read_text()
     assert 'slave_6: no force for 0.5 s (wall clock); absent' in world
+    _never_slowed_for(world, 'slave_6')
+
+
+def test_foxglove_teleop_drives_a_live_session(tmp_path):
+    """``--drive twist --live``: a Foxglove client's Teleop panel publishes /cmd_vel through
+    the live view, and the swarm is pushed by it."""
+    import struct
+    from .test_live_view import _connect, _free_port, MESSAGE_DATA
+    port = _free_port()
+    out = tmp_path / 'live'
+    session = Session(out, 'twist', '--no-plots', '--live', str(port))
+    payload = json.dumps({'linear': {'x': 0.6, 'y': 0.0, 'z': 0.0},
+                          'angular': {'x': 0.0, 'y': 0.0, 'z': 0.0}}).encode()
+    try:
+        session.spin_until(lambda: session.now() >= 0, 120, 'the session to run')
+        with _connect(port, time.monotonic() + 60) as ws:
+            ws.send(json.dumps({'op': 'advertise', 'channels': [
+                {'id': 3, 'topic': topics.OPERATOR_COMMAND, 'encoding': 'json',
+                 'schemaName': 'geometry_msgs/msg/Twist'}]}))
+            last = [0.0]
+
+            def teleop_panel() -> bool:
+                if time.monotonic() - last[0] > 0.1:  # the panel publishes at 10 Hz
+                    ws.send(struct.pack('<BI', MESSAGE_DATA, 3) + payload)
+                    last[0] = time.monotonic()
+                return session.forces[-1].wrench.force.x == pytest.approx(3.0)
+            session.spin_until(teleop_panel, 60, 'the panel to push slave 1 (0.6 m/s: 3 N)')
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    view_log = (out / 'logs' / 'live_view.log').read_text()
+    assert 'Callback failed' not in view_log, view_log
+    _wait_until_gone(str(out))

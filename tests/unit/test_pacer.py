@@ -41,6 +41,15 @@ def test_slow_lowers_the_factor_when_answers_come_late_and_raises_it_back():
     assert pacer.changes == late + back  # every change is kept for the record
 
 
+def test_the_latest_live_sender_is_named_in_the_reason():
+    stamps = np.array([10 * H, 7 * H, 4 * H, -1])
+    live = np.array([True, True, False, True])  # slave 3 is silent: not counted
+    assert OverloadPacer.latest(stamps, live) == 1
+    assert OverloadPacer.latest(stamps, np.zeros(4, bool)) is None
+    change = OverloadPacer('slow', 1.0).observe(10, 3, 'slave_2')
+    assert 'a force 3 periods late from slave_2' in change.reason
+
+
 def test_an_answer_beyond_the_design_slows_at_once():
     pacer = OverloadPacer('slow', 1.0, covered_delay=1, window=25)
     change = pacer.observe(3, 2)

@@ -109,8 +109,11 @@ class RealtimeClock:
             # is silent (dead or stuck), and the silence rule, not the pacer, deals with it
             live = w.barrier.answering(self.last_tick)
             self.last_tick = now
-            lateness = OverloadPacer.lateness(w.inbox.stamps[:w.n], live, w.t_ns, w.h_ns)
-            change = self.pacer.observe(w.k, lateness)
+            stamps = w.inbox.stamps[:w.n]
+            lateness = OverloadPacer.lateness(stamps, live, w.t_ns, w.h_ns)
+            latest = OverloadPacer.latest(stamps, live) if lateness else None
+            change = self.pacer.observe(w.k, lateness, None if latest is None else
+                                        w.sender_name(latest))
             if change is not None:
                 self._apply(change)
                 if change.action == 'stop':

@@ -88,8 +88,15 @@ class OverloadPacer:
             return 0
         return int(max(0, -(-int(t_ns - answered.min()) // h_ns)))
 
-    def observe(self, step: int, lateness: int) -> PaceChange | None:
-        """Record the lateness at the end of ``step``; a decision when one is due."""
+    @staticmethod
+    def latest(stamps: np.ndarray, live: np.ndarray) -> int | None:
+        """Index of the live slave whose newest force is the oldest (None: no live answer)."""
+        answered = np.flatnonzero(live & (stamps >= 0))
+        return int(answered[np.argmin(stamps[answered])]) if answered.size else None
+
+    def observe(self, step: int, lateness: int, who: str | None = None) -> PaceChange | None:
+        """Record the lateness at the end of ``step`` (``who``: the latest sender, named in
+        the reason of a decision); a decision when one is due."""
         late = lateness > 0
         self.recent.append(late)
         self.late_steps += late
@@ -104,9 +111,11 @@ class OverloadPacer:
         # after a change, give the answers a few periods (beyond the design) or a window to
         # catch up before judging again
         if overloaded and self.since_change >= (self.settle if beyond else self.window):
-            why = (f'a force {lateness} periods late (the design covers {self.covered_delay})'
-                   if beyond else f'{sum(self.recent)} of the last {self.window} steps had a '
-                   'late force')
+            from_whom = f' from {who}' if who else ''
+            why = (f'a force {lateness} periods late{from_whom} (the design covers '
+                   f'{self.covered_delay})' if beyond else
+                   f'{sum(self.recent)} of the last {self.window} steps had a late force'
+                   + (f' (the latest{from_whom})' if who else ''))
             return self._decide(step, why)
         if self.policy == 'slow' and self.factor < self.nominal and \
                 self.on_time_run >= self.recover_after and self.since_change >= self.window:

@@ -1,0 +1,46 @@
+"""The runner's status line: the smallest margin is the run's, not the current step's."""
+
+from __future__ import annotations
+
+import io
+from types import SimpleNamespace
+
+import numpy as np
+
+from swarm_bringup.progress import Progress
+from swarm_teleop_core.scenario import load_scenario
+
+from tests.integration.harness import DEFAULT_SCENARIO
+
+
+def _links(margins: list[float]) -> np.ndarray:
+    margins = np.array(margins)
+    return np.c_[1.0 - margins, margins, margins > 0]
+
+
+def test_the_smallest_margin_is_the_smallest_over_the_run():
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    out = io.StringIO()
+    progress = Progress(scenario, stream=out)
+    data = SimpleNamespace(last_status={'sim_time': 1.0}, last_links=_links([0.5] * 5))
+    for margins in ([0.5, 0.4, 0.6, 0.7, 0.8], [0.9, 0.293, 0.9, 0.9, 0.9],
+                    [1.0, 1.0, 1.0, 1.0, 1.0]):
+        data.last_links = _links(margins)
+        progress.watch(data)
+    progress.show(data, 2.0, force=True)
+    line = out.getvalue()
+    assert 'smallest margin 0.293 m' in line and 'links in range 5/5' in line
+    assert f'/ {scenario.duration:.2f} s' in line
+
+
+def test_an_open_ended_session_shows_its_command_and_a_slowed_world():
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    out = io.StringIO()
+    progress = Progress(scenario, stream=out, duration=0.0)
+    progress.command = 'command v = [+0.50, +0.00] m/s'
+    data = SimpleNamespace(last_status={'sim_time': 3.0, 'real_time_factor': 0.49},
+                           last_links=None)
+    progress.show(data, 3.0, force=True)
+    line = out.getvalue()
+    assert 't =    3.00 / open |' in line and 'smallest margin - m' in line
+    assert 'real-time factor 0.49' in line and line.rstrip().endswith('m/s')
