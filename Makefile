@@ -4,14 +4,14 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-# Every ROS process started from here stays on this host (see README, "Network rule").
+# Every ROS process started from here stays on this host (README, "The two commands").
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell find src config -type f ! -path '*/__pycache__/*')
 SCENARIO ?= config/scenarios/default.yaml
 OUT ?= results/default
 PYTEST_ARGS ?=
 
-.PHONY: setup test demo lint bench clean
+.PHONY: setup test test-fast demo lint bench clean
 
 setup: $(VENV)/.installed install/.built
 
@@ -28,6 +28,11 @@ install/.built: $(VENV)/.installed $(SOURCES) colcon.meta
 test: setup
 	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
 	  $(BIN)/python -m pytest tests $(PYTEST_ARGS)
+
+# unit, property and docs tests only (no process is started): a minute or two
+test-fast: setup
+	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
+	  $(BIN)/python -m pytest tests -m 'not integration' $(PYTEST_ARGS)
 
 demo: setup
 	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \

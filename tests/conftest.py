@@ -37,3 +37,13 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 60))
 _profiles = ROOT / 'config' / 'dds' / 'fastdds_profiles.xml'
 if _profiles.is_file():
     os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(_profiles))
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Tests under tests/integration and tests/faults start real processes: marked
+    ``integration``, so ``make test-fast`` (``-m 'not integration'``) leaves them out."""
+    import pytest
+    for item in items:
+        parts = Path(str(item.fspath)).relative_to(ROOT).parts
+        if parts[:2] in (('tests', 'integration'), ('tests', 'faults')):
+            item.add_marker(pytest.mark.integration)

@@ -2,6 +2,7 @@
 /**:
   ros__parameters:
     use_sim_time: true
+    # scenario_file: on the command line (-p scenario_file:=config/scenarios/X.yaml)
     mode: profile                 # profile | topic | twist | joy | spring
     tick_source: clock            # clock: one force per /clock tick; timer: own wall timer
     input_timeout: 0.5            # wall s after which operator input is stale (f = 0)

@@ -3,6 +3,7 @@
 # Nothing here overrides the scenario: its period, duration and every design input come from it.
 /**:
   ros__parameters:
+    # scenario_file: on the command line (-p scenario_file:=config/scenarios/X.yaml)
     clock_mode: lockstep          # lockstep | realtime
     physics: mujoco               # mujoco | point_mass
     step_timeout: 2.0             # lockstep: wall s to wait for every force of a step
@@ -15,6 +16,9 @@
     silent_after: 0.5             # realtime: a slave silent this long (wall s) is absent
     max_control_force: 10000.0    # |u_i| bound where slave forces enter the world [N]
     real_time_factor: 1.0         # realtime: sim s per wall s
+    on_overload: slow             # realtime, forces late: slow (lower the factor) | stop | warn
+    design_compute_delay_steps: 1 # realtime: force lateness [periods] the design covers
+    monitor_every: 1              # publish /world/status every M steps
     marker_every: 5               # steps between RViz marker updates
     republish_period: 0.2         # lockstep: re-send the current step while waiting
     # duration: the scenario's sim.duration unless given here (<= 0: never stop)
