@@ -36,7 +36,7 @@ test-fast: setup
 
 demo: setup
 	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
-	  install/swarm_bringup/lib/swarm_bringup/experiment $(SCENARIO) --out $(OUT)
+	  install/swarm_bringup/lib/swarm_bringup/experiment $(SCENARIO) --out $(OUT) --overwrite
 
 lint: setup
 	$(BIN)/python -m flake8 --max-line-length 99 src tests bench

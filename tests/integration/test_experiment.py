@@ -217,3 +217,24 @@ def test_rt_priority_runs_the_control_loop_under_sched_fifo_or_says_why_not(tmp_
         assert done.returncode == 2, done.stderr[-2000:]
         assert '--rt-priority' in done.stderr and 'Traceback' not in done.stderr
         assert not (tmp_path / 'run.mcap').exists()
+
+
+def test_a_folder_with_another_run_is_refused_and_overwrite_replaces_that_run(tmp_path):
+    old = tmp_path / 'old'
+    (old / 'logs').mkdir(parents=True)
+    for name in ('run.mcap', 'metrics.json', 'links.png', 'logs/world_sim.log', 'notes.txt'):
+        (old / name).write_text('from an earlier run')
+    args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO), '--out',
+            str(old), '--no-plots', '--duration', '0.5', '--domain-id', str(fresh_domain_id())]
+    refused = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and 'Traceback' not in refused.stderr
+    assert f'--out {old}: holds another run (run.mcap, metrics.json, links.png)' in \
+        refused.stderr and '--overwrite' in refused.stderr
+    assert (old / 'run.mcap').read_text() == 'from an earlier run'  # nothing was touched
+    done = subprocess.run(args + ['--overwrite'], capture_output=True, text=True, timeout=300,
+                          env=ros_environment(fresh_domain_id(), dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert not (old / 'links.png').exists()  # the earlier run's figure is gone (--no-plots)
+    assert json.loads((old / 'metrics.json').read_text())['sim_time'] == pytest.approx(0.5)
+    assert (old / 'notes.txt').read_text() == 'from an earlier run'  # not a run's file: kept
+    assert 'from an earlier run' not in (old / 'logs' / 'world_sim.log').read_text()

@@ -215,9 +215,33 @@ def _world_duration(args: argparse.Namespace, scenario: Scenario | None) -> floa
     return float(scenario.duration) if scenario is not None else float('nan')
 
 
+# what a run writes into its --out folder (besides the scenario copy and the logs folder)
+RUN_OUTPUTS = ('run.mcap', 'metrics.json', 'design.json', 'foxglove_layout.json',
+               'ros_teardown_blocked.txt')
+
+
+def prepare_output(out: Path, overwrite: bool) -> None:
+    """Refuse a folder that holds another run (its bag next to new figures would mislead),
+    unless ``overwrite``: then that run's outputs are removed first, and nothing else."""
+    from .plots import FORMATS, RUN_FIGURES
+    figures = [f'{name}.{ext}' for name in RUN_FIGURES for ext in FORMATS]
+    found = [name for name in (*RUN_OUTPUTS, *figures) if (out / name).exists()]
+    if not found:
+        return
+    if not overwrite:
+        shown = ', '.join(found[:3]) + (f' and {len(found) - 3} more' if len(found) > 3 else '')
+        raise SwarmTeleopError(f'--out {out}: holds another run ({shown}); give another folder, '
+                               'or --overwrite to replace that run')
+    for name in found:
+        (out / name).unlink()
+    if (out / 'logs').is_dir():
+        shutil.rmtree(out / 'logs')
+
+
 def run(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
     out = Path(args.out)
+    prepare_output(out, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     compute_delay = 1 if args.mode == 'realtime' else 0
     args.slaves_per_process = args.slaves_per_process or \
@@ -468,7 +492,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('scenario', help='scenario YAML file')
-    parser.add_argument('--out', required=True, help='output directory')
+    parser.add_argument('--out', required=True, help='output directory (refused when it holds '
+                        'another run, unless --overwrite)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help="replace the run already in --out (its bag, metrics, figures "
+                        'and logs)')
     parser.add_argument('--controller', choices=CONTROLLERS, default='tree_connectivity')
     parser.add_argument('--mode', choices=topics.CLOCK_MODES, default=None,
                         help='clock mode (default lockstep; realtime with --drive)')

@@ -15,6 +15,7 @@ from swarm_teleop_core.metrics import link_lengths, potential_series  # noqa: E4
 from swarm_teleop_core.scenario import Scenario  # noqa: E402
 
 FORMATS = ('png', 'svg', 'pdf')
+RUN_FIGURES = ('links', 'energy', 'gains', 'effort', 'speeds', 'trajectories')
 DPI = 300
 
 
