@@ -55,8 +55,8 @@ def _call(probe, system, client, request):
 
 
 @pytest.mark.parametrize('params_file', sorted(NODES))
-def test_a_params_file_names_exactly_what_its_node_declares_with_the_defaults(system,
-                                                                             params_file):
+def test_a_params_file_names_exactly_what_its_node_declares_with_its_defaults(
+        system, params_file):
     package, executable, node, extra = NODES[params_file]
     # the defaults: the node started without any params file
     system.start(node, package, executable, scenario_file=str(DEFAULT_SCENARIO), **extra)
