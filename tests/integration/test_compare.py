@@ -7,7 +7,7 @@ import subprocess
 
 from swarm_bringup.processes import executable
 
-from .harness import run_experiment
+from .harness import fresh_domain_id, run_experiment, TWO_SLAVES, write_scenario
 
 
 def test_compare_draws_two_controllers_from_their_bags(tmp_path):
@@ -27,7 +27,23 @@ def test_compare_draws_two_controllers_from_their_bags(tmp_path):
     assert rows[1]['K_max'] is None  # linear consensus has no K_i(t)
     for fmt in ('png', 'svg', 'pdf'):
         assert (out / f'comparison.{fmt}').stat().st_size > 10_000
-    assert '| tree_connectivity | True |' in done.stdout
+    assert '| tree_connectivity | default_six_planar | lockstep | True |' in done.stdout
+    assert 'warning' not in done.stderr  # one scenario
+    assert (rows[0]['controller'], rows[0]['mode']) == ('tree_connectivity', 'lockstep')
+    # a run of another scenario is compared too, with a warning
+    other = write_scenario(tmp_path, TWO_SLAVES, 'two.yaml')
+    done = subprocess.run([str(executable('swarm_bringup', 'experiment')), str(other), '--out',
+                           str(tmp_path / 'two'), '--no-plots', '--duration', '1',
+                           '--domain-id', str(fresh_domain_id())], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    mixed = subprocess.run([str(executable('swarm_bringup', 'compare')),
+                            str(tmp_path / 'tree_connectivity'), str(tmp_path / 'two'), '--out',
+                            str(tmp_path / 'mixed')], capture_output=True, text=True,
+                           timeout=300)
+    assert mixed.returncode == 0, mixed.stderr
+    assert 'the runs are of 2 different scenarios (default_six_planar, two)' in mixed.stderr
+    assert '| two (tree_connectivity) | two | lockstep |' in mixed.stdout
 
 
 def test_compare_names_a_run_it_cannot_read(tmp_path):

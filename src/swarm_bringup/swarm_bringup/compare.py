@@ -85,14 +85,21 @@ def main(argv: list[str] | None = None) -> int:
                      'centroid_displacement_along_f': m['centroid_displacement_along_f'],
                      'sync_error_final': m['sync_error_final'], 'K_max': m['K_max']})
         drawn.append((label, curves(series, scenario)))
+    scenarios = sorted({r['scenario'] for r in rows})
+    if len(scenarios) > 1:
+        print(f'compare: warning: the runs are of {len(scenarios)} different scenarios '
+              f'({", ".join(scenarios)}): their curves share axes but not an experiment, and '
+              f'r is drawn for the first run\'s (r = {radius:g})', file=sys.stderr)
     from .plots import comparison_figure
     figure = comparison_figure(drawn, radius, out)
     (out / 'comparison.json').write_text(json.dumps(jsonable(rows), indent=1))
-    print('| run | links kept | max link [m] | moved along f [m] | final sync [m] | K max |')
-    print('|---|---|---|---|---|---|')
+    print('| run | scenario | mode | links kept | max link [m] | moved along f [m] | '
+          'final sync [m] | K max |')
+    print('|---|---|---|---|---|---|---|---|')
     for r in rows:
         k = f'{r["K_max"]:.4g}' if r['K_max'] is not None else '-'
-        print(f'| {r["run"]} | {r["connectivity_preserved"]} | {r["max_link_distance"]:.4f} | '
+        print(f'| {r["run"]} | {r["scenario"]} | {r.get("mode", "-")} | '
+              f'{r["connectivity_preserved"]} | {r["max_link_distance"]:.4f} | '
               f'{r["centroid_displacement_along_f"]:.3f} | {r["sync_error_final"]:.2e} | {k} |')
     print(f'results in {out}/: {figure.name} (.svg, .pdf), comparison.json')
     return 0
