@@ -1,0 +1,47 @@
+"""The run figures: push intervals marked, bounds with their values, no empty panels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm_bringup.plots import plot_run, push_intervals
+from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.scenario import load_scenario
+
+from tests.integration.harness import DEFAULT_SCENARIO
+
+
+def test_push_intervals_are_the_stretches_of_nonzero_force():
+    t = np.arange(10) * 0.5
+    f = np.zeros((10, 2))
+    f[2:5, 0] = 1.0
+    f[8:, 1] = -2.0
+    assert push_intervals(t, f) == [(1.0, 2.5), (4.0, 4.5)]
+    assert push_intervals(t, np.zeros((10, 2))) == []
+
+
+def _series(scenario, with_gains: bool) -> dict:
+    steps, n, d = 60, scenario.n_slaves, scenario.dim
+    t = np.arange(steps) * 0.05
+    x = scenario.positions[None] + 0.001 * t[:, None, None]
+    f = np.zeros((steps, d))
+    f[10:30, 0] = scenario.f_bar
+    K = np.ones((steps, n)) if with_gains else np.full((steps, n), np.nan)
+    return {'t': t, 'x': x, 'v': np.zeros_like(x), 'K': K, 'f': f,
+            'u_norm': np.ones((steps, n))}
+
+
+def test_a_baseline_without_adaptive_gains_gets_no_empty_gains_figure(tmp_path):
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    design = make_design(scenario)
+    (tmp_path / 'a').mkdir()
+    (tmp_path / 'b').mkdir()
+    with_gains = plot_run(_series(scenario, True), scenario, design, tmp_path / 'a', 'run')
+    without = plot_run(_series(scenario, False), scenario, design, tmp_path / 'b', 'baseline')
+    assert {p.stem for p in with_gains} == {'links', 'energy', 'gains', 'effort', 'speeds',
+                                            'trajectories'}
+    assert {p.stem for p in without} == {p.stem for p in with_gains} - {'gains'}
+    assert not (tmp_path / 'b' / 'gains.png').exists()
+    svg = (tmp_path / 'a' / 'energy.svg').read_text()
+    assert f'{design.Vp0 + design.Delta:.4g} J' in svg  # the bound, with its value
+    assert 'operator pushing' in (tmp_path / 'a' / 'links.svg').read_text()
