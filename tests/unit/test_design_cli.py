@@ -117,3 +117,10 @@ def test_json_k0_and_d_follow_the_corrected_22(scenario: Path) -> None:
         own = 2 * sigma * len(nb) * (d['eta'][i] + d['gamma'][i] + d['zeta'][i])
         charged = sum(2 * sigma * (d['eta'][j] + d['gamma'][j]) / b[j] for j in nb)
         assert d['D'][i] - own - b[i] * charged >= -1e-9 * d['D'][i]
+
+
+def test_an_installed_scenario_is_found_by_name_from_any_directory(tmp_path: Path) -> None:
+    done = subprocess.run([str(DESIGN), 'default.yaml', '--json'], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)['feasible']

@@ -53,7 +53,7 @@ def test_a_host_map_file_places_the_slaves(tmp_path: Path):
 
 def test_every_problem_of_a_host_map_is_reported_at_once(tmp_path: Path):
     path = tmp_path / 'hosts.yaml'
-    path.write_text('hosts:\n  0: [1]\n  1: [1, 2, 9]\n  2: [2, "x"]\n  3: "2-"\n')
+    path.write_text('hosts:\n  0: [1]\n  1: [1, 2, 9]\n  2: [2, "x"]\n  3: "2-"\nhost: {1: [3]}\n')
     with pytest.raises(ScenarioError) as info:
         load_host_map(path, 6, 3)
     text = str(info.value)
@@ -62,10 +62,11 @@ def test_every_problem_of_a_host_map_is_reported_at_once(tmp_path: Path):
     assert "hosts.2: 'x' is not a slave id" in text
     assert 'hosts.3: host index must be an integer in 1..2' in text
     assert 'hosts: slaves 3-6 are on no host' in text
+    assert f'{path}: host: unknown key (allowed: hosts)' in text  # a typo is not ignored
 
 
 @pytest.mark.parametrize('text, reason', [
-    ('', 'must map host indices'), ('hosts: [1, 2]', 'must map host indices'),
+    ('', 'the file is empty'), ('hosts: [1, 2]', 'must map host indices'),
     ('hosts: {1: [1, 2, 3, 4, 5, 6], 2: [6]}', 'slave 6 is already on host 1'),
     (':\n- [', 'not valid YAML')])
 def test_bad_host_maps_are_refused_with_the_reason(tmp_path: Path, text, reason):

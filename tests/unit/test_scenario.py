@@ -149,3 +149,44 @@ def test_every_problem_is_listed_at_once_with_1_based_slave_ids(raw: dict) -> No
         assert expected in text, (expected, text)
     assert all(line.lstrip().startswith('many.yaml: ') for line in text.splitlines()[:-1])
     assert len(info.value.more) == 5
+
+
+def _problems(raw: dict) -> str:
+    with pytest.raises(ScenarioError) as caught:
+        parse_scenario(raw, 'bad.yaml')
+    return str(caught.value)
+
+
+def test_independent_tree_problems_are_all_reported_at_once(raw: dict) -> None:
+    # a cycle among 1-2-3 and slave 6 left out: both, not only the first
+    raw['tree'] = [[1, 2], [1, 3], [2, 3], [2, 4], [2, 5]]
+    text = _problems(raw)
+    assert 'edge 2-3 closes a cycle' in text and 'not connected to slave 1: 6' in text
+    # a self-loop and a forest
+    raw['tree'] = [[1, 2], [1, 3], [4, 4], [2, 5], [3, 6]]
+    text = _problems(raw)
+    assert 'edge 4-4 is a self-loop' in text and 'not connected to slave 1: 4' in text
+    # a duplicate edge and a too-long initial link
+    raw['tree'] = [[1, 2], [1, 2], [1, 3], [2, 4], [2, 5], [3, 6], [1, 6]]
+    text = _problems(raw)
+    assert 'edge 1-2 is listed twice' in text and 'initial link 1-6 has length' in text
+    # malformed pairs, each named
+    raw['tree'] = [[1, 2], [1], [2, 'x'], [9, 3]]
+    text = _problems(raw)
+    assert 'tree[2]: must be a pair' in text and 'tree[3][2]: must be an integer' in text
+    assert 'tree[4]: unknown slave id 9' in text
+
+
+def test_an_explicit_designs_missing_and_unknown_keys_come_in_one_report(raw: dict) -> None:
+    raw['control']['design'] = {'rho': 0.1, 'sigma': 0.1, 'Gama': 10.0}
+    text = _problems(raw)
+    for key in ('eta', 'gamma', 'zeta', 'Gamma', 'B'):
+        assert f'control.design.{key}: required key is missing' in text
+    assert 'control.design.Gama: unknown key' in text
+
+
+def test_an_empty_file_is_called_empty(tmp_path) -> None:
+    empty = tmp_path / 'empty.yaml'
+    empty.write_text('# nothing yet\n')
+    with pytest.raises(ScenarioError, match=r'empty\.yaml: the file is empty'):
+        load_scenario(empty)

@@ -198,11 +198,15 @@ def load_host_map(path: str | Path, n_slaves: int, n_hosts: int) -> dict[int, li
         raise ScenarioError(source, '', f'cannot read the host map ({exc.strerror})') from None
     except yaml.YAMLError as exc:
         raise ScenarioError(source, '', f'not valid YAML ({exc})') from None
+    if document is None:
+        raise ScenarioError(source, '', 'the file is empty: a host map is "hosts: {1: [1, 2], '
+                            '2: [3, 4]}"')
     entries = document.get('hosts') if isinstance(document, dict) else None
     if not isinstance(entries, dict) or not entries:
         raise ScenarioError(source, 'hosts', 'must map host indices (1..K-1) to slave ids, '
                             'e.g. "hosts: {1: [1, 2], 2: [3, 4]}"')
-    problems: list[tuple[str, str]] = []
+    problems: list[tuple[str, str]] = [(str(key), 'unknown key (allowed: hosts)')
+                                       for key in document if key != 'hosts']
     placed: dict[int, int] = {}
     result: dict[int, list[int]] = {}
     for key, value in entries.items():

@@ -19,7 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.design import Design, load_design_file
 from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
-from swarm_teleop_core.scenario import load_scenario, Scenario
+from swarm_teleop_core.scenario import installed_config, load_scenario, Scenario  # noqa: F401
 
 # Control-loop data (states, relays, forces, clock): nothing may be dropped in lockstep; the
 # depth lets a slow subscriber (the recorder) lag by many steps without losing samples.
@@ -106,24 +106,6 @@ def load_scenario_param(node: Node) -> Scenario:
         raise ScenarioError('scenario_file', '', 'parameter is empty: pass '
                             '-p scenario_file:=PATH')
     return load_scenario(installed_config(path))
-
-
-def installed_config(path: str, kind: str = 'scenarios') -> str:
-    """``path`` itself when it exists; else the file of that name installed with
-    swarm_bringup (share/swarm_bringup/config/KIND/), so a node finds ``default.yaml`` or
-    ``config/scenarios/default.yaml`` from any directory; else ``path`` unchanged."""
-    if not path or Path(path).exists() or Path(path).is_absolute():
-        return path
-    from ament_index_python.packages import get_package_share_directory, \
-        PackageNotFoundError
-    try:
-        share = Path(get_package_share_directory('swarm_bringup'))
-    except PackageNotFoundError:
-        return path
-    for candidate in (share / path, share / 'config' / kind / path):
-        if candidate.is_file():
-            return str(candidate)
-    return path
 
 
 _DESIGNS: dict[tuple[str, bytes], Design] = {}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from functools import cached_property
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -89,19 +89,25 @@ class Tree:
         return np.divide(dots, lengths, out=np.zeros_like(dots), where=lengths > 0)
 
 
-def _check_spanning_tree(n_nodes: int, edges: tuple[tuple[int, int], ...]) -> None:
+def spanning_tree_problems(n_nodes: int, edges: Sequence[tuple[int, int]]) -> list[str]:
+    """Every reason the 0-based edge list is not a spanning tree of nodes 0..n-1, each found
+    independently (an unknown id, a self-loop or a repeated edge is reported and left out of
+    the cycle and connectivity checks, so it hides neither)."""
+    problems: list[str] = []
     seen: set[frozenset[int]] = set()
+    usable = []
     for i, j in edges:
         if not (0 <= i < n_nodes and 0 <= j < n_nodes):
             bad = i if not 0 <= i < n_nodes else j
-            raise TreeError(f'edge {i + 1}-{j + 1} names unknown slave {bad + 1} '
+            problems.append(f'edge {i + 1}-{j + 1} names unknown slave {bad + 1} '
                             f'(ids are 1..{n_nodes})')
-        if i == j:
-            raise TreeError(f'edge {i + 1}-{j + 1} is a self-loop')
-        key = frozenset((i, j))
-        if key in seen:
-            raise TreeError(f'edge {i + 1}-{j + 1} is listed twice')
-        seen.add(key)
+        elif i == j:
+            problems.append(f'edge {i + 1}-{j + 1} is a self-loop')
+        elif frozenset((i, j)) in seen:
+            problems.append(f'edge {i + 1}-{j + 1} is listed twice')
+        else:
+            seen.add(frozenset((i, j)))
+            usable.append((i, j))
     parent = list(range(n_nodes))
 
     def root(k: int) -> int:
@@ -110,12 +116,27 @@ def _check_spanning_tree(n_nodes: int, edges: tuple[tuple[int, int], ...]) -> No
             k = parent[k]
         return k
 
-    for i, j in edges:
+    for i, j in usable:
         ri, rj = root(i), root(j)
         if ri == rj:
-            raise TreeError(f'edge {i + 1}-{j + 1} closes a cycle: the tree must have no cycles')
-        parent[ri] = rj
-    if len(edges) != n_nodes - 1:
-        components = len({root(k) for k in range(n_nodes)})
-        raise TreeError(f'{len(edges)} edges leave the {n_nodes} slaves in {components} '
-                        f'disconnected parts: a spanning tree needs {n_nodes - 1} edges')
+            problems.append(f'edge {i + 1}-{j + 1} closes a cycle: the tree must have no '
+                            'cycles')
+        else:
+            parent[ri] = rj
+    components = len({root(k) for k in range(n_nodes)})
+    if components > 1:
+        apart = [k + 1 for k in range(n_nodes) if root(k) != root(0)]
+        problems.append(f'{len(edges)} edges leave the {n_nodes} slaves in {components} '
+                        f'disconnected parts (not connected to slave 1: '
+                        f'{", ".join(map(str, apart))}): a spanning tree needs {n_nodes - 1} '
+                        'edges joining every slave')
+    elif len(edges) != n_nodes - 1 and not problems:
+        problems.append(f'{len(edges)} edges: a spanning tree of {n_nodes} slaves has '
+                        f'{n_nodes - 1}')
+    return problems
+
+
+def _check_spanning_tree(n_nodes: int, edges: tuple[tuple[int, int], ...]) -> None:
+    problems = spanning_tree_problems(n_nodes, edges)
+    if problems:
+        raise TreeError('; '.join(problems))

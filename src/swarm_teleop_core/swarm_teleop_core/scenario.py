@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from .errors import ScenarioError
-from .graph import Tree, TreeError
+from .graph import spanning_tree_problems, Tree
 
 DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B', 'Q', 'P',
                'K_margin', 'D_extra', 'q_fraction')
@@ -107,6 +107,28 @@ class Scenario:
         return Scenario(**{**self.__dict__, 'design': checked, 'raw': raw})
 
 
+def installed_config(path: str, kind: str = 'scenarios') -> str:
+    """``path`` itself when it exists; else the file of that name installed with
+    swarm_bringup (share/swarm_bringup/config/KIND/), so ``default.yaml`` or
+    ``config/scenarios/default.yaml`` is found from any directory; else ``path`` unchanged.
+    (ament_index_python only: no rclpy here.)"""
+    if not path or Path(path).exists() or Path(path).is_absolute():
+        return path
+    try:
+        from ament_index_python.packages import get_package_share_directory, \
+            PackageNotFoundError
+    except ImportError:  # no ROS at all: only paths as given
+        return path
+    try:
+        share = Path(get_package_share_directory('swarm_bringup'))
+    except PackageNotFoundError:
+        return path
+    for candidate in (share / path, share / 'config' / kind / path):
+        if candidate.is_file():
+            return str(candidate)
+    return path
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file."""
     source = str(path)
@@ -128,6 +150,9 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
     """Validate an already-parsed scenario mapping; every problem found is reported at once
     (checks that depend on a field already found wrong are skipped)."""
     found = _Problems(source)
+    if data is None:
+        raise ScenarioError(source, '', 'the file is empty: a scenario is a mapping with dim, '
+                            'radius, epsilon, slaves, tree, operator, control and sim')
     if not isinstance(data, dict):
         raise ScenarioError(source, '', f'the top level must be a mapping, got {_type(data)}')
     top = found.mapping('', data, TOP_KEYS)
@@ -143,12 +168,19 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
         found.add('name', f'must be a string, got {_type(name)}')
 
     masses, positions, velocities, n_slaves = _slaves(found, top.get('slaves'), dim)
-    tree = found.take(lambda: _tree(source, top['tree'], n_slaves)) \
+    edges = found.take(lambda: _tree_edges(source, top['tree'], n_slaves)) \
         if 'tree' in top and n_slaves else None
-    if tree is not None and positions is not None and radius is not None and \
-            epsilon is not None:
+    tree = None
+    if edges is not None:
+        problems = spanning_tree_problems(n_slaves, edges)
+        for problem in problems:
+            found.add('tree', problem)
+        tree = Tree(n_slaves, edges) if not problems else None
+    if edges is not None and positions is not None and radius is not None and \
+            epsilon is not None:  # checked even when the edges are no tree: one run, every problem
         max_link = radius - epsilon
-        for (i, j), length in zip(tree.edges, tree.link_lengths(positions)):
+        for i, j in dict.fromkeys(e for e in edges if e[0] != e[1]):
+            length = float(np.linalg.norm(positions[i] - positions[j]))
             if not length < max_link:
                 found.add('tree', f'initial link {i + 1}-{j + 1} has length {length:.6g}, which '
                           f'is not strictly shorter than radius - epsilon = {max_link:.6g} '
@@ -277,13 +309,9 @@ def _mapping(source: str, where: str, value: Any, keys: Mapping[str, bool]) -> d
     if not isinstance(value, dict):
         what = 'must be a mapping' if where else 'the top level must be a mapping'
         raise ScenarioError(source, where, f'{what}, got {_type(value)}')
-    unknown = sorted(str(k) for k in value if k not in keys)
-    if unknown:
-        raise ScenarioError(source, _join(where, unknown[0]),
-                            f'unknown key (allowed: {", ".join(keys)})')
-    for key, required in keys.items():
-        if required and key not in value:
-            raise ScenarioError(source, _join(where, key), 'required key is missing')
+    found = _Problems(source)
+    found.mapping(where, value, keys)  # every unknown and missing key, at once
+    found.raise_if_any()
     return value
 
 
@@ -329,24 +357,29 @@ def _vector(source: str, where: str, value: Any, dim: int) -> list[float]:
     return [_number(source, f'{where}.{axis}', v) for axis, v in zip('xyz', value)]
 
 
-def _tree(source: str, value: Any, n_slaves: int) -> Tree:
+def _tree_edges(source: str, value: Any, n_slaves: int) -> list[tuple[int, int]]:
+    """The 0-based edges of ``tree``: every malformed pair or unknown id reported at once
+    (whether they form a spanning tree is ``graph.spanning_tree_problems``)."""
     if not isinstance(value, list):
         raise ScenarioError(source, 'tree', f'must be a list of [i, j] pairs, got {_type(value)}')
+    found = _Problems(source)
     edges = []
     for k, pair in enumerate(value, start=1):
         where = f'tree[{k}]'
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
-            raise ScenarioError(source, where, f'must be a pair [i, j], got {pair!r}')
-        i, j = (_integer(source, f'{where}[{m}]', v) for m, v in enumerate(pair, start=1))
-        for slave_id in (i, j):
-            if not 1 <= slave_id <= n_slaves:
-                raise ScenarioError(source, where,
-                                    f'unknown slave id {slave_id} (ids are 1..{n_slaves})')
-        edges.append((i - 1, j - 1))
-    try:
-        return Tree(n_slaves, edges)
-    except TreeError as exc:
-        raise ScenarioError(source, 'tree', str(exc)) from None
+            found.add(where, f'must be a pair [i, j], got {pair!r}')
+            continue
+        ids = [found.take(lambda m=m, v=v: _integer(source, f'{where}[{m}]', v))
+               for m, v in enumerate(pair, start=1)]
+        if None in ids:
+            continue
+        unknown = [i for i in ids if not 1 <= i <= n_slaves]
+        for slave_id in unknown:
+            found.add(where, f'unknown slave id {slave_id} (ids are 1..{n_slaves})')
+        if not unknown:
+            edges.append((ids[0] - 1, ids[1] - 1))
+    found.raise_if_any()
+    return edges
 
 
 def _profile(source: str, value: Any, dim: int, f_bar: float) -> tuple[ForceSegment, ...]:

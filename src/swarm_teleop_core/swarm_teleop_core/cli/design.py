@@ -12,7 +12,7 @@ import numpy as np
 
 from ..autodesign import make_design
 from ..design import Design
-from ..scenario import load_scenario
+from ..scenario import installed_config, load_scenario
 from .common import EXIT_USAGE, friendly_errors
 
 
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
                         'applied over step k + 1')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(installed_config(args.scenario))
     if args.period is not None:
         scenario = scenario.with_period(args.period)
     if args.relay_delay is not None:
