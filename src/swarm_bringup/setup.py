@@ -18,6 +18,8 @@ setup(
          sorted(glob(CONFIG + '/scenarios/*.yaml'))),
         ('share/' + package_name + '/config/params', sorted(glob(CONFIG + '/params/*.yaml'))),
         ('share/' + package_name + '/config/dds', sorted(glob(CONFIG + '/dds/*.xml'))),
+        ('share/' + package_name + '/config/foxglove',
+         sorted(glob(CONFIG + '/foxglove/*.json'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
