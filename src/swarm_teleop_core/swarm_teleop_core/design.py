@@ -11,7 +11,7 @@ import numpy as np
 from .errors import DesignError
 from .graph import Tree
 from .law import potential_energy, psi_max, swarm_coupling_gain, swarm_theta, SwarmGains
-from .robot import RobotModel, model_bounds, point_masses
+from .robot import RobotModel, model_bounds
 from .scenario import Scenario, per_slave
 
 DEFAULT_Q_FRACTION = 0.3
@@ -313,7 +313,7 @@ def theorem1_design(scenario: Scenario, params: HeuristicParameters,
     if gain_form not in GAIN_FORMS:
         raise ValueError(f'gain_form must be one of {GAIN_FORMS}, got {gain_form!r}')
     tree, r, eps, n = scenario.tree, scenario.radius, scenario.epsilon, scenario.n_slaves
-    lam1, lam2, c = model_bounds(models or point_masses(scenario.masses))
+    lam1, lam2, c = model_bounds(models or scenario.slave_models)
     p = params
     design = Design(feasible=False, method=method, rho=p.rho, sigma=p.sigma, Gamma=p.Gamma,
                     eta=p.eta, gamma=p.gamma, zeta=p.zeta, B=p.B, D=np.full(n, np.nan),
@@ -380,12 +380,27 @@ def theorem1_design(scenario: Scenario, params: HeuristicParameters,
         return _fail(design, 'Proposition 1', f'V_p(0) + Delta = {design.Vp0 + design.Delta:.6g}'
                      f' is not below psi_max = {design.psi_max:.6g}')
     design.feasible = True
+    design.conditions['ISS (Corollary 1)'] = iss_constants(design, tree)
     gains = design.gains()
     design.K0 = swarm_coupling_gain(scenario.positions, tree, gains)
     excess = kbar(design, scenario.positions, tree, design.K0) - 0.5 * p.rho * lam2
     design.conditions['(24) at t=0'] = {'Kbar_minus_bound': excess,
                                         'ok': bool(np.all(excess >= -1e-12))}
     return design
+
+
+def iss_constants(design: Design, tree: Tree) -> dict[str, float]:
+    """kappa_1 of (31) (uses lambda_i1) and kappa_2 of (34) (uses lambda_2 = max lambda_i2):
+    |phi|^2 <= kappa_1 V and V <= kappa_2 |phi|^2 (Corollary 1)."""
+    g = design
+    b = g.B + g.sigma * g.D
+    lam_bar = tree.max_edge_laplacian_eigenvalue
+    rq = g.r * g.r + g.Q
+    kappa1 = max(float(np.max(4.0 * b / g.lambda1)),
+                 8.0 * g.sigma ** 2 * lam_bar * g.P / rq) + rq / g.P
+    lam2 = float(np.max(g.lambda2))
+    kappa2 = max(lam2, 4.0 * g.sigma ** 2 * lam2 * lam_bar * g.P ** 2 / (rq * g.Q) + g.P / g.Q)
+    return {'kappa1': kappa1, 'kappa2': kappa2, 'lambda_L_max': lam_bar}
 
 
 def _fail(design: Design, condition: str, reason: str) -> Design:

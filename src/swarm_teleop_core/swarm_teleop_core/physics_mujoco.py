@@ -1,30 +1,40 @@
-"""MuJoCo backend: each slave a free body on ``dim`` slide joints, no gravity, no contacts."""
+"""MuJoCo backend: every slave as its model builds it (``models/``), no gravity, no contacts.
+
+Point masses are free bodies on ``dim`` slide joints (Euler integrator, exact for M = m I);
+planar arms are chains of hinge joints with explicit inertials and armature (RK4, which suits a
+configuration-dependent M). Slave k's ``dim`` coordinates are qpos[k dim:(k + 1) dim].
+"""
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import numpy as np
 
+from .models import PointMass
 from .physics import substeps
 
-_AXES = ('1 0 0', '0 1 0', '0 0 1')
+ARM_SPACING = 2.2  # arm bases this many reaches apart: neighbouring arms never touch
 
 
 def slaves_mjcf(masses: np.ndarray, dim: int, timestep: float, radius: float = 0.05) -> str:
-    """MJCF of the swarm: M_i xddot_i = F_i exactly (no friction, damping, armature, contact)."""
-    bodies = []
-    for k, mass in enumerate(float(m) for m in masses):
-        joints = ''.join(
-            f'<joint name="s{k + 1}_{"xyz"[a]}" type="slide" axis="{_AXES[a]}" damping="0" '
-            f'armature="0" frictionloss="0" limited="false"/>' for a in range(dim))
-        inertia = 0.4 * mass * radius * radius
-        bodies.append(
-            f'<body name="slave_{k + 1}" pos="0 0 0">{joints}'
-            f'<inertial pos="0 0 0" mass="{mass!r}" diaginertia="{inertia!r} {inertia!r} '
-            f'{inertia!r}"/>'
-            f'<geom type="sphere" size="{radius!r}" contype="0" conaffinity="0" mass="0"/>'
-            f'</body>')
+    """MJCF of a point-mass swarm: M_i xddot_i = F_i exactly (no friction, damping, armature,
+    contact)."""
+    return models_mjcf([PointMass(float(m)) for m in masses], dim, timestep)
+
+
+def models_mjcf(models: Sequence[Any], dim: int, timestep: float) -> str:
+    """MJCF of the swarm, each slave's bodies from its model; arm bases on a row along x."""
+    bodies, base_x = [], 0.0
+    for k, model in enumerate(models):
+        base = np.zeros(3)
+        if not isinstance(model, PointMass):
+            base[0] = base_x
+            base_x += ARM_SPACING * model.reach()
+        bodies.append(model.mjcf_bodies(k + 1, dim, base))
+    integrator = 'Euler' if all(m.constant_inertia for m in models) else 'RK4'
     return ('<mujoco model="swarm">'
-            f'<option timestep="{timestep!r}" gravity="0 0 0" integrator="Euler">'
+            f'<option timestep="{timestep!r}" gravity="0 0 0" integrator="{integrator}">'
             '<flag contact="disable"/></option>'
             f'<worldbody>{"".join(bodies)}</worldbody></mujoco>')
 
@@ -32,7 +42,8 @@ def slaves_mjcf(masses: np.ndarray, dim: int, timestep: float, radius: float = 0
 class MujocoBackend:
     """The default world physics; joint-space forces are applied through ``qfrc_applied``."""
 
-    def __init__(self, masses: np.ndarray, dim: int, timestep: float) -> None:
+    def __init__(self, masses: np.ndarray, dim: int, timestep: float,
+                 models: Sequence[Any] | None = None) -> None:
         import mujoco  # imported here so the core never needs MuJoCo unless this is used
 
         self._mj = mujoco
@@ -40,7 +51,8 @@ class MujocoBackend:
         self.n_slaves = int(self.masses.shape[0])
         self.dim = int(dim)
         self.timestep = float(timestep)
-        self.model = mujoco.MjModel.from_xml_string(slaves_mjcf(self.masses, dim, timestep))
+        self.models = list(models) if models else [PointMass(float(m)) for m in self.masses]
+        self.model = mujoco.MjModel.from_xml_string(models_mjcf(self.models, dim, timestep))
         self.data = mujoco.MjData(self.model)
 
     @property
@@ -67,12 +79,19 @@ class MujocoBackend:
         for _ in range(count):
             self._mj.mj_step(self.model, self.data)
 
-    def inertia_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def mass_matrices(self) -> np.ndarray:
+        """Each slave's block of the engine's joint-space inertia (mj_fullM), (N, n, n)."""
         full = np.zeros((self.model.nv, self.model.nv))
         self._mj.mj_fullM(self.model, self.data, full)
-        lam1, lam2 = np.zeros(self.n_slaves), np.zeros(self.n_slaves)
-        for k in range(self.n_slaves):
-            block = full[k * self.dim:(k + 1) * self.dim, k * self.dim:(k + 1) * self.dim]
-            eig = np.linalg.eigvalsh(block)
-            lam1[k], lam2[k] = eig[0], eig[-1]
-        return lam1, lam2
+        d = self.dim
+        return np.stack([full[k * d:(k + 1) * d, k * d:(k + 1) * d]
+                         for k in range(self.n_slaves)])
+
+    def bias_forces(self) -> np.ndarray:
+        """C(x, xdot) xdot per slave as the engine computes it (qfrc_bias; no gravity), (N, n)."""
+        return self.data.qfrc_bias.reshape(self.n_slaves, self.dim).copy()
+
+    def inertia_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Extreme eigenvalues of each slave's M at the CURRENT state (P.1 at this x)."""
+        eig = np.linalg.eigvalsh(self.mass_matrices())
+        return eig[:, 0].copy(), eig[:, -1].copy()

@@ -16,6 +16,7 @@ import yaml
 
 from .errors import ScenarioError
 from .graph import Tree, TreeError
+from .models import DEFAULT_MODEL, MODELS, PointMass
 
 DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B', 'Q', 'P',
                'K_margin', 'D_extra', 'q_fraction')
@@ -24,7 +25,8 @@ REQUIRED_DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B')
 
 TOP_KEYS = {'name': False, 'dim': True, 'radius': True, 'epsilon': True, 'slaves': True,
             'tree': True, 'operator': True, 'control': True, 'sim': True, 'description': False}
-SLAVE_KEYS = {'mass': True, 'position': True, 'velocity': False}
+SLAVE_KEYS = {'mass': True, 'position': True, 'velocity': False}  # a point mass's keys
+COMMON_SLAVE_KEYS = {'model': False, 'position': True, 'velocity': False}
 OPERATOR_KEYS = {'f_bar': True, 'profile': True}
 SEGMENT_KEYS = {'until': True, 'force': True}
 CONTROL_KEYS = {'period': True, 'design': True, 'relay_delay_steps': False}
@@ -60,10 +62,21 @@ class Scenario:
     relay_delay_steps: int = 0
     source: str = '<memory>'
     raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    models: tuple[Any, ...] = ()  # one slave model per slave (models/); () = point masses
 
     @property
     def n_slaves(self) -> int:
         return int(self.masses.shape[0])
+
+    @property
+    def slave_models(self) -> tuple[Any, ...]:
+        """The slaves' models (``models/``): point masses of ``masses`` unless given."""
+        return self.models or tuple(PointMass(float(m)) for m in self.masses)
+
+    @property
+    def point_masses_only(self) -> bool:
+        """True when every slave is a point mass (the exact-ZOH paths apply)."""
+        return all(isinstance(m, PointMass) for m in self.slave_models)
 
     def operator_force(self, t: float) -> np.ndarray:
         """Piecewise-constant profile force at sim time t (zero after the last segment)."""
@@ -142,7 +155,7 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
     if not isinstance(name, str):
         found.add('name', f'must be a string, got {_type(name)}')
 
-    masses, positions, velocities, n_slaves = _slaves(found, top.get('slaves'), dim)
+    masses, positions, velocities, n_slaves, models = _slaves(found, top.get('slaves'), dim)
     tree = found.take(lambda: _tree(source, top['tree'], n_slaves)) \
         if 'tree' in top and n_slaves else None
     if tree is not None and positions is not None and radius is not None and \
@@ -188,7 +201,8 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
                     masses=np.array(masses), positions=positions,
                     velocities=np.array(velocities), tree=tree, f_bar=f_bar,
                     profile=profile, period=period, design=design, duration=duration,
-                    timestep=timestep, relay_delay_steps=relay_delay, source=source, raw=top)
+                    timestep=timestep, relay_delay_steps=relay_delay, source=source, raw=top,
+                    models=models)
 
 
 class _Problems:
@@ -245,28 +259,63 @@ def _delay_steps(source: str, value: Any) -> int:
 
 
 def _slaves(found: _Problems, value: Any, dim: int | None):
-    """(masses, positions array or None, velocities, count); slaves[k] is slave k (1-based)."""
+    """(masses, positions array or None, velocities, count, models); slaves[k] is slave k
+    (1-based). ``masses`` holds NaN for a slave that is not a point mass; ``models`` is () when
+    every slave is a point mass (so today's scenarios build exactly what they did)."""
     if not isinstance(value, list) or len(value) < 2:
         if value is not None:
             found.add('slaves', 'must be a list of at least 2 slaves')
-        return [], None, [], 0
+        return [], None, [], 0, ()
     source = found.source
-    masses, positions, velocities, complete = [], [], [], True
+    masses, positions, velocities, models, complete = [], [], [], [], True
     for k, entry in enumerate(value, start=1):
         where = f'slaves[{k}]'
-        slave = found.mapping(where, entry, SLAVE_KEYS)
-        mass = found.take(lambda: _positive(source, f'{where}.mass', slave['mass'])) \
-            if 'mass' in slave else None
+        name = entry.get('model', DEFAULT_MODEL) if isinstance(entry, dict) else DEFAULT_MODEL
+        spec = MODELS.get(name) if isinstance(name, str) else None
+        if spec is None:
+            found.add(f'{where}.model', f'unknown model {name!r} (registered: '
+                      f'{", ".join(MODELS)})')
+            spec = MODELS[DEFAULT_MODEL]
+            complete = False
+        slave = found.mapping(where, entry, {**COMMON_SLAVE_KEYS, **spec.keys})
+        model = None
+        if dim and all(key in slave for key, required in spec.keys.items() if required):
+            model = spec.parse(slave, dim, EntryCheck(found, where))
         position = found.take(lambda: _vector(source, f'{where}.position', slave['position'],
                                               dim)) if 'position' in slave and dim else None
         velocity = found.take(lambda: _vector(source, f'{where}.velocity',
                                               slave.get('velocity', [0.0] * dim), dim)) \
             if dim else None
-        complete = complete and None not in (mass, position, velocity)
-        masses.append(mass)
+        complete = complete and None not in (model, position, velocity)
+        masses.append(model.mass if isinstance(model, PointMass) else math.nan)
+        models.append(model)
         positions.append(position)
         velocities.append(velocity)
-    return masses, (np.array(positions) if complete else None), velocities, len(value)
+    every_point_mass = all(isinstance(m, PointMass) for m in models)
+    return masses, (np.array(positions) if complete else None), velocities, len(value), \
+        (() if every_point_mass or not complete else tuple(models))
+
+
+class EntryCheck:
+    """Validation helpers a model's ``parse`` uses on its slave entry: each returns the checked
+    value, or None with the problem recorded under ``slaves[k].<field>``."""
+
+    def __init__(self, found: _Problems, where: str) -> None:
+        self.found, self.where = found, where
+
+    def add(self, key: str, reason: str) -> None:
+        self.found.add(_join(self.where, key), reason)
+
+    def positive(self, key: str, value: Any) -> float | None:
+        return self.found.take(lambda: _positive(self.found.source, _join(self.where, key),
+                                                 value))
+
+    def non_negative(self, key: str, value: Any) -> float | None:
+        return self.found.take(lambda: _non_negative(self.found.source,
+                                                     _join(self.where, key), value))
+
+    def mapping(self, key: str, value: Any, keys: Mapping[str, bool]) -> dict[str, Any]:
+        return self.found.mapping(_join(self.where, key), value, keys)
 
 
 def _type(value: Any) -> str:

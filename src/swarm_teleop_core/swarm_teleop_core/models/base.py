@@ -1,0 +1,65 @@
+"""What every slave model provides: the Euler-Lagrange dynamics (1) and its properties P.1-P.3.
+
+A model is M(x), C(x, xdot) (vectorised over leading axes), the bounds lambda_1, lambda_2 (P.1)
+and c (P.3) certified over the WHOLE configuration space (never read at the current state), the
+MuJoCo bodies that realise it and the joint names its node publishes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class SlaveModel(Protocol):
+    """An n-DOF Euler-Lagrange slave M(x) xddot + C(x, xdot) xdot = u (1)."""
+
+    name: str
+    dof: int
+    constant_inertia: bool
+
+    @property
+    def inertia_bounds(self) -> tuple[float, float]:
+        """(lambda_1, lambda_2): lambda_1 I <= M(x) <= lambda_2 I for every x (P.1)."""
+
+    @property
+    def coriolis_bound(self) -> float:
+        """c with |C(x, y) z| <= c |y| |z| for every x, y, z (P.3)."""
+
+    def mass_matrix(self, x: np.ndarray) -> np.ndarray:
+        """M(x), shape (..., n, n)."""
+
+    def christoffel(self, x: np.ndarray) -> np.ndarray:
+        """Gamma(x), shape (..., n, n, n), with C(x, y)_kj = sum_m Gamma_kjm y_m (P.3: linear
+        in y) and Gamma_kjm = (dM_kj/dx_m + dM_km/dx_j - dM_jm/dx_k) / 2 (so P.2 holds)."""
+
+    def mass_matrix_rate(self, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+        """dM/dt along xdot, shape (..., n, n)."""
+
+    def mjcf_bodies(self, index: int, dim: int, base: np.ndarray) -> str:
+        """MJCF of this slave (joints named ``joint_names(index)`` in order) at ``base``."""
+
+    def joint_names(self, index: int) -> list[str]:
+        """Names of the n coordinates of slave ``index`` (1-based), as its node publishes."""
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description (model name, parameters, bounds and how they were certified)."""
+
+
+def coriolis_matrix(model: SlaveModel, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+    """C(x, xdot) of (1), shape (..., n, n), from the model's Christoffel symbols."""
+    return np.einsum('...kjm,...m->...kj', model.christoffel(x), np.asarray(xdot, dtype=float))
+
+
+def coriolis_force(model: SlaveModel, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+    """C(x, xdot) xdot, shape (..., n)."""
+    return np.einsum('...kj,...j->...k', coriolis_matrix(model, x, xdot),
+                     np.asarray(xdot, dtype=float))
+
+
+def forward_acceleration(model: SlaveModel, x: np.ndarray, xdot: np.ndarray,
+                         force: np.ndarray) -> np.ndarray:
+    """xddot = M(x)^-1 (F - C(x, xdot) xdot), the plant (1) solved for the acceleration."""
+    rhs = np.asarray(force, dtype=float) - coriolis_force(model, x, xdot)
+    return np.linalg.solve(model.mass_matrix(x), rhs[..., None])[..., 0]
