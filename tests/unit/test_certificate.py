@@ -24,6 +24,7 @@ from .strategies import heuristic_picks, tree_scenarios
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / 'config' / 'scenarios').glob('*.yaml'))
+POINT_MASS_SCENARIOS = [p for p in SCENARIOS if load_scenario(p).point_masses_only]
 TOLERANCE = 1e-9
 
 
@@ -68,8 +69,9 @@ def _adversarial_states(scenario, design):
 
 def _scale(scenario, design, x, v, f):
     """Size of the terms in the margin, for a relative tolerance."""
-    return 1.0 + abs(cert.lyapunov_rate(x, v, f, design, scenario.tree, scenario.masses)) + \
-        abs(design.rho * cert.lyapunov(x, v, design, scenario.tree, scenario.masses))
+    models = scenario.slave_models
+    return 1.0 + abs(cert.lyapunov_rate(x, v, f, design, scenario.tree, models)) + \
+        abs(design.rho * cert.lyapunov(x, v, design, scenario.tree, models))
 
 
 def _rk4_state(scenario, design, x, v, f, dt):
@@ -205,16 +207,16 @@ def test_shipped_designs_meet_the_certificate(path) -> None:
     assert d.gain_form == 'corrected'
     rng = np.random.default_rng(11)
     for x, v, f in _adversarial_states(s, d):
-        margin = cert.certificate_margin(x, v, f, d, s.tree, s.masses)
+        margin = cert.certificate_margin(x, v, f, d, s.tree, s.slave_models)
         assert margin <= TOLERANCE * _scale(s, d, x, v, f)
     for x in (0.05 * s.positions, s.positions, _safe_configuration(s, rng),
               _safe_configuration(s, rng)):
-        assert cert.worst_case_margin(x, d, s.tree, s.masses) <= 1e-9
+        assert cert.worst_case_margin(x, d, s.tree, s.slave_models) <= 1e-9
     dbar = damping_margin(s.tree, d.sigma, d.eta, d.gamma, d.zeta, d.B, d.D)
     assert np.all(dbar >= -1e-12 * d.D)
 
 
-@pytest.mark.parametrize('path', SCENARIOS, ids=lambda p: p.stem)
+@pytest.mark.parametrize('path', POINT_MASS_SCENARIOS, ids=lambda p: p.stem)
 def test_the_printed_k1_breaks_the_certificate_on_the_shipped_scenarios(path) -> None:
     """(22) as printed (Gamma / b_1^2) on the same heuristic pick: some velocity and force make
     dV/dt exceed -rho V + |f|^2/(4 Gamma) (baseline_push: also the issue's adversarial state,

@@ -31,7 +31,12 @@ def zoh_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim: int
     """Transition matrix of [x; v] over one period for point masses under held u = Jx x + Jv v.
 
     Exact ZOH of xddot = M^-1 u: x+ = x + h v + h^2/2 M^-1 u, v+ = v + h M^-1 u.
+    ``masses`` may instead be an ``el_plant.SampledPlant`` (any slave model): then
+    [x+; v+] = A [x; v] + B u with its A, B.
     """
+    if hasattr(masses, 'A'):
+        gain = np.hstack([jx, jv])
+        return masses.A + masses.B @ gain
     minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
     h = period
     eye = np.eye(jx.shape[0])
@@ -121,7 +126,8 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim:
         return zoh_closed_loop(jx, jv, masses, dim, period)
     size = jx.shape[0]
     j_own, j_nb = split_own_neighbour(jx, dim)
-    minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
+    plant = masses if hasattr(masses, 'A') else None  # el_plant.SampledPlant: any model
+    minv = None if plant else np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
     h = period
     nx, nv = lag + 1, c + 1
     total = (nx + nv) * size
@@ -139,11 +145,18 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim:
     u_rows[:, xs(lag)] += j_nb
     u_rows[:, vs(c)] += jv
     eye = np.eye(size)
-    T[xs(0)] = 0.5 * h * h * minv * u_rows
-    T[xs(0), xs(0)] += eye
-    T[xs(0), vs(0)] += h * eye
-    T[vs(0)] = h * minv * u_rows
-    T[vs(0), vs(0)] += eye
+    if plant is not None:
+        T[xs(0)] = plant.B[:size] @ u_rows
+        T[vs(0)] = plant.B[size:] @ u_rows
+        for rows, part in ((xs(0), slice(0, size)), (vs(0), slice(size, 2 * size))):
+            T[rows, xs(0)] += plant.A[part, :size]
+            T[rows, vs(0)] += plant.A[part, size:]
+    else:
+        T[xs(0)] = 0.5 * h * h * minv * u_rows
+        T[xs(0), xs(0)] += eye
+        T[xs(0), vs(0)] += h * eye
+        T[vs(0)] = h * minv * u_rows
+        T[vs(0), vs(0)] += eye
     for k in range(1, nx):
         T[xs(k), xs(k - 1)] = eye
     for k in range(1, nv):

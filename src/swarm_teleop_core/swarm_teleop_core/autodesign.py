@@ -35,6 +35,7 @@ from scipy.stats import qmc
 from .analysis import law_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
+from .el_plant import plant_for
 from .metrics import displacement_along, link_report, potential_series, push_direction
 from .robot import RobotModel
 from .scenario import Scenario
@@ -174,7 +175,8 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
     ranked = []
     for speed, pick, design in feasible:
         radius = law_spectral_radius(scenario.positions, scenario.velocities, scenario.tree,
-                                     design.gains(), scenario.masses, h, delay, compute_delay)
+                                     design.gains(), plant_for(scenario, design, h), h, delay,
+                                     compute_delay)
         ranked.append((speed, radius, design))
     best_radius = min(radius for _, radius, _ in ranked)
     settles = sorted((item for item in ranked if item[1] < radius_limit), key=lambda i: -i[0])
@@ -285,7 +287,7 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
         check = validate(scenario, design, h, relay_delay=delay, compute_delay=compute_delay)
         check['spectral_radius'] = law_spectral_radius(
             scenario.positions, scenario.velocities, scenario.tree, design.gains(),
-            scenario.masses, h, delay, compute_delay)
+            plant_for(scenario, design, h), h, delay, compute_delay)
         check['follow_speed'] = follow_speed(design, scenario.f_bar)
         design.validation = check
         design.period = h if check['links_kept'] else None

@@ -8,7 +8,8 @@ from typing import Callable
 import numpy as np
 
 from .controllers import SwarmController
-from .physics import PhysicsBackend, PointMassBackend, substeps
+from .el_plant import default_backend
+from .physics import PhysicsBackend, substeps
 from .scenario import Scenario
 from .world.inbox import clip_force
 
@@ -43,7 +44,7 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
     total = scenario.duration if duration is None else duration
     force_at = scenario.operator_force if profile is None else profile
     if backend is None:
-        backend = PointMassBackend(scenario.masses, scenario.dim, h)
+        backend = default_backend(scenario, h)  # point masses: exact, as before
     substeps(h, backend.timestep)
     backend.reset(scenario.positions, scenario.velocities)
     steps = int(round(total / h))

@@ -1,0 +1,162 @@
+"""The Euler-Lagrange plant (1) of any slave model: integration under a held force, and the
+linearisation of one sampled period (for the sampled-loop and delay analysis).
+
+M_i(x_i) xddot_i + C_i(x_i, xdot_i) xdot_i = F_i, F_i held over each control period (zero-order
+hold). ``ELBackend`` integrates it with classic RK4 at the physics timestep (the integrator the
+MuJoCo world uses for arms), so the offline simulator and the world step the same plant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from .models import forward_acceleration, PointMass
+from .physics import PointMassBackend, substeps
+
+
+def _groups(models: Sequence[Any]) -> list[tuple[Any, np.ndarray]]:
+    """(model, slave indices) for each distinct model, so equal slaves are evaluated at once."""
+    found: dict[Any, list[int]] = {}
+    for i, m in enumerate(models):
+        found.setdefault(m, []).append(i)
+    return [(m, np.array(idx)) for m, idx in found.items()]
+
+
+def swarm_acceleration(groups: list[tuple[Any, np.ndarray]], x: np.ndarray, v: np.ndarray,
+                       forces: np.ndarray) -> np.ndarray:
+    """xddot_i = M_i^-1 (F_i - C_i xdot_i) for every slave, shape (N, n)."""
+    out = np.empty_like(x)
+    for model, idx in groups:
+        out[idx] = forward_acceleration(model, x[idx], v[idx], forces[idx])
+    return out
+
+
+class ELBackend:
+    """Any slave models, integrated by RK4 at ``timestep`` under the held force."""
+
+    def __init__(self, models: Sequence[Any], dim: int, timestep: float) -> None:
+        self.models = list(models)
+        self.n_slaves = len(self.models)
+        self.dim = int(dim)
+        self.timestep = float(timestep)
+        self._groups = _groups(self.models)
+        self._x = np.zeros((self.n_slaves, self.dim))
+        self._v = np.zeros((self.n_slaves, self.dim))
+        self._t = 0.0
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._x.copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._v.copy()
+
+    def reset(self, positions: np.ndarray, velocities: np.ndarray) -> None:
+        self._x = np.array(positions, dtype=float).reshape(self.n_slaves, self.dim)
+        self._v = np.array(velocities, dtype=float).reshape(self.n_slaves, self.dim)
+        self._t = 0.0
+
+    def step(self, forces: np.ndarray, duration: float) -> None:
+        count = substeps(duration, self.timestep)
+        F = np.asarray(forces, dtype=float)
+        dt = self.timestep
+        x, v = self._x, self._v
+        acc = self._acceleration
+        for _ in range(count):
+            a1 = acc(x, v, F)
+            x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
+            a2 = acc(x2, v2, F)
+            x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
+            a3 = acc(x3, v3, F)
+            x4, v4 = x + dt * v3, v + dt * a3
+            a4 = acc(x4, v4, F)
+            x = x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        self._x, self._v = x, v
+        self._t += duration
+
+    def _acceleration(self, x: np.ndarray, v: np.ndarray, F: np.ndarray) -> np.ndarray:
+        return swarm_acceleration(self._groups, x, v, F)
+
+    def mass_matrices(self) -> np.ndarray:
+        """M_i(x_i) at the current state, (N, n, n)."""
+        return np.stack([m.mass_matrix(self._x[i]) for i, m in enumerate(self.models)])
+
+    def inertia_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Extreme eigenvalues of each M_i at the CURRENT state."""
+        eig = np.linalg.eigvalsh(self.mass_matrices())
+        return eig[:, 0].copy(), eig[:, -1].copy()
+
+
+def default_backend(scenario: Any, period: float) -> Any:
+    """The offline simulator's plant: point masses exactly (step = the period, as before),
+    any other model by RK4 at the scenario's physics timestep."""
+    if scenario.point_masses_only:
+        return PointMassBackend(scenario.masses, scenario.dim, period)
+    return ELBackend(scenario.slave_models, scenario.dim, scenario.timestep)
+
+
+@dataclass(frozen=True)
+class SampledPlant:
+    """One sampled period of the plant linearised at (x0, v0, F0):
+    [x+; v+] = A [x; v] + B F (deviations), A (2Nn, 2Nn), B (2Nn, Nn); state order
+    [x_1 .. x_N, v_1 .. v_N] as in ``analysis``."""
+
+    A: np.ndarray
+    B: np.ndarray
+
+
+def sampled_plant(models: Sequence[Any], x: np.ndarray, v: np.ndarray, forces: np.ndarray,
+                  period: float, step: float = 1e-6) -> SampledPlant:
+    """Exact ZOH discretisation (matrix exponential) of (1) linearised at (x, v, F): with
+    a(x, v, F) = M^-1 (F - C(x, v) v), d/dt [x; v] = [[0, I], [da/dx, da/dv]] [x; v]
+    + [0; M^-1] F; da/dx (which has d(M^-1)/dx F, not zero when M depends on x) and da/dv by
+    central differences of the analytic acceleration, slave by slave."""
+    n, d = x.shape
+    size = n * d
+    A = np.zeros((2 * size, 2 * size))
+    B = np.zeros((2 * size, size))
+    for i, model in enumerate(models):
+        xi, vi, fi = x[i], v[i], np.asarray(forces[i], dtype=float)
+        ax, av = np.zeros((d, d)), np.zeros((d, d))
+        for col in range(d):
+            e = np.zeros(d)
+            e[col] = step
+            ax[:, col] = (forward_acceleration(model, xi + e, vi, fi)
+                          - forward_acceleration(model, xi - e, vi, fi)) / (2 * step)
+            av[:, col] = (forward_acceleration(model, xi, vi + e, fi)
+                          - forward_acceleration(model, xi, vi - e, fi)) / (2 * step)
+        minv = np.linalg.inv(model.mass_matrix(xi))
+        cont = np.zeros((3 * d, 3 * d))
+        cont[:d, d:2 * d] = np.eye(d)
+        cont[d:2 * d, :d], cont[d:2 * d, d:2 * d], cont[d:2 * d, 2 * d:] = ax, av, minv
+        disc = expm(cont * period)
+        rows = np.r_[i * d:(i + 1) * d, size + i * d:size + (i + 1) * d]
+        A[np.ix_(rows, rows)] = disc[:2 * d, :2 * d]
+        B[rows, i * d:(i + 1) * d] = disc[:2 * d, 2 * d:]
+    return SampledPlant(A, B)
+
+
+def plant_for(scenario: Any, design: Any, period: float) -> Any:
+    """What ``analysis.law_spectral_radius`` needs as its plant: the masses for point masses
+    (today's exact ZOH, unchanged), else the EL plant's sampled period linearised at
+    (x(0), xdot(0)) under the design's own force u(x(0), xdot(0))."""
+    if scenario.point_masses_only:
+        return scenario.masses
+    from .law import swarm_law
+    u, _ = swarm_law(scenario.positions, scenario.velocities, scenario.tree, design.gains())
+    return sampled_plant(scenario.slave_models, scenario.positions, scenario.velocities, u,
+                         period)
+
+
+__all__ = ['ELBackend', 'PointMass', 'SampledPlant', 'default_backend', 'plant_for',
+           'sampled_plant', 'swarm_acceleration']
