@@ -14,7 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from .models import forward_acceleration, PointMass
+from .models import forward_acceleration
 from .physics import PointMassBackend, substeps
 
 
@@ -158,5 +158,26 @@ def plant_for(scenario: Any, design: Any, period: float) -> Any:
                          period)
 
 
-__all__ = ['ELBackend', 'PointMass', 'SampledPlant', 'default_backend', 'plant_for',
-           'sampled_plant', 'swarm_acceleration']
+def world_backend(physics: str, scenario: Any) -> Any:
+    """The world's physics by name: ``mujoco`` (every model's own bodies) or ``point_mass``
+    (exact for point masses; the RK4 EL plant for any other model)."""
+    if physics == 'mujoco':
+        from .physics_mujoco import MujocoBackend
+        return MujocoBackend(scenario.masses, scenario.dim, scenario.timestep,
+                             scenario.models or None)
+    if scenario.point_masses_only:
+        return PointMassBackend(scenario.masses, scenario.dim, scenario.timestep)
+    return ELBackend(scenario.slave_models, scenario.dim, scenario.timestep)
+
+
+def inertia_excursions(backend: Any, models: Sequence[Any], rtol: float = 1e-9
+                       ) -> list[tuple[int, float, float]]:
+    """Slaves whose M(x) at the backend's current state leaves [lambda_1, lambda_2] (P.1) of
+    their model: (slave index, smallest, largest eigenvalue)."""
+    lam1, lam2 = backend.inertia_bounds()
+    out = []
+    for i, model in enumerate(models):
+        lo, hi = model.inertia_bounds
+        if lam1[i] < lo * (1.0 - rtol) or lam2[i] > hi * (1.0 + rtol):
+            out.append((i, float(lam1[i]), float(lam2[i])))
+    return out

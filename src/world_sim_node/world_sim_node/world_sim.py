@@ -33,8 +33,7 @@ from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scen
     MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.physics import PointMassBackend
-from swarm_teleop_core.physics_mujoco import MujocoBackend
+from swarm_teleop_core.el_plant import inertia_excursions, world_backend
 from swarm_teleop_core.world.barrier import StepBarrier
 from swarm_teleop_core.world.inbox import ForceInbox
 from swarm_teleop_core.world.latency import LatencyMeter
@@ -69,10 +68,10 @@ class WorldSim(Node):
         self.design_compute_delay = declare(
             self, 'design_compute_delay_steps', 1,
             'realtime: periods of force lateness the design covers (beyond: overloaded)')
-        backend_cls = MujocoBackend if c.physics == 'mujoco' else PointMassBackend
-        self.backend = backend_cls(s.masses, s.dim, s.timestep)
+        self.backend = world_backend(c.physics, s)  # each slave as its model builds it
         self.backend.reset(s.positions, s.velocities)
-        self._check_inertia()
+        self.inertia_excursions = 0  # steps at which some M_i(x_i) left its [lambda_1, lambda_2]
+        self._check_inertia(starting=True)
         self.n = s.n_slaves
         self.operator = self.n  # sender index of the operator's force
         self.inbox = ForceInbox(np.r_[np.full(self.n, c.max_control_force), s.f_bar], s.dim,
@@ -146,12 +145,21 @@ class WorldSim(Node):
         return 'operator' if sender == self.operator else topics.slave_name(sender + 1)
 
     # --- inputs -----------------------------------------------------------------------------
-    def _check_inertia(self) -> None:
-        lam1, lam2 = self.backend.inertia_bounds()
-        m = self.scenario.masses
-        if not (np.allclose(lam1, m, rtol=1e-9) and np.allclose(lam2, m, rtol=1e-9)):
-            raise SwarmTeleopError(f'physics inertia bounds {lam1}..{lam2} differ from the '
-                                   f'masses {m} the design assumes (P.1)')
+    def _check_inertia(self, starting: bool = False) -> None:
+        """P.1 at the current state, read from the engine (mj_fullM): every M_i(x_i) inside
+        the [lambda_1, lambda_2] its model certifies (point masses: exactly m_i). Refuses to
+        start outside; during a run, logs every step at which it leaves."""
+        out = inertia_excursions(self.backend, self.scenario.slave_models)
+        if not out:
+            return
+        text = '; '.join(f'{topics.slave_name(i + 1)}: eig M = {lo:.6g}..{hi:.6g}'
+                         for i, lo, hi in out)
+        if starting:
+            raise SwarmTeleopError(f'physics inertia outside the bounds the design assumes '
+                                   f'(P.1): {text}')
+        self.inertia_excursions += 1
+        self.get_logger().error(f't = {self.t_ns / 1e9:.3f} s: M(x) left [lambda_1, lambda_2] '
+                                f'(P.1): {text}', throttle_duration_sec=5.0)
 
     def _read_force(self, sender: int, data: bytes) -> tuple[int, str, np.ndarray] | None:
         try:
@@ -254,6 +262,8 @@ class WorldSim(Node):
         self.unsent_monitoring = None
         self.backend.step(self._applied_forces(), self.scenario.period)
         self.k += 1
+        if not self.scenario.point_masses_only:
+            self._check_inertia()
         if self.end_step is not None and self.k >= self.end_step:
             self.finished = True
         self.publish_step(earlier=unsent)  # after the new states, which it must not delay

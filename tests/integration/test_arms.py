@@ -1,0 +1,48 @@
+"""Planar-arm swarms through the real multi-process system (world_sim with MuJoCo hinge chains,
+one slave node per arm, the master bridge, the recorder) in lockstep."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from swarm_bringup.processes import executable, ros_environment
+from swarm_teleop_core.controllers import swarm_controller
+from swarm_teleop_core.design import load_design_file
+from swarm_teleop_core.scenario import load_scenario
+from swarm_teleop_core.simulate import simulate
+
+from .harness import fresh_domain_id, ROOT
+
+
+@pytest.mark.parametrize('name, duration', [('arms_2link', 8.0), ('arms_3link', 6.0)])
+def test_an_arm_swarm_keeps_every_link_under_a_sustained_f_bar_push_and_ends_where_the_offline_plant_does(  # noqa: E501
+        tmp_path, name, duration) -> None:
+    """The profile pushes arm 1 at |f| = f_bar for the whole run (arms_2link: 6 s of 8, then
+    released); the final joint angles equal those of the offline simulator stepping the
+    analytic EL plant (RK4) with the runner's design: the world's MuJoCo RK4 and the analytic
+    model are the same plant."""
+    path = ROOT / 'config' / 'scenarios' / f'{name}.yaml'
+    scenario = load_scenario(path)
+    assert max(np.linalg.norm(seg.force) for seg in scenario.profile) == \
+        pytest.approx(scenario.f_bar)
+    out = tmp_path / 'run'
+    domain = fresh_domain_id()
+    done = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(path), '--out', str(out),
+         '--domain-id', str(domain), '--no-plots', '--duration', str(duration)],
+        capture_output=True, text=True, timeout=600,
+        env=ros_environment(domain, dict(os.environ)))
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['connectivity_preserved'] and m['max_link_distance'] < scenario.radius
+    assert all(not link['broken'] for link in m['links'])
+    assert m['missed_steps'] == 0 and m['sim_time'] == duration
+    assert m['centroid_displacement_along_f'] > 0.1  # the arms followed the torque
+    design = load_design_file(str(out / 'design.json'))
+    offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
+                                                  scenario.positions), duration=duration)
+    assert np.allclose(np.array(m['final_positions']), offline.x[-1], rtol=0, atol=1e-9)
