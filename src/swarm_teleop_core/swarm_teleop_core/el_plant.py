@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.linalg import expm
 
 from .models import forward_acceleration
 from .physics import PointMassBackend, substeps
@@ -105,6 +104,9 @@ def default_backend(scenario: Any, period: float) -> Any:
     return ELBackend(scenario.slave_models, scenario.dim, scenario.timestep)
 
 
+UNSTABLE_GROWTH = 1e6  # the transition of a period whose held force overflows the plant
+
+
 @dataclass(frozen=True)
 class SampledPlant:
     """One sampled period of the plant linearised at (x0, v0, F0):
@@ -115,34 +117,49 @@ class SampledPlant:
     B: np.ndarray
 
 
+def _held_period(model: Any, x: np.ndarray, v: np.ndarray, F: np.ndarray, period: float,
+                 steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, v) after ``period`` under the held force F, RK4 in ``steps`` steps, batched over the
+    leading axis (perturbed copies of one slave)."""
+    dt = period / steps
+    for _ in range(steps):
+        a1 = forward_acceleration(model, x, v, F)
+        a2 = forward_acceleration(model, x + 0.5 * dt * v, v + 0.5 * dt * a1, F)
+        v2 = v + 0.5 * dt * a1
+        v3 = v + 0.5 * dt * a2
+        a3 = forward_acceleration(model, x + 0.5 * dt * v2, v3, F)
+        v4 = v + dt * a3
+        a4 = forward_acceleration(model, x + dt * v3, v4, F)
+        x = x + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return x, v
+
+
 def sampled_plant(models: Sequence[Any], x: np.ndarray, v: np.ndarray, forces: np.ndarray,
-                  period: float, step: float = 1e-6) -> SampledPlant:
-    """Exact ZOH discretisation (matrix exponential) of (1) linearised at (x, v, F): with
-    a(x, v, F) = M^-1 (F - C(x, v) v), d/dt [x; v] = [[0, I], [da/dx, da/dv]] [x; v]
-    + [0; M^-1] F; da/dx (which has d(M^-1)/dx F, not zero when M depends on x) and da/dv by
-    central differences of the analytic acceleration, slave by slave."""
+                  period: float, steps: int = 8, delta: float = 1e-6) -> SampledPlant:
+    """The derivative of one held period of the plant (1) at (x, v, F): the map
+    (x_k, v_k, F) -> (x_k+1, v_k+1) integrated by RK4 in ``steps`` steps (the world's physics
+    steps), differentiated by central differences (all perturbations of a slave integrated
+    at once). It includes d(M^-1 F)/dx, which is not zero when M depends on x."""
     n, d = x.shape
     size = n * d
     A = np.zeros((2 * size, 2 * size))
     B = np.zeros((2 * size, size))
+    eye = np.eye(3 * d) * delta
     for i, model in enumerate(models):
-        xi, vi, fi = x[i], v[i], np.asarray(forces[i], dtype=float)
-        ax, av = np.zeros((d, d)), np.zeros((d, d))
-        for col in range(d):
-            e = np.zeros(d)
-            e[col] = step
-            ax[:, col] = (forward_acceleration(model, xi + e, vi, fi)
-                          - forward_acceleration(model, xi - e, vi, fi)) / (2 * step)
-            av[:, col] = (forward_acceleration(model, xi, vi + e, fi)
-                          - forward_acceleration(model, xi, vi - e, fi)) / (2 * step)
-        minv = np.linalg.inv(model.mass_matrix(xi))
-        cont = np.zeros((3 * d, 3 * d))
-        cont[:d, d:2 * d] = np.eye(d)
-        cont[d:2 * d, :d], cont[d:2 * d, d:2 * d], cont[d:2 * d, 2 * d:] = ax, av, minv
-        disc = expm(cont * period)
+        base = np.r_[x[i], v[i], np.asarray(forces[i], dtype=float)]
+        batch = np.concatenate([base + eye, base - eye])
+        with np.errstate(all='ignore'):  # an overflowing period is caught below
+            xs, vs = _held_period(model, batch[:, :d], batch[:, d:2 * d], batch[:, 2 * d:],
+                                  period, steps)
+            out = np.concatenate([xs, vs], axis=1)
+            jac = (out[:3 * d] - out[3 * d:]).T / (2.0 * delta)  # (2d, 3d)
         rows = np.r_[i * d:(i + 1) * d, size + i * d:size + (i + 1) * d]
-        A[np.ix_(rows, rows)] = disc[:2 * d, :2 * d]
-        B[rows, i * d:(i + 1) * d] = disc[:2 * d, 2 * d:]
+        A[np.ix_(rows, rows)] = jac[:, :2 * d]
+        B[rows, i * d:(i + 1) * d] = jac[:, 2 * d:]
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        # the held force overflows the plant within one period: as unstable as it gets
+        return SampledPlant(UNSTABLE_GROWTH * np.eye(2 * size), np.zeros((2 * size, size)))
     return SampledPlant(A, B)
 
 
@@ -154,8 +171,9 @@ def plant_for(scenario: Any, design: Any, period: float) -> Any:
         return scenario.masses
     from .law import swarm_law
     u, _ = swarm_law(scenario.positions, scenario.velocities, scenario.tree, design.gains())
+    steps = max(1, int(round(period / scenario.timestep)))
     return sampled_plant(scenario.slave_models, scenario.positions, scenario.velocities, u,
-                         period)
+                         period, steps)
 
 
 def world_backend(physics: str, scenario: Any) -> Any:
