@@ -179,3 +179,23 @@ def test_closed_form_dv_dt_matches_v_along_an_integration_of_the_arm_plant() -> 
         numeric = (4 * fine - coarse) / 3  # Richardson: the dt^2 term cancels
         assert abs(rate - numeric) <= 1e-6 * abs(rate) + 10 * abs(coarse - fine)
         assert abs(coarse - fine) <= 1e-3 * abs(rate)  # the estimate is itself accurate
+
+
+def test_design_cli_reports_the_bounds_per_slave_and_the_certificate(tmp_path, capsys) -> None:
+    import json
+
+    import yaml
+
+    from swarm_teleop_core.cli.design import main
+    path = tmp_path / 'arms.yaml'
+    path.write_text(yaml.safe_dump(ARMS))
+    assert main([str(path), '--json', '--certify', '8']) == 0
+    out = json.loads(capsys.readouterr().out)
+    s = parse_scenario(ARMS)
+    lam1, lam2 = zip(*(m.inertia_bounds for m in s.slave_models))
+    assert out['lambda1'] == list(lam1) and out['lambda2'] == list(lam2)
+    assert out['c'] == [m.coriolis_bound for m in s.slave_models]
+    assert out['lambda2'][0] / out['lambda1'][0] > 70  # the heavy outer link
+    assert out['certificate']['ok'] and out['certificate']['checks']['(25) sampled']['ok']
+    kappa = out['conditions']['ISS (Corollary 1)']
+    assert kappa['kappa1'] > 4 * (out['B'][0] + out['sigma'] * out['D'][0]) / lam1[0] - 1e-9

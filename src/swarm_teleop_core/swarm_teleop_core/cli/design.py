@@ -11,7 +11,7 @@ import sys
 import numpy as np
 
 from ..autodesign import make_design
-from ..design import Design
+from ..design import Design, jsonable
 from ..scenario import load_scenario
 from .common import EXIT_USAGE, friendly_errors
 
@@ -33,9 +33,15 @@ def describe(design: Design) -> str:
         f'  step 3     Q={design.Q:.6g}   (condition 4)',
         f'  step 4     P={design.P:.6g}   (conditions 23 and 4)',
         f'  graph      lambda_L={design.lambda_L:.6g}',
+        f'  slaves     lambda1={_fmt(design.lambda1)} lambda2={_fmt(design.lambda2)} '
+        f'c={_fmt(design.c)}   (P.1, P.3)',
         f'  energy     V_p(0)={design.Vp0:.6g}  Delta={design.Delta:.6g}  '
         f'psi_max={design.psi_max:.6g}',
     ]
+    iss = design.conditions.get('ISS (Corollary 1)')
+    if iss:
+        lines.append(f'  ISS        kappa_1={iss["kappa1"]:.6g} kappa_2={iss["kappa2"]:.6g}   '
+                     '(31), (34)')
     if design.K0.size:
         lines.append(f'  step 5     K_i(0)={_fmt(design.K0)}   (eqs. 22/24, K_1 with Gamma / b_1'
                      f'{"^2 as printed" if design.gain_form == "printed" else ", erratum"})')
@@ -65,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='design for realtime mode: the force computed from state k is '
                         'applied over step k + 1')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--certify', type=int, nargs='?', const=64, default=None,
+                        metavar='SAMPLES', help='also check the whole proof (proof.certify) at '
+                        'SAMPLES random configurations (default 64); exit 2 if it fails')
     args = parser.parse_args(argv)
     scenario = load_scenario(args.scenario)
     if args.period is not None:
@@ -72,15 +81,29 @@ def main(argv: list[str] | None = None) -> int:
     if args.relay_delay is not None:
         scenario = scenario.with_relay_delay(args.relay_delay)
     design = make_design(scenario, compute_delay=1 if args.realtime else 0)
+    report = None
+    if args.certify is not None and design.runnable:
+        from ..proof import certify
+        report = certify(scenario, design, samples=args.certify)
     if args.json:
-        print(json.dumps(design.to_dict()))
+        out = design.to_dict()
+        if report is not None:
+            out['certificate'] = jsonable(report)
+        print(json.dumps(out))
     else:
         print(f'scenario {scenario.name} ({scenario.source}): N={scenario.n_slaves}, '
               f'n={scenario.dim}, r={scenario.radius:g}, epsilon={scenario.epsilon:g}, '
               f'f_bar={scenario.f_bar:g}, period={scenario.period:g} s')
         print(describe(design))
+        if report is not None:
+            verdict = 'CERTIFIED' if report['ok'] else 'FAILED: ' + ', '.join(report['failed'])
+            print(f'  proof      {verdict} ({report["sampling"]})')
     if not design.feasible:
         print(f'design: infeasible: {design.failure}', file=sys.stderr)
+        return EXIT_USAGE
+    if report is not None and not report['ok']:
+        print(f'design: the whole-proof certificate fails: {", ".join(report["failed"])}',
+              file=sys.stderr)
         return EXIT_USAGE
     return 0
 
