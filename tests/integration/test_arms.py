@@ -1,5 +1,6 @@
 """Planar-arm swarms through the real multi-process system (world_sim with MuJoCo hinge chains,
-one slave node per arm, the master bridge, the recorder) in lockstep."""
+one slave node per arm talking sensor_msgs/JointState, the master bridge, the recorder) in
+lockstep."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 import os
 import subprocess
 
+from mcap.reader import make_reader
 import numpy as np
 import pytest
 from swarm_bringup.processes import executable, ros_environment
@@ -42,6 +44,15 @@ def test_an_arm_swarm_keeps_every_link_under_a_sustained_f_bar_push_and_ends_whe
     assert all(not link['broken'] for link in m['links'])
     assert m['missed_steps'] == 0 and m['sim_time'] == duration
     assert m['centroid_displacement_along_f'] > 0.1  # the arms followed the torque
+    with open(out / 'run.mcap', 'rb') as bag:  # the arms' interfaces are JointState
+        summary = make_reader(bag).get_summary()
+    types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    joint_state = 'sensor_msgs/msg/JointState'
+    for k in range(1, scenario.n_slaves + 1):
+        assert types[f'/slave_{k}/joint_states'] == types[f'/slave_{k}/joint_command'] == \
+            joint_state
+        assert f'/slave_{k}/odom' not in types and f'/slave_{k}/cmd_force' not in types
+    assert types['/slave_2/neighbours/slave_1/joint_states'] == joint_state
     design = load_design_file(str(out / 'design.json'))
     offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
                                                   scenario.positions), duration=duration)

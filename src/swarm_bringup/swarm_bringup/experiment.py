@@ -23,6 +23,7 @@ from typing import Any
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from swarm_ros_common import codec, EXECUTORS, installed_config, make_executor
+from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -56,13 +57,14 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
              topics.WORLD_STATUS: codec.STATUS_TYPE,
              topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
              '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
-    for i in range(1, scenario.n_slaves + 1):
-        known[topics.odom(i)] = 'nav_msgs/msg/Odometry'
-        known[topics.cmd_force(i)] = 'geometry_msgs/msg/WrenchStamped'
+    ports = slave_ports(scenario)  # the topics and types of each slave's model
+    for i, port in enumerate(ports, start=1):
+        known[port.state_topic] = port.state_type_name
+        known[port.command_topic] = port.command_type_name
         known[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
     for i, j in scenario.tree.edges:
-        known[topics.relay(i + 1, j + 1)] = 'geometry_msgs/msg/PoseStamped'
-        known[topics.relay(j + 1, i + 1)] = 'geometry_msgs/msg/PoseStamped'
+        known[ports[j].relay_topic(i + 1)] = ports[j].relay_type_name
+        known[ports[i].relay_topic(j + 1)] = ports[i].relay_type_name
     return known
 
 
@@ -81,7 +83,7 @@ def raw_topics(scenario: Scenario) -> set[str]:
 def stamped_topics(scenario: Scenario) -> set[str]:
     """Topics whose stamps the runner reads live from the raw bytes (when a slave last
     answered, to date a death)."""
-    return {topics.cmd_force(i + 1) for i in range(scenario.n_slaves)}
+    return {port.command_topic for port in slave_ports(scenario)}
 
 
 def sim_stamped_topics(scenario: Scenario) -> set[str]:

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 from swarm_ros_common import codec, stamp_ns, vector
+from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design
 from swarm_teleop_core.metrics import centroid_displacement, displacement_along, link_report, \
@@ -46,9 +47,10 @@ class RunData:
     force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self._odom = {topics.odom(i + 1): i for i in range(self.scenario.n_slaves)}
+        ports = slave_ports(self.scenario)  # arms: JointState states and commands
+        self._odom = {port.state_topic: i for i, port in enumerate(ports)}
         self._state = {topics.controller_state(i + 1): i for i in range(self.scenario.n_slaves)}
-        self._force = {topics.cmd_force(i + 1): i for i in range(self.scenario.n_slaves)}
+        self._force = {port.command_topic: i for i, port in enumerate(ports)}
 
     def _row(self, table: dict[int, np.ndarray], t: int, width: tuple[int, ...]) -> np.ndarray:
         if t not in table:
@@ -65,10 +67,12 @@ class RunData:
                 self.stepping_wall = [self.stepping_wall[0] if self.stepping_wall else wall_ns,
                                       wall_ns]
             self.state_arrival.setdefault((i, t), wall_ns)
-            self._row(self.positions, t, (s.n_slaves, s.dim))[i] = \
-                vector(msg.pose.pose.position, s.dim)
-            self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = \
-                vector(msg.twist.twist.linear, s.dim)
+            if hasattr(msg, 'pose'):  # nav_msgs/Odometry
+                x, v = vector(msg.pose.pose.position, s.dim), vector(msg.twist.twist.linear, s.dim)
+            else:  # sensor_msgs/JointState of a joint-space slave
+                x, v = np.array(msg.position[:s.dim]), np.array(msg.velocity[:s.dim])
+            self._row(self.positions, t, (s.n_slaves, s.dim))[i] = x
+            self._row(self.velocities, t, (s.n_slaves, s.dim))[i] = v
         elif topic in self._state:
             i, state = self._state[topic], codec.decode_controller_state(msg)
             t = int(round(state.t * 1e9))

@@ -91,6 +91,36 @@ def read_wrench_stamped(buf: bytes) -> tuple[int, str, np.ndarray]:
     return stamp, frame, force
 
 
+def _doubles(buf: bytes, offset: int) -> tuple[np.ndarray, int]:
+    """A CDR sequence<float64> at ``offset``: (values, offset after it)."""
+    offset = _align(offset, 4)
+    if offset + 4 > len(buf):
+        raise WireError('truncated sequence')
+    (count,) = struct.unpack_from('<I', buf, offset)
+    offset = _align(offset + 4, 8) if count else offset + 4
+    end = offset + 8 * count
+    if end > len(buf):
+        raise WireError('bad sequence length')
+    return np.frombuffer(buf, dtype='<f8', count=count, offset=offset).copy(), end
+
+
+def read_joint_state(buf: bytes) -> tuple[int, str, np.ndarray, np.ndarray, np.ndarray]:
+    """sensor_msgs/JointState: (stamp ns, frame_id, position, velocity, effort); the names
+    are skipped (a port knows its joints' order)."""
+    stamp, frame, offset = _header(buf)
+    offset = _align(offset, 4)
+    if offset + 4 > len(buf):
+        raise WireError('truncated names')
+    (names,) = struct.unpack_from('<I', buf, offset)
+    offset += 4
+    for _ in range(names):
+        _name, offset = _string(buf, offset)
+    position, offset = _doubles(buf, offset)
+    velocity, offset = _doubles(buf, offset)
+    effort, _ = _doubles(buf, offset)
+    return stamp, frame, position, velocity, effort
+
+
 def read_stamp(buf: bytes) -> int:
     """The time [ns] a message starts with: rosgraph_msgs/Clock, or the header stamp of any
     message that begins with std_msgs/Header."""

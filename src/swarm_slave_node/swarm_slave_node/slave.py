@@ -16,14 +16,13 @@ import sys
 import time
 from typing import Any
 
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
+from swarm_ros_common.ports import slave_port
 from swarm_teleop_core import smallvec, topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -169,21 +168,26 @@ class SwarmSlave(Node):
         self.last_command: bytes | None = None
         self.pending_since = 0.0
 
-        self.force_pub = self.create_publisher(WrenchStamped, topics.cmd_force(self.slave_id),
+        # the model adapts the node: point masses Odometry/PoseStamped/WrenchStamped, arms
+        # sensor_msgs/JointState (swarm_ros_common.ports)
+        self.port = slave_port(s, self.slave_id)
+        self.neighbour_ports = {j: slave_port(s, j + 1) for j in s.tree.neighbours[i]}
+        self.force_pub = self.create_publisher(self.port.command_type, self.port.command_topic,
                                                CONTROL_QOS)
         self.state_pub = self.create_publisher(JointState,
                                                topics.controller_state(self.slave_id),
                                                MONITOR_QOS)
         # the control loop reads and writes CDR bytes (swarm_ros_common.wire)
         self.frame = topics.slave_name(self.slave_id)
-        self.force_wire = wire.wrench_template(self.frame)
+        self.force_wire = self.port.command_template()
         self.neighbour_ids = [j + 1 for j in self.neighbours.neighbours]
         self.state_wire = wire.JointStateTemplate(
             codec.controller_state_names(self.neighbour_ids, self.scenario.dim), self.frame)
-        self.create_subscription(Odometry, topics.odom(self.slave_id), self._on_own_state,
+        self.create_subscription(self.port.state_type, self.port.state_topic, self._on_own_state,
                                  CONTROL_QOS, raw=True)
         for j in self.neighbours.neighbours:
-            self.create_subscription(PoseStamped, topics.relay(self.slave_id, j + 1),
+            port = self.neighbour_ports[j]
+            self.create_subscription(port.relay_type, port.relay_topic(self.slave_id),
                                      lambda data, j=j: self._on_relay(j, data), CONTROL_QOS,
                                      raw=True)
         self.schedule = SCHEDULES[mode](self)
@@ -197,7 +201,7 @@ class SwarmSlave(Node):
     # --- inputs -----------------------------------------------------------------------------
     def _on_own_state(self, data: bytes) -> None:
         try:
-            t, child, x, v = wire.read_odometry(data)
+            t, child, x, v = self.port.read_state(data)
         except wire.WireError as exc:
             self.get_logger().warning(f'malformed own state ignored ({exc})',
                                       throttle_duration_sec=5.0)
@@ -225,7 +229,7 @@ class SwarmSlave(Node):
 
     def _on_relay(self, j: int, data: bytes) -> None:
         try:
-            t, frame, position = wire.read_pose_stamped(data)
+            t, frame, position = self.neighbour_ports[j].read_relay(data)
         except wire.WireError:
             return
         if frame == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost

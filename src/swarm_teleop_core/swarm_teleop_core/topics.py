@@ -44,6 +44,21 @@ def cmd_force(slave_id: int) -> str:
     return f'/{slave_name(slave_id)}/cmd_force'
 
 
+def joint_states(slave_id: int) -> str:
+    """Own state of a joint-space slave (arm) as sensor_msgs/JointState (world -> that slave)."""
+    return f'/{slave_name(slave_id)}/joint_states'
+
+
+def relay_joints(receiver_id: int, sender_id: int) -> str:
+    """Joint angles of arm ``sender`` relayed to ``receiver`` while within range."""
+    return f'/{slave_name(receiver_id)}/neighbours/{slave_name(sender_id)}/joint_states'
+
+
+def joint_command(slave_id: int) -> str:
+    """Joint efforts commanded by a joint-space slave (slave -> world)."""
+    return f'/{slave_name(slave_id)}/joint_command'
+
+
 def controller_state(slave_id: int) -> str:
     """Monitoring output of a slave's controller."""
     return f'/{slave_name(slave_id)}/controller_state'

@@ -21,8 +21,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -31,6 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
+from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.el_plant import inertia_excursions, world_backend
@@ -69,13 +69,14 @@ class WorldSim(Node):
             self, 'design_compute_delay_steps', 1,
             'realtime: periods of force lateness the design covers (beyond: overloaded)')
         self.backend = world_backend(c.physics, s)  # each slave as its model builds it
+        self.ports = slave_ports(s)  # each slave's topics and types, by its model
         self.backend.reset(s.positions, s.velocities)
         self.inertia_excursions = 0  # steps at which some M_i(x_i) left its [lambda_1, lambda_2]
         self._check_inertia(starting=True)
         self.n = s.n_slaves
         self.operator = self.n  # sender index of the operator's force
         self.inbox = ForceInbox(np.r_[np.full(self.n, c.max_control_force), s.f_bar], s.dim,
-                                [topics.cmd_force(i + 1) for i in range(self.n)]
+                                [p.command_topic for p in self.ports]
                                 + [topics.OPERATOR_FORCE])
         self.barrier = StepBarrier(self.n, c.absent_after, c.expect_operator)
         self.relays = RelayNetwork(s.tree, c.link_faults, c.fault_seed)
@@ -97,27 +98,27 @@ class WorldSim(Node):
         self.unsent_monitoring: StepSnapshot | None = None
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
-        self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
-                          for i in range(self.n)]
+        self.odom_pubs = [self.create_publisher(p.state_type, p.state_topic, CONTROL_QOS)
+                          for p in self.ports]
         self.relay_pubs = {}
         for i, j in s.tree.edges:
             for receiver, sender in ((i, j), (j, i)):
+                port = self.ports[sender]
                 self.relay_pubs[(receiver, sender)] = self.create_publisher(
-                    PoseStamped, topics.relay(receiver + 1, sender + 1), CONTROL_QOS)
+                    port.relay_type, port.relay_topic(receiver + 1), CONTROL_QOS)
         self.links_pub = self.create_publisher(JointState, topics.WORLD_LINKS, MONITOR_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, topics.WORLD_STATUS,
                                                 MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
         self.marker_wire = messages.MarkerTemplate(s)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
-        self.odom_wire = [wire.odometry_template(topics.WORLD_FRAME, topics.slave_name(i + 1))
-                          for i in range(self.n)]
-        self.relay_wire = wire.pose_template(topics.WORLD_FRAME)
-        self.dropped_wire = wire.pose_template(topics.DROPPED_FRAME)
+        self.odom_wire = [p.state_template() for p in self.ports]
+        self.relay_wire = [p.relay_template(topics.WORLD_FRAME) for p in self.ports]
+        self.dropped_wire = [p.relay_template(topics.DROPPED_FRAME) for p in self.ports]
         self.clock_wire = wire.clock_template()
         self.links_wire = wire.links_template(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
         for i in range(self.n):
-            self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
+            self.create_subscription(self.ports[i].command_type, self.ports[i].command_topic,
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
                                      raw=True)
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
@@ -163,6 +164,8 @@ class WorldSim(Node):
 
     def _read_force(self, sender: int, data: bytes) -> tuple[int, str, np.ndarray] | None:
         try:
+            if sender < self.n:
+                return self.ports[sender].read_command(data)
             return wire.read_wrench_stamped(data)
         except wire.WireError as exc:
             self._warn['frame'](f'{self.inbox.names[sender]}: ignored a malformed force ({exc})')
@@ -183,7 +186,7 @@ class WorldSim(Node):
             return
         t, frame, vector_ = force
         if topics.parse_slave_frame(frame) != i + 1:
-            self._warn['frame'](f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
+            self._warn['frame'](f'{self.ports[i].command_topic}: rejected a force whose frame_id '
                                 f'{frame!r} is not {topics.slave_name(i + 1)!r}')
             return
         if not self._offer(i, t, vector_):
@@ -209,7 +212,7 @@ class WorldSim(Node):
 
     def _check_publishers(self) -> None:
         """Warn (once per change) when a force topic has more than one publisher."""
-        for topic in [topics.OPERATOR_FORCE] + [topics.cmd_force(i + 1) for i in range(self.n)]:
+        for topic in [topics.OPERATOR_FORCE] + [p.command_topic for p in self.ports]:
             count = self.count_publishers(topic)
             if count > 1 and self.publisher_counts.get(topic, 1) <= 1:
                 self.get_logger().warning(f'{topic} has {count} publishers; conflicting forces '
@@ -303,8 +306,8 @@ class WorldSim(Node):
         for d in deliveries:
             self.delivered[d.receiver].append((
                 self.relay_pubs[(d.receiver, d.sender)],
-                self.dropped_wire.fill(now, nowhere) if d.position is None else
-                self.relay_wire.fill(d.step * self.h_ns, d.position)))
+                self.dropped_wire[d.sender].fill(now, nowhere) if d.position is None else
+                self.relay_wire[d.sender].fill(d.step * self.h_ns, d.position)))
 
     def publish_step(self, new_step: bool = True,
                      earlier: StepSnapshot | None = None) -> None:
