@@ -57,3 +57,23 @@ def test_an_arm_swarm_keeps_every_link_under_a_sustained_f_bar_push_and_ends_whe
     offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
                                                   scenario.positions), duration=duration)
     assert np.allclose(np.array(m['final_positions']), offline.x[-1], rtol=0, atol=1e-9)
+
+
+def test_the_runner_runs_an_arm_swarm_at_the_shorter_period_its_design_chose(tmp_path) -> None:
+    import yaml
+
+    from ..unit.test_el_plant import _three_link_at
+    path = tmp_path / 'arms_at_20ms.yaml'
+    path.write_text(yaml.safe_dump(_three_link_at(0.02)))
+    out = tmp_path / 'run'
+    domain = fresh_domain_id()
+    done = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(path), '--out', str(out),
+         '--domain-id', str(domain), '--no-plots', '--duration', '2'],
+        capture_output=True, text=True, timeout=600,
+        env=ros_environment(domain, dict(os.environ)))
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    assert 'the design shortened the period to h = 0.01 s' in done.stdout
+    assert load_scenario(out / 'scenario.yaml').period == 0.01  # what the nodes ran
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['samples'] == 201 and m['connectivity_preserved'] and m['missed_steps'] == 0

@@ -112,3 +112,25 @@ def test_the_runtime_p1_check_reports_an_inertia_outside_the_model_bounds() -> N
     out = inertia_excursions(backend, [Claims(ARMS[0], 0.9 * stretched_max), ARMS[1]])
     assert [i for i, _, _ in out] == [0]
     assert out[0][2] == pytest.approx(stretched_max)
+
+
+def _three_link_at(period: float) -> dict:
+    import yaml
+    data = yaml.safe_load((ROOT / 'config' / 'scenarios' / 'arms_3link.yaml').read_text())
+    data['control'] = {'period': period, 'design': {
+        'rho': 0.05909, 'sigma': 0.05669, 'eta': 1.263, 'gamma': 0.8034, 'zeta': 2.862,
+        'Gamma': 11.11, 'B': 6.039, 'q_fraction': 0.3}}
+    return data
+
+
+def test_an_arm_design_shortens_the_period_when_the_sampled_loop_needs_it() -> None:
+    """This pick diverges sampled at 20 ms (spectral radius 1.9) and keeps every link at
+    10 ms: the design says so and returns the 10 ms design (period.py)."""
+    from swarm_teleop_core.period import shorter_periods
+    from swarm_teleop_core.scenario import parse_scenario
+    s = parse_scenario(_three_link_at(0.02))
+    assert shorter_periods(0.02, s.timestep) == [0.01, 0.004, 0.002]  # whole physics steps
+    d = make_design(s)
+    assert d.feasible and d.period == 0.01
+    assert d.search['period_shortened_from'] == 0.02
+    assert d.validation['links_kept'] and d.validation['period'] == 0.01

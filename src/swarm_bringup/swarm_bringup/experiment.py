@@ -196,7 +196,10 @@ def run(args: argparse.Namespace) -> int:
           f'{scenario.relay_delay_steps} period(s) late'
           f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
     design = prepare_design(scenario, args.force, compute_delay)
-    scenario_copy = _write_inputs(out, args.scenario, design)
+    if design.period is not None and design.period != scenario.period:  # arms (period.py)
+        print(f'the design shortened the period to h = {design.period:g} s', flush=True)
+        scenario = scenario.with_period(design.period)
+    scenario_copy = _write_inputs(out, args.scenario, design, scenario)
     domain_id = args.domain_id if args.domain_id is not None else \
         int(os.environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
     env = ros_environment(domain_id)
@@ -376,8 +379,10 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     return scenario.with_relay_delay(design_delay)
 
 
-def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
-    """design.json and a copy of the scenario in ``out`` (what the nodes read)."""
+def _write_inputs(out: Path, scenario_file: str, design: Design,
+                  scenario: Scenario | None = None) -> Path:
+    """design.json and a copy of the scenario in ``out`` (what the nodes read); with the
+    period the design chose when it differs from the file's."""
     (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
     try:
         from .layout import layout_json
@@ -386,7 +391,10 @@ def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
         pass
     (out / 'logs').mkdir(exist_ok=True)
     scenario_copy = out / 'scenario.yaml'
-    if Path(scenario_file).resolve() != scenario_copy.resolve():
+    if scenario is not None and scenario.period != load_scenario(scenario_file).period:
+        import yaml
+        scenario_copy.write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+    elif Path(scenario_file).resolve() != scenario_copy.resolve():
         shutil.copyfile(scenario_file, scenario_copy)
     return scenario_copy
 

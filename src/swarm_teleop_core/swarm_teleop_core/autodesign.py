@@ -37,6 +37,7 @@ from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .el_plant import plant_for
 from .metrics import displacement_along, link_report, potential_series, push_direction
+from .period import shorter_period_design
 from .robot import RobotModel
 from .scenario import Scenario
 from .simulate import simulate
@@ -237,6 +238,10 @@ def make_design(scenario: Scenario, period: float | None = None,
     ``search['longest_relay_delay_met']`` gives the longest relay delay that is."""
     h = scenario.period if period is None else period
     design = _design_at(scenario, h, models, options, compute_delay)
+    if not scenario.point_masses_only and not _validated(design) and math.isfinite(design.P):
+        shorter = shorter_period_design(  # arms: a shorter period, reported (period.py)
+            scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay))
+        design = shorter or design
     delay = scenario.relay_delay_steps
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
         met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay)
