@@ -28,6 +28,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import UInt32MultiArray
 from swarm_ros_common import codec, EXECUTORS, installed_config, LATCHED_QOS, make_executor
+from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.cli.common import friendly_errors
@@ -62,13 +63,14 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
              topics.WORLD_STATUS: codec.STATUS_TYPE,
              topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
              '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
-    for i in range(1, scenario.n_slaves + 1):
-        known[topics.odom(i)] = 'nav_msgs/msg/Odometry'
-        known[topics.cmd_force(i)] = 'geometry_msgs/msg/WrenchStamped'
+    ports = slave_ports(scenario)  # the topics and types of each slave's model
+    for i, port in enumerate(ports, start=1):
+        known[port.state_topic] = port.state_type_name
+        known[port.command_topic] = port.command_type_name
         known[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
     for i, j in scenario.tree.edges:
-        known[topics.relay(i + 1, j + 1)] = 'geometry_msgs/msg/PoseStamped'
-        known[topics.relay(j + 1, i + 1)] = 'geometry_msgs/msg/PoseStamped'
+        known[ports[j].relay_topic(i + 1)] = ports[j].relay_type_name
+        known[ports[i].relay_topic(j + 1)] = ports[i].relay_type_name
     return known
 
 
@@ -87,7 +89,7 @@ def raw_topics(scenario: Scenario) -> set[str]:
 def stamped_topics(scenario: Scenario) -> set[str]:
     """Topics whose stamps the runner reads live from the raw bytes (when a slave last
     answered, to date a death)."""
-    return {topics.cmd_force(i + 1) for i in range(scenario.n_slaves)}
+    return {port.command_topic for port in slave_ports(scenario)}
 
 
 def sim_stamped_topics(scenario: Scenario) -> set[str]:
@@ -254,7 +256,10 @@ def run(args: argparse.Namespace) -> int:
           f'{scenario.relay_delay_steps} period(s) late'
           f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
     design = prepare_design(scenario, args.force, compute_delay)
-    scenario_copy = _write_inputs(out, args.scenario, design)
+    if design.period is not None and design.period != scenario.period:  # arms (period.py)
+        print(f'the design shortened the period to h = {design.period:g} s', flush=True)
+        scenario = scenario.with_period(design.period)
+    scenario_copy = _write_inputs(out, args.scenario, design, scenario)
     domain_id = args.domain_id if args.domain_id is not None else \
         int(os.environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
     env = ros_environment(domain_id)
@@ -472,8 +477,10 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     return scenario.with_relay_delay(design_delay)
 
 
-def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
-    """design.json and a copy of the scenario in ``out`` (what the nodes read)."""
+def _write_inputs(out: Path, scenario_file: str, design: Design,
+                  scenario: Scenario | None = None) -> Path:
+    """design.json and a copy of the scenario in ``out`` (what the nodes read); with the
+    period the design chose when it differs from the file's."""
     (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
     try:
         from .layout import layout_json
@@ -482,7 +489,10 @@ def _write_inputs(out: Path, scenario_file: str, design: Design) -> Path:
         pass
     (out / 'logs').mkdir(exist_ok=True)
     scenario_copy = out / 'scenario.yaml'
-    if Path(scenario_file).resolve() != scenario_copy.resolve():
+    if scenario is not None and scenario.period != load_scenario(scenario_file).period:
+        import yaml
+        scenario_copy.write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+    elif Path(scenario_file).resolve() != scenario_copy.resolve():
         shutil.copyfile(scenario_file, scenario_copy)
     return scenario_copy
 

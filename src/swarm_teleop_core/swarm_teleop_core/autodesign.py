@@ -35,7 +35,9 @@ from scipy.stats import qmc
 from .analysis import law_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
+from .el_plant import plant_for
 from .metrics import displacement_along, link_report, potential_series, push_direction
+from .period import shorter_period_design
 from .robot import RobotModel
 from .scenario import Scenario
 from .simulate import simulate
@@ -174,7 +176,8 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
     ranked = []
     for speed, pick, design in feasible:
         radius = law_spectral_radius(scenario.positions, scenario.velocities, scenario.tree,
-                                     design.gains(), scenario.masses, h, delay, compute_delay)
+                                     design.gains(), plant_for(scenario, design, h), h, delay,
+                                     compute_delay)
         ranked.append((speed, radius, design))
     best_radius = min(radius for _, radius, _ in ranked)
     settles = sorted((item for item in ranked if item[1] < radius_limit), key=lambda i: -i[0])
@@ -235,6 +238,10 @@ def make_design(scenario: Scenario, period: float | None = None,
     ``search['longest_relay_delay_met']`` gives the longest relay delay that is."""
     h = scenario.period if period is None else period
     design = _design_at(scenario, h, models, options, compute_delay)
+    if not scenario.point_masses_only and not _validated(design) and math.isfinite(design.P):
+        shorter = shorter_period_design(  # arms: a shorter period, reported (period.py)
+            scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay))
+        design = shorter or design
     delay = scenario.relay_delay_steps
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
         met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay)
@@ -285,7 +292,7 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
         check = validate(scenario, design, h, relay_delay=delay, compute_delay=compute_delay)
         check['spectral_radius'] = law_spectral_radius(
             scenario.positions, scenario.velocities, scenario.tree, design.gains(),
-            scenario.masses, h, delay, compute_delay)
+            plant_for(scenario, design, h), h, delay, compute_delay)
         check['follow_speed'] = follow_speed(design, scenario.f_bar)
         design.validation = check
         design.period = h if check['links_kept'] else None

@@ -21,8 +21,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -31,10 +30,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, UInt32MultiArray
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
+from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.physics import PointMassBackend
-from swarm_teleop_core.physics_mujoco import MujocoBackend
+from swarm_teleop_core.el_plant import inertia_excursions, world_backend
 from swarm_teleop_core.world.barrier import StepBarrier
 from swarm_teleop_core.world.inbox import ForceInbox
 from swarm_teleop_core.world.latency import LatencyMeter
@@ -69,14 +68,15 @@ class WorldSim(Node):
         self.design_compute_delay = declare(
             self, 'design_compute_delay_steps', 1,
             'realtime: periods of force lateness the design covers (beyond: overloaded)')
-        backend_cls = MujocoBackend if c.physics == 'mujoco' else PointMassBackend
-        self.backend = backend_cls(s.masses, s.dim, s.timestep)
+        self.backend = world_backend(c.physics, s)  # each slave as its model builds it
+        self.ports = slave_ports(s)  # each slave's topics and types, by its model
         self.backend.reset(s.positions, s.velocities)
-        self._check_inertia()
+        self.inertia_excursions = 0  # steps at which some M_i(x_i) left its [lambda_1, lambda_2]
+        self._check_inertia(starting=True)
         self.n = s.n_slaves
         self.operator = self.n  # sender index of the operator's force
         self.inbox = ForceInbox(np.r_[np.full(self.n, c.max_control_force), s.f_bar], s.dim,
-                                [topics.cmd_force(i + 1) for i in range(self.n)]
+                                [p.command_topic for p in self.ports]
                                 + [topics.OPERATOR_FORCE])
         self.barrier = StepBarrier(self.n, c.absent_after, c.expect_operator)
         self.relays = RelayNetwork(s.tree, c.link_faults, c.fault_seed)
@@ -98,27 +98,27 @@ class WorldSim(Node):
         self.unsent_monitoring: StepSnapshot | None = None
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
-        self.odom_pubs = [self.create_publisher(Odometry, topics.odom(i + 1), CONTROL_QOS)
-                          for i in range(self.n)]
+        self.odom_pubs = [self.create_publisher(p.state_type, p.state_topic, CONTROL_QOS)
+                          for p in self.ports]
         self.relay_pubs = {}
         for i, j in s.tree.edges:
             for receiver, sender in ((i, j), (j, i)):
+                port = self.ports[sender]
                 self.relay_pubs[(receiver, sender)] = self.create_publisher(
-                    PoseStamped, topics.relay(receiver + 1, sender + 1), CONTROL_QOS)
+                    port.relay_type, port.relay_topic(receiver + 1), CONTROL_QOS)
         self.links_pub = self.create_publisher(JointState, topics.WORLD_LINKS, MONITOR_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, topics.WORLD_STATUS,
                                                 MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
         self.marker_wire = messages.MarkerTemplate(s)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
-        self.odom_wire = [wire.odometry_template(topics.WORLD_FRAME, topics.slave_name(i + 1))
-                          for i in range(self.n)]
-        self.relay_wire = wire.pose_template(topics.WORLD_FRAME)
-        self.dropped_wire = wire.pose_template(topics.DROPPED_FRAME)
+        self.odom_wire = [p.state_template() for p in self.ports]
+        self.relay_wire = [p.relay_template(topics.WORLD_FRAME) for p in self.ports]
+        self.dropped_wire = [p.relay_template(topics.DROPPED_FRAME) for p in self.ports]
         self.clock_wire = wire.clock_template()
         self.links_wire = wire.links_template(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
         for i in range(self.n):
-            self.create_subscription(WrenchStamped, topics.cmd_force(i + 1),
+            self.create_subscription(self.ports[i].command_type, self.ports[i].command_topic,
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
                                      raw=True)
         self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
@@ -148,15 +148,26 @@ class WorldSim(Node):
         return 'operator' if sender == self.operator else topics.slave_name(sender + 1)
 
     # --- inputs -----------------------------------------------------------------------------
-    def _check_inertia(self) -> None:
-        lam1, lam2 = self.backend.inertia_bounds()
-        m = self.scenario.masses
-        if not (np.allclose(lam1, m, rtol=1e-9) and np.allclose(lam2, m, rtol=1e-9)):
-            raise SwarmTeleopError(f'physics inertia bounds {lam1}..{lam2} differ from the '
-                                   f'masses {m} the design assumes (P.1)')
+    def _check_inertia(self, starting: bool = False) -> None:
+        """P.1 at the current state, read from the engine (mj_fullM): every M_i(x_i) inside
+        the [lambda_1, lambda_2] its model certifies (point masses: exactly m_i). Refuses to
+        start outside; during a run, logs every step at which it leaves."""
+        out = inertia_excursions(self.backend, self.scenario.slave_models)
+        if not out:
+            return
+        text = '; '.join(f'{topics.slave_name(i + 1)}: eig M = {lo:.6g}..{hi:.6g}'
+                         for i, lo, hi in out)
+        if starting:
+            raise SwarmTeleopError(f'physics inertia outside the bounds the design assumes '
+                                   f'(P.1): {text}')
+        self.inertia_excursions += 1
+        self.get_logger().error(f't = {self.t_ns / 1e9:.3f} s: M(x) left [lambda_1, lambda_2] '
+                                f'(P.1): {text}', throttle_duration_sec=5.0)
 
     def _read_force(self, sender: int, data: bytes) -> tuple[int, str, np.ndarray] | None:
         try:
+            if sender < self.n:
+                return self.ports[sender].read_command(data)
             return wire.read_wrench_stamped(data)
         except wire.WireError as exc:
             self._warn['frame'](f'{self.inbox.names[sender]}: ignored a malformed force ({exc})')
@@ -180,7 +191,7 @@ class WorldSim(Node):
             return
         t, frame, vector_ = force
         if topics.parse_slave_frame(frame) != i + 1:
-            self._warn['frame'](f'{topics.cmd_force(i + 1)}: rejected a force whose frame_id '
+            self._warn['frame'](f'{self.ports[i].command_topic}: rejected a force whose frame_id '
                                 f'{frame!r} is not {topics.slave_name(i + 1)!r}')
             return
         if not self._offer(i, t, vector_):
@@ -214,7 +225,7 @@ class WorldSim(Node):
 
     def _check_publishers(self) -> None:
         """Warn (once per change) when a force topic has more than one publisher."""
-        for topic in [topics.OPERATOR_FORCE] + [topics.cmd_force(i + 1) for i in range(self.n)]:
+        for topic in [topics.OPERATOR_FORCE] + [p.command_topic for p in self.ports]:
             count = self.count_publishers(topic)
             if count > 1 and self.publisher_counts.get(topic, 1) <= 1:
                 self.get_logger().warning(f'{topic} has {count} publishers; conflicting forces '
@@ -267,6 +278,8 @@ class WorldSim(Node):
         self.unsent_monitoring = None
         self.backend.step(self._applied_forces(), self.scenario.period)
         self.k += 1
+        if not self.scenario.point_masses_only:
+            self._check_inertia()
         if self.end_step is not None and self.k >= self.end_step:
             self.finished = True
         self.publish_step(earlier=unsent)  # after the new states, which it must not delay
@@ -306,8 +319,8 @@ class WorldSim(Node):
         for d in deliveries:
             self.delivered[d.receiver].append((
                 self.relay_pubs[(d.receiver, d.sender)],
-                self.dropped_wire.fill(now, nowhere) if d.position is None else
-                self.relay_wire.fill(d.step * self.h_ns, d.position)))
+                self.dropped_wire[d.sender].fill(now, nowhere) if d.position is None else
+                self.relay_wire[d.sender].fill(d.step * self.h_ns, d.position)))
 
     def publish_step(self, new_step: bool = True,
                      earlier: StepSnapshot | None = None) -> None:
