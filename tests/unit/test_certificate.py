@@ -160,11 +160,12 @@ def test_the_quadratic_forms_are_exact_and_the_worst_force_is_worst() -> None:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tree_scenarios(max_n=7), heuristic_picks, st.integers(0, 2 ** 31 - 1))
-def test_every_corrected_design_meets_the_certificate_everywhere_in_the_safe_set(data, pick,
-                                                                                 seed):
+def test_every_corrected_design_meets_the_certificate_at_four_sampled_configurations(
+        data, pick, seed):
     """Random trees, masses and radii: the worst case over velocities and forces of
-    dV/dt + rho V - |f|^2/(4 Gamma) is <= 0 at shrunk, initial and stretched configurations,
-    and so is the margin at random states."""
+    dV/dt + rho V - |f|^2/(4 Gamma) is <= 0 at four configurations per example (0.05 x(0),
+    x(0), one random with links up to 0.999 r, one up to 0.999 r) and the margin at random
+    states there; ``test_proof.py`` samples many more, over every arm's joint circle."""
     s = parse_scenario(data)
     d = _design(s, pick)
     if not d.feasible:

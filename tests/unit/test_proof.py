@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -25,6 +26,7 @@ from swarm_teleop_core.el_plant import ELBackend
 from swarm_teleop_core.law import swarm_law
 from swarm_teleop_core.scenario import load_scenario, parse_scenario
 
+from .strategies import heuristic_picks, tree_scenarios
 from .test_certificate import PATH
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -199,3 +201,35 @@ def test_design_cli_reports_the_bounds_per_slave_and_the_certificate(tmp_path, c
     assert out['certificate']['ok'] and out['certificate']['checks']['(25) sampled']['ok']
     kappa = out['conditions']['ISS (Corollary 1)']
     assert kappa['kappa1'] > 4 * (out['B'][0] + out['sigma'] * out['D'][0]) / lam1[0] - 1e-9
+
+
+@st.composite
+def arm_scenarios(draw):
+    """A tree scenario of ``tree_scenarios`` whose slaves are random planar arms (n = dim
+    links, masses 0.2..3, lengths 0.1..1, armature 0..0.3) or, now and then, point masses."""
+    data = draw(tree_scenarios(max_n=5))
+    link = st.fixed_dictionaries({'mass': st.floats(0.2, 3.0), 'length': st.floats(0.1, 1.0),
+                                  'armature': st.floats(0.0, 0.3)})
+    for slave in data['slaves']:
+        if draw(st.integers(0, 4)):  # four in five are arms
+            slave.pop('mass')
+            slave['model'] = 'planar_arm'
+            slave['links'] = draw(st.lists(link, min_size=data['dim'],
+                                           max_size=data['dim']))
+    return data
+
+
+@settings(max_examples=25, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(arm_scenarios(), heuristic_picks)
+def test_every_corrected_arm_design_passes_the_whole_proof_at_sampled_configurations(data,
+                                                                                     pick):
+    """Random trees of random arms (and point masses) and random picks: every design
+    Theorem 1 accepts passes every check of ``certify`` at x(0), 0.05 x(0) and 16 random
+    configurations (slave 1 over the circle, links up to 0.999 r)."""
+    s = parse_scenario(data)
+    d = theorem1_design(s, HeuristicParameters.from_mapping(pick, s.n_slaves))
+    if not d.feasible:
+        return
+    report = proof.certify(s, d, samples=16, seed=1)
+    assert report['ok'], report['failed']
