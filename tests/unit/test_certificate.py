@@ -164,7 +164,8 @@ def test_every_corrected_design_meets_the_certificate_at_four_sampled_configurat
         data, pick, seed):
     """Random trees, masses and radii: the worst case over velocities and forces of
     dV/dt + rho V - |f|^2/(4 Gamma) is <= 0 at four configurations per example (0.05 x(0),
-    x(0) and two random ones with links up to 0.999 r) and the margin at random states there; ``test_proof.py`` samples many more, over every arm's joint circle."""
+    x(0) and two random ones with links up to 0.999 r) and the margin at random states
+    there; ``test_proof.py`` samples many more, over every arm's joint circle."""
     s = parse_scenario(data)
     d = _design(s, pick)
     if not d.feasible:
