@@ -176,16 +176,28 @@ def plant_for(scenario: Any, design: Any, period: float) -> Any:
                          period, steps)
 
 
-def world_backend(physics: str, scenario: Any) -> Any:
-    """The world's physics by name: ``mujoco`` (every model's own bodies) or ``point_mass``
-    (exact for point masses; the RK4 EL plant for any other model)."""
-    if physics == 'mujoco':
-        from .physics_mujoco import MujocoBackend
-        return MujocoBackend(scenario.masses, scenario.dim, scenario.timestep,
-                             scenario.models or None)
+def _mujoco(scenario: Any) -> Any:
+    from .physics_mujoco import MujocoBackend  # MuJoCo only when asked for
+    return MujocoBackend(scenario.masses, scenario.dim, scenario.timestep,
+                         scenario.models or None)
+
+
+def _analytic(scenario: Any) -> Any:
     if scenario.point_masses_only:
         return PointMassBackend(scenario.masses, scenario.dim, scenario.timestep)
     return ELBackend(scenario.slave_models, scenario.dim, scenario.timestep)
+
+
+# the world's physics backends by name (world_sim parameter ``physics``)
+PHYSICS = {'mujoco': _mujoco, 'point_mass': _analytic}
+
+
+def world_backend(physics: str, scenario: Any) -> Any:
+    """The world's physics by name (``PHYSICS``): ``mujoco`` (every model's own bodies) or
+    ``point_mass`` (exact for point masses; the RK4 EL plant for any other model)."""
+    if physics not in PHYSICS:
+        raise ValueError(f'unknown physics {physics!r} (choose from {", ".join(PHYSICS)})')
+    return PHYSICS[physics](scenario)
 
 
 def inertia_excursions(backend: Any, models: Sequence[Any], rtol: float = 1e-9

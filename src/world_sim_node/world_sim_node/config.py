@@ -7,12 +7,13 @@ from dataclasses import dataclass
 from rclpy.node import Node
 from swarm_ros_common import declare
 from swarm_teleop_core import topics
+from swarm_teleop_core.el_plant import PHYSICS as BACKENDS
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import Scenario
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 from swarm_teleop_core.world.relays import LinkFaults, parse_link_faults
 
-PHYSICS = ('mujoco', 'point_mass')
+PHYSICS = tuple(BACKENDS)  # el_plant.PHYSICS: the backends by name
 
 
 @dataclass(frozen=True)
