@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from swarm_teleop_core.analysis import sampled_spectral_radius
-from swarm_teleop_core.autodesign import auto_design
+from swarm_teleop_core.autodesign import auto_design, AutoOptions
 from swarm_teleop_core.controllers import swarm_controller
+from swarm_teleop_core.following import follow_speed
 from swarm_teleop_core.metrics import displacement_along, link_report
 from swarm_teleop_core.physics import PointMassBackend
 from swarm_teleop_core.physics_mujoco import MujocoBackend
@@ -31,6 +32,22 @@ def test_default_auto_design_is_validated_at_its_period() -> None:
     assert d.validation['links_kept'] and d.validation['spectral_radius'] < 1.0
     # it follows the operator at least as far as the note's stiffness-aware pick
     assert d.validation['centroid_displacement_along_f'] > 1.5
+    # and at least as fast as the fixed-sample ranking of 0d95bb9 did (0.465 m/s)
+    assert d.validation['follow_speed'] >= 0.465
+    assert d.following['follow_speed'] >= 0.465 and d.following['links_kept']
+
+
+def test_random_tree_14_design_follows_much_faster_than_the_ranking() -> None:
+    """The ranking of fixed samples by f_bar / sum(K_i(0) + D_i) followed at 0.059 m/s."""
+    s = load_scenario(ROOT / 'config' / 'scenarios' / 'random_tree_14.yaml')
+    d = auto_design(s)
+    assert d.feasible and d.validation['links_kept']
+    check_all_conditions(s, d, None)
+    ranking = auto_design(s, options=AutoOptions(strategy='ranking'))
+    fast = follow_speed(s, d)
+    slow = follow_speed(s, ranking)
+    assert fast['links_kept'] and slow['links_kept']
+    assert fast['follow_speed'] > 2.5 * slow['follow_speed']
 
 
 def test_default_design_runs_in_mujoco_and_follows_then_synchronises() -> None:

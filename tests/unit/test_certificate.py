@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from swarm_teleop_core import certificate as cert
-from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.autodesign import AutoOptions, make_design
 from swarm_teleop_core.design import damping_margin, HeuristicParameters, theorem1_design
 from swarm_teleop_core.law import swarm_theta
 from swarm_teleop_core.scenario import load_scenario, parse_scenario
@@ -218,9 +218,10 @@ def test_shipped_designs_meet_the_certificate(path) -> None:
 def test_the_printed_k1_breaks_the_certificate_on_the_shipped_scenarios(path) -> None:
     """(22) as printed (Gamma / b_1^2) on the same heuristic pick: some velocity and force make
     dV/dt exceed -rho V + |f|^2/(4 Gamma) (baseline_push: also the issue's adversarial state,
-    see the figures test below)."""
+    see the figures test below). The picks are those of the fixed-sample ranking (0d95bb9):
+    some picks of the following optimiser keep the printed form's margin negative here too."""
     s = load_scenario(path)
-    pick = make_design(s)
+    pick = make_design(s, options=AutoOptions(strategy='ranking'))
     printed = theorem1_design(s, HeuristicParameters(
         rho=pick.rho, sigma=pick.sigma, eta=pick.eta, gamma=pick.gamma, zeta=pick.zeta,
         Gamma=pick.Gamma, B=pick.B, Q=pick.Q), gain_form='printed')

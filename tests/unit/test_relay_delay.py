@@ -11,7 +11,7 @@ import yaml
 
 from swarm_teleop_core.analysis import delayed_closed_loop, law_jacobians, spectral_radius, \
     split_own_neighbour, zoh_closed_loop
-from swarm_teleop_core.autodesign import make_design, validate
+from swarm_teleop_core.autodesign import AutoOptions, make_design, validate
 from swarm_teleop_core.controllers import consensus_gains, swarm_controller
 from swarm_teleop_core.errors import ScenarioError
 from swarm_teleop_core.generate import random_tree_scenario
@@ -98,9 +98,10 @@ RANDOM_14 = parse_scenario(random_tree_scenario(np.random.default_rng(114), 14, 
 
 
 def test_a_delay_aware_design_of_a_14_slave_tree_keeps_links_four_periods_late():
-    """The fault benchmark's N = 14 tree: the delay-blind design loses links from 2 periods of
-    relay delay; the design made for 4 keeps every link at 4 (offline)."""
-    blind = make_design(RANDOM_14)
+    """The fault benchmark's N = 14 tree: the delay-blind design of the fixed-sample ranking
+    (0d95bb9) loses links from 2 periods of relay delay; the design made for 4 keeps every
+    link at 4 (offline)."""
+    blind = make_design(RANDOM_14, options=AutoOptions(strategy='ranking'))
     assert blind.feasible and blind.relay_delay_steps == 0
     assert not validate(RANDOM_14, blind, RANDOM_14.period, relay_delay=4)['links_kept']
     aware = make_design(RANDOM_14.with_relay_delay(4))

@@ -77,17 +77,21 @@ def main(argv: list[str] | None = None) -> int:
                      'connectivity_preserved': m['connectivity_preserved'],
                      'max_link_distance': m['max_link_distance'], 'min_margin': m['min_margin'],
                      'centroid_displacement_along_f': m['centroid_displacement_along_f'],
+                     'follow_speed': m['follow_speed'],
                      'sync_error_final': m['sync_error_final'], 'K_max': m['K_max']})
         drawn.append((label, curves(series, scenario)))
     from .plots import comparison_figure
     figure = comparison_figure(drawn, radius, out)
     (out / 'comparison.json').write_text(json.dumps(jsonable(rows), indent=1))
-    print('| run | links kept | max link [m] | moved along f [m] | final sync [m] | K max |')
-    print('|---|---|---|---|---|---|')
+    print('| run | links kept | max link [m] | moved along f [m] | follow speed [m/s] | '
+          'final sync [m] | K max |')
+    print('|---|---|---|---|---|---|---|')
     for r in rows:
         k = f'{r["K_max"]:.4g}' if r['K_max'] is not None else '-'
+        follow = f'{r["follow_speed"]:.3f}' if r['follow_speed'] is not None else '-'
         print(f'| {r["run"]} | {r["connectivity_preserved"]} | {r["max_link_distance"]:.4f} | '
-              f'{r["centroid_displacement_along_f"]:.3f} | {r["sync_error_final"]:.2e} | {k} |')
+              f'{r["centroid_displacement_along_f"]:.3f} | {follow} | '
+              f'{r["sync_error_final"]:.2e} | {k} |')
     print(f'results in {out}/: {figure.name} (.svg, .pdf), comparison.json')
     return 0
 

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from swarm_ros_common import codec, stamp_ns, vector
 from swarm_teleop_core import topics
-from swarm_teleop_core.design import Design
+from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.following import run_follow_speed
 from swarm_teleop_core.metrics import centroid_displacement, displacement_along, link_report, \
     potential_series, push_direction
 from swarm_teleop_core.scenario import Scenario
@@ -200,6 +201,8 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'centroid_displacement': centroid_displacement(x).tolist(),
         'centroid_displacement_along_f': displacement_along(x, direction),
         'push_direction': direction.tolist(),
+        'follow_speed': jsonable(run_follow_speed(series['t'], x, series['f'])),
+        'design_follow_speed': jsonable((design.validation or {}).get('follow_speed')),
         'Vp_max': float(np.max(vp)),
         'Vp_bound': float(design.Vp0 + design.Delta),
         'Vp_bound_held': bool(np.max(vp) <= design.Vp0 + design.Delta),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from .controllers import SwarmController
 from .graph import Tree
@@ -40,13 +40,24 @@ def zoh_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim: int
     return np.vstack([top, bottom])
 
 
+_THREADPOOLS: list[ThreadpoolController] = []
+
+
+def _single_threaded():
+    """BLAS limited to one thread; the controller is built once (building one scans every
+    loaded library and costs more than the eigenvalues)."""
+    if not _THREADPOOLS:
+        _THREADPOOLS.append(ThreadpoolController())
+    return _THREADPOOLS[0].limit(limits=1)
+
+
 def spectral_radius(transition: np.ndarray, dim: int) -> float:
     """Largest |eigenvalue| once the ``dim`` rigid-translation modes (eigenvalue 1) are removed.
 
     The law depends on positions only through differences, so translating the whole swarm is an
     exact eigenvector with eigenvalue 1; it is neither stable nor unstable and is excluded.
     """
-    with threadpool_limits(limits=1):  # threaded BLAS is many times slower at these sizes
+    with _single_threaded():  # threaded BLAS is many times slower at these sizes
         eig = np.linalg.eigvals(transition)
     order = np.argsort(np.abs(eig - 1.0))
     return float(np.max(np.abs(eig[order[dim:]]))) if eig.size > dim else 0.0

@@ -35,9 +35,11 @@ from scipy.stats import qmc
 from .analysis import law_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
+from .following import follow_speed as follow_speed_run, following_figure
 from .metrics import displacement_along, link_report, potential_series, push_direction
 from .robot import RobotModel
 from .scenario import Scenario
+from .optimiser import Evaluator, Limits, objective, optimise
 from .simulate import simulate
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
@@ -62,6 +64,10 @@ class AutoOptions:
     link_margin: float = 0.01
     escalate: int = 4  # when no candidate is confirmed, search once more with this many times
     gain_form: str = 'corrected'  # 'printed': (22) as printed, for comparisons only
+    strategy: str = 'optimise'  # 'ranking': the fixed-sample ranking of 0d95bb9 (benchmarks)
+    samples: int = 256  # 'optimise': Sobol samples the starts are taken from
+    starts: int = 3  # Nelder-Mead starts (the fastest samples that meet the predictor)
+    max_evaluations: int = 100  # per start
 
 
 def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
@@ -122,8 +128,9 @@ def validate(scenario: Scenario, design: Design, period: float,
             'profile': 'scenario profile with every push raised to f_bar'}
 
 
-def follow_speed(design: Design, f_bar: float) -> float:
-    """Common drift speed of the swarm under a steady push of f_bar: f_bar / sum(K_i(0) + D_i)."""
+def drift_speed_proxy(design: Design, f_bar: float) -> float:
+    """The ranking proxy of the ``ranking`` strategy (0d95bb9): f_bar / sum(K_i(0) + D_i).
+    It ignores how the coupling c_i = sigma K_i + B_i shares the push (``following``)."""
     return f_bar / float(np.sum(design.K0 + design.D))
 
 
@@ -137,13 +144,125 @@ def auto_design(scenario: Scenario, period: float | None = None,
     Delays leave few stable picks (realtime's compute delay at N = 48: none of 256), so when
     nothing is confirmed the search runs once more with ``escalate`` times the candidates."""
     opts = options or AutoOptions()
-    design = _search(scenario, period, opts, models, compute_delay)
+    if opts.strategy not in STRATEGIES:
+        raise ValueError(f'strategy must be one of {STRATEGIES}, got {opts.strategy!r}')
+    search = _search if opts.strategy == 'ranking' else _search_following
+    design = search(scenario, period, opts, models, compute_delay)
     if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
-        wider = replace(opts, candidates=opts.candidates * opts.escalate, escalate=1)
-        retry = _search(scenario, period, wider, models, compute_delay)
+        wider = replace(opts, candidates=opts.candidates * opts.escalate,
+                        samples=opts.samples * opts.escalate, escalate=1)
+        retry = search(scenario, period, wider, models, compute_delay)
         retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
-        return retry
+        design = retry
+    _add_following(scenario, design)
     return design
+
+
+def _add_following(scenario: Scenario, design: Design) -> None:
+    """The following figure of a validated design (README, "Following")."""
+    if design.feasible and design.period is not None:
+        design.following = following_figure(scenario, design)
+
+
+STRATEGIES = ('optimise', 'ranking')
+
+
+def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
+                      models: Sequence[RobotModel] | None, compute_delay: int) -> Design:
+    """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
+    (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs."""
+    delay = scenario.relay_delay_steps
+    h = scenario.period if period is None else period
+    settle = opts.settle_time or following_settle_time(scenario)
+    radius_limit = math.exp(-h / settle)
+    evaluator = Evaluator(scenario, h, delay, compute_delay, models, opts.gain_form)
+    picks = candidate_picks(replace(opts, candidates=opts.samples))
+    first_failure, feasible = None, []
+    for pick in picks:
+        item = evaluator(pick, with_radius=False)
+        if item.design.feasible and math.isfinite(item.speed):
+            feasible.append(item)
+        elif first_failure is None:
+            first_failure = item.design
+    stats: dict[str, Any] = {'strategy': 'optimise', 'candidates': len(picks),
+                             'theorem1_feasible': len(feasible),
+                             'spectral_radius_limit': radius_limit, 'settle_time': settle,
+                             'period': h}
+    if not feasible:
+        failed = first_failure or evaluator.design(picks[0])
+        failed.search = stats
+        failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
+                          f'Theorem 1; first failure: {failed.failure}')
+        return failed
+    feasible.sort(key=lambda item: -item.speed)
+    for item in feasible:
+        evaluator(item.pick)  # the predictor, fastest first
+    samples = list(evaluator.evaluated)
+    best_radius = min(item.radius for item in samples)
+    limits = Limits(start=1.0, settle=radius_limit)
+    settles = [item for item in samples if item.meets(limits)]
+    if not settles:
+        limits = Limits(start=1.0, settle=1.0)
+    # starts: the fastest samples meeting the predictor, then the best by penalised objective
+    meeting = [item for item in samples if item.meets(limits)]
+    starts = meeting[:max(1, opts.starts - 1)] if meeting else []
+    others = sorted((item for item in samples if item not in starts),
+                    key=lambda item: objective(item, limits))
+    starts += others[:opts.starts - len(starts)]
+    stats.update({'stable': sum(item.radius < 1.0 for item in samples),
+                  'settle_requirement_met': bool(settles), 'best_spectral_radius': best_radius,
+                  'best_sample_speed': meeting[0].speed if meeting else math.nan})
+    good = optimise(evaluator, [item.pick for item in starts], limits, SEARCH_SPACE,
+                    Q_FRACTION_RANGE, opts.max_evaluations)
+    stats.update({'evaluations': len(evaluator.evaluated), 'meeting_predictor': len(good)})
+    confirmed: list[tuple[float, Design]] = []
+    tried, rejected_below = 0, math.inf
+    for item in good:
+        if item.speed >= rejected_below:
+            continue  # a near copy of a candidate that failed
+        tried += 1
+        design = item.design
+        check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
+                         compute_delay=compute_delay)
+        check.update({'spectral_radius': item.radius, 'settle_spectral_radius': item.settle_radius,
+                      'steady_follow_speed': item.speed})
+        follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                  compute_delay=compute_delay)
+        check['follow_speed'] = follow['follow_speed']
+        design.validation = check
+        if check['links_kept'] and follow['links_kept']:
+            confirmed.append((follow['follow_speed'], design))
+        else:
+            rejected_below = 0.98 * item.speed
+        if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
+            break
+    stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
+    if not confirmed:
+        worst = feasible[0].design
+        worst.feasible = False
+        worst.failed_condition = 'sampled stability'
+        worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
+                         f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
+                         f' (best spectral radius {best_radius:.6g}, {stats["stable"]} below 1, '
+                         f'{tried} nonlinear runs)')
+        worst.search = stats
+        return worst
+    confirmed.sort(key=lambda item: -item[0])
+    chosen = confirmed[0][1]
+    chosen.period = h
+    chosen.search = stats
+    chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
+    return chosen
+
+
+def following_settle_time(scenario: Scenario) -> float:
+    """Half the time left after the last push (at least 2 s): the slowest mode of the loop
+    linearised at x(0) must decay by e^-2 before the run ends."""
+    last_push = 0.0
+    for segment in scenario.profile:
+        if np.linalg.norm(segment.force) > 0:
+            last_push = segment.until
+    return max(2.0, (scenario.duration - min(last_push, scenario.duration)) / 2.0)
 
 
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
@@ -160,7 +279,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         design = theorem1_design(scenario, HeuristicParameters.from_mapping(pick, n), models,
                                  method='auto', gain_form=opts.gain_form)
         if design.feasible:
-            feasible.append((follow_speed(design, scenario.f_bar), pick, design))
+            feasible.append((drift_speed_proxy(design, scenario.f_bar), pick, design))
         elif first_failure is None:
             first_failure = design
     stats = {'candidates': len(picks), 'theorem1_feasible': len(feasible),
@@ -189,7 +308,9 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
                          compute_delay=compute_delay)
         check['spectral_radius'] = radius
-        check['follow_speed'] = speed
+        check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                                 compute_delay=compute_delay)['follow_speed']
+        check['drift_speed_proxy'] = speed
         design.validation = check
         if check['links_kept']:
             confirmed.append((check['centroid_displacement_along_f'], design))
@@ -286,8 +407,10 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
         check['spectral_radius'] = law_spectral_radius(
             scenario.positions, scenario.velocities, scenario.tree, design.gains(),
             scenario.masses, h, delay, compute_delay)
-        check['follow_speed'] = follow_speed(design, scenario.f_bar)
+        check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                                 compute_delay=compute_delay)['follow_speed']
         design.validation = check
         design.period = h if check['links_kept'] else None
         design.relay_delay_steps, design.compute_delay_steps = delay, compute_delay
+        _add_following(scenario, design)
     return design

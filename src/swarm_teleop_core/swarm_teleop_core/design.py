@@ -90,6 +90,7 @@ class Design:
     period: float | None = None
     validation: dict[str, Any] | None = None
     search: dict[str, Any] | None = None
+    following: dict[str, Any] | None = None  # following.following_figure (README "Following")
     forced: str | None = None  # why this design runs although it is not feasible (--force)
 
     @property

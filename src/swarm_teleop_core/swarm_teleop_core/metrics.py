@@ -80,6 +80,10 @@ DEFINITIONS = {
     'centroid_displacement': 'm: centroid at the end minus centroid at the start',
     'centroid_displacement_along_f': 'm: centroid_displacement projected on push_direction',
     'push_direction': 'unit vector: mean direction of the operator force over the run',
+    'follow_speed': 'm/s: the centroid speed along the operator force over the last half of '
+                    'the run\'s longest push (README "Following"; null if it never pushed)',
+    'design_follow_speed': 'm/s: the design\'s follow speed, offline: a constant f_bar push '
+                           'for 8 s, speed over its last 4 s (README "Following")',
     'Vp_max': 'J: the largest V_p(t) of (3) over the run',
     'Vp_bound': 'J: V_p(0) + Delta of Theorem 1 (Prop. 2: V_p below it keeps every link)',
     'Vp_bound_held': 'bool: Vp_max <= Vp_bound',

@@ -20,6 +20,11 @@ def _fmt(values: np.ndarray) -> str:
     return '[' + ', '.join(f'{v:.4g}' for v in np.asarray(values)) + ']'
 
 
+def _speed(value: float | None) -> str:
+    return 'none (a link was lost)' if value is None or not math.isfinite(value) else \
+        f'{value:.4g}'
+
+
 def describe(design: Design) -> str:
     """Readable multi-line summary of a design."""
     lines = [f'design ({design.method}): {"FEASIBLE" if design.feasible else "INFEASIBLE"}']
@@ -45,6 +50,11 @@ def describe(design: Design) -> str:
                      f'{v.get("spectral_radius", math.nan):.6g}, links kept: {v["links_kept"]}, '
                      f'max link {v["max_link_distance"]:.4g} (margin {v["min_margin"]:.4g}), '
                      f'swarm moved {v["centroid_displacement_along_f"]:.4g} along f')
+    fig = design.following
+    if fig:
+        lines.append(f'  following  follow speed {_speed(fig["follow_speed"])} m/s along the push '
+                     f'(steady state {_speed(fig["steady_state_speed"])} m/s), guaranteed '
+                     f'margin psi_max - V_p(0) - Delta = {fig["guaranteed_margin"]:.4g}')
     lines.append(f'  validated for period: '
                  f'{design.period if design.period is not None else "none"}, relays '
                  f'{design.relay_delay_steps} period(s) late, force applied '
