@@ -3,6 +3,7 @@ loop, and the delay-aware auto design against the delay-blind one."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +13,11 @@ import yaml
 from swarm_teleop_core.analysis import delayed_closed_loop, law_jacobians, spectral_radius, \
     split_own_neighbour, zoh_closed_loop
 from swarm_teleop_core.autodesign import AutoOptions, make_design, validate
-from swarm_teleop_core.controllers import consensus_gains, swarm_controller
+from swarm_teleop_core.controllers import consensus_gains, slave_controller, swarm_controller
 from swarm_teleop_core.errors import ScenarioError
 from swarm_teleop_core.generate import random_tree_scenario
+from swarm_teleop_core.metrics import link_report
+from swarm_teleop_core.physics_mujoco import MujocoBackend
 from swarm_teleop_core.scenario import load_scenario, parse_scenario
 from swarm_teleop_core.simulate import simulate
 
@@ -97,6 +100,65 @@ RANDOM_14 = parse_scenario(random_tree_scenario(np.random.default_rng(114), 14, 
                                                 duration=10.0, push_time=5.0))
 
 
+@functools.lru_cache(maxsize=None)
+def _aware_14():
+    """The N = 14 tree's design for relays 4 periods late (made once: it takes a while)."""
+    return make_design(RANDOM_14.with_relay_delay(4))
+
+
+def _independent_run(s, design, force, relay_delay, duration=8.0):
+    """The slaves' own per-slave law (``slave_controller``, the nodes' code path, not the
+    vectorised one the design validates with) on MuJoCo physics; each slave holds its
+    neighbours' positions ``relay_delay`` periods old. Returns the recorded positions."""
+    h = design.period
+    backend = MujocoBackend(s.masses, s.dim, s.timestep)
+    backend.reset(s.positions, s.velocities)
+    laws = [slave_controller('tree_connectivity', design, s.tree, s.positions, i)
+            for i in range(s.n_slaves)]
+    neighbours = [list(s.tree.neighbours[i]) for i in range(s.n_slaves)]
+    history = []
+    for k in range(int(round(duration / h)) + 1):
+        x, v = backend.positions, backend.velocities
+        history.append(x)
+        if np.any(np.linalg.norm(x[s.tree.edge_array[:, 0]] - x[s.tree.edge_array[:, 1]],
+                                 axis=1) >= s.radius) or k * h >= duration:
+            break
+        held = history[max(0, k - relay_delay)]
+        forces = np.array([laws[i](x[i], v[i], held[neighbours[i]]).force
+                           for i in range(s.n_slaves)])
+        forces[0] += force
+        backend.step(forces, h)
+    return np.array(history), h
+
+
+def _independent_follow(s, design, direction, relay_delay):
+    """(links kept, follow speed): the centroid's speed along the push over the last 4 s."""
+    unit = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    x, h = _independent_run(s, design, s.f_bar * unit, relay_delay)
+    kept = len(x) == int(round(8.0 / h)) + 1 and \
+        link_report(x, s.tree, s.radius)['connectivity_preserved']
+    centroid = x.mean(axis=1) @ unit
+    half = len(x) // 2
+    return kept, (centroid[-1] - centroid[half]) / ((len(x) - 1 - half) * h)
+
+
+def test_the_delay_aware_design_follows_and_keeps_links_in_an_independent_run():
+    """Verdict from MuJoCo physics and the per-slave law, not from the design's validation:
+    relays 4 and 8 periods late, pushes at f_bar in four directions keep every link, and at 4
+    the swarm follows at least 40 % of the delay-free design's delay-free speed and faster than
+    the ranking design for 4 (0d95bb9: 0.043 m/s)."""
+    aware, free = _aware_14(), make_design(RANDOM_14)
+    push = RANDOM_14.operator_force(0.0)
+    across = np.array([-push[1], push[0]])
+    for delay in (4, 8):
+        for direction in (push, -push, across, -across):
+            kept, speed = _independent_follow(RANDOM_14, aware, direction, delay)
+            assert kept, (delay, direction)
+    _, late = _independent_follow(RANDOM_14, aware, push, 4)
+    kept, fast = _independent_follow(RANDOM_14, free, push, 0)
+    assert kept and late >= 0.4 * fast and late > 1.5 * 0.043
+
+
 def test_a_delay_aware_design_of_a_14_slave_tree_keeps_links_four_periods_late():
     """The fault benchmark's N = 14 tree: the delay-blind design of the fixed-sample ranking
     (0d95bb9) loses links from 2 periods of relay delay; the design made for 4 keeps every
@@ -104,7 +166,7 @@ def test_a_delay_aware_design_of_a_14_slave_tree_keeps_links_four_periods_late()
     blind = make_design(RANDOM_14, options=AutoOptions(strategy='ranking'))
     assert blind.feasible and blind.relay_delay_steps == 0
     assert not validate(RANDOM_14, blind, RANDOM_14.period, relay_delay=4)['links_kept']
-    aware = make_design(RANDOM_14.with_relay_delay(4))
+    aware = _aware_14()
     assert aware.feasible, aware.failure
     assert aware.relay_delay_steps == 4 and aware.validation['relay_delay_steps'] == 4
     assert aware.validation['links_kept'] and aware.validation['spectral_radius'] < 1.0

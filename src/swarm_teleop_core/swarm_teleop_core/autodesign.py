@@ -41,6 +41,7 @@ from .robot import RobotModel
 from .scenario import Scenario
 from .optimiser import Evaluator, Limits, objective, optimise
 from .simulate import simulate
+from .validation import validate_profiles
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
 SEARCH_SPACE = {'rho': (-3.0, 0.0), 'sigma': (-2.0, 1.0), 'eta': (-2.0, 1.0),
@@ -229,8 +230,14 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
         follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
                                   compute_delay=compute_delay)
         check['follow_speed'] = follow['follow_speed']
+        ok = check['links_kept'] and follow['links_kept']
+        if ok and (delay or compute_delay):
+            check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
+                                                  margin=opts.link_margin)
+            ok = check['profiles']['links_kept']
+        check['links_kept'] = bool(ok)
         design.validation = check
-        if check['links_kept'] and follow['links_kept']:
+        if ok:
             confirmed.append((follow['follow_speed'], design))
         else:
             rejected_below = 0.98 * item.speed

@@ -118,11 +118,16 @@ class Evaluator:
     def radii(self, design: Design, steady: SteadyPush | None) -> tuple[float, float]:
         """The predictor: (worst spectral radius over x(0) at rest and its stretched copies,
         spectral radius at the travelling state under the push)."""
+        return self.radii_at(design, steady, self.relay_delay)
+
+    def radii_at(self, design: Design, steady: SteadyPush | None, relay_delay: int
+                 ) -> tuple[float, float]:
+        """``radii`` with neighbour relays ``relay_delay`` periods late."""
         s = self.scenario
 
         def radius(x: np.ndarray, v: np.ndarray) -> float:
             return law_spectral_radius(x, v, s.tree, design.gains(), s.masses, self.period,
-                                       self.relay_delay, self.compute_delay)
+                                       relay_delay, self.compute_delay)
         start = 0.0
         for x in self.configurations:
             start = max(start, radius(x, s.velocities))

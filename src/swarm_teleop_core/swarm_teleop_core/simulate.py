@@ -13,6 +13,8 @@ from .scenario import Scenario
 from .world.inbox import clip_force
 
 ForceProfile = Callable[[float], np.ndarray]
+# (t, x, v) -> operator force: an operator that reacts to the swarm (adversarial validation)
+ForceFeedback = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass
@@ -31,14 +33,16 @@ class Trajectory:
 def simulate(scenario: Scenario, controller: SwarmController, period: float | None = None,
              duration: float | None = None, profile: ForceProfile | None = None,
              backend: PhysicsBackend | None = None, stop_distance: float | None = None,
-             relay_delay: int = 0, compute_delay: int = 0) -> Trajectory:
+             relay_delay: int = 0, compute_delay: int = 0,
+             feedback: ForceFeedback | None = None) -> Trajectory:
     """Run the sampled closed loop; stops early if the state diverges or a link exceeds
     ``stop_distance`` (to keep design searches cheap).
 
     Late data, as a network delivers it: the force held over step k is computed from each
     slave's own state of step k - ``compute_delay`` (realtime mode: 1) and its neighbours'
     positions of ``relay_delay`` steps before that (relays before t = 0 hold x(0)); while no
-    force has been computed yet (k < compute_delay) the slaves apply none."""
+    force has been computed yet (k < compute_delay) the slaves apply none. ``feedback``, when
+    given, replaces ``profile``: the operator force of step k from (t_k, x_k, v_k)."""
     h = scenario.period if period is None else period
     total = scenario.duration if duration is None else duration
     force_at = scenario.operator_force if profile is None else profile
@@ -64,7 +68,8 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
             u, K = controller(x, v)
         else:
             u, K = controller(xs[own], vs[own], xs[max(own - relay_delay, 0)])
-        f = clip_force(force_at(k * h), scenario.f_bar)
+        f = clip_force(force_at(k * h) if feedback is None else feedback(k * h, x, v),
+                       scenario.f_bar)
         us[k], Ks[k], fs[k] = u, K, f
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x))):
             diverged = True

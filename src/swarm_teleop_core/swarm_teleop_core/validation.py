@@ -1,0 +1,128 @@
+"""Validation of a design for late data: several operator profiles, at the design delay and
+beyond (README, "Designing for late relays").
+
+Delay is outside Theorem 1, so a design for relays D periods late is accepted only if sampled
+nonlinear runs keep every link under every profile of ``validation_profiles``, each at relay
+delays D, D + 2 and 2 D (``validation_delays``):
+
+- sustained f_bar pushes on slave 1 along the scenario's push, against it and across it;
+- square waves of f_bar along the push, half-periods ``SQUARE_HALF_PERIODS``;
+- two operators that react to the swarm (Assumption 2 still holds, |f| = f_bar): one pulls
+  slave 1 away from the neighbour it is furthest from, along that link; one pushes along
+  s_1 = xdot_1 + sigma theta_1 (6), the direction that feeds V of (14) fastest
+  (s_1^T f / b_1 in (15), the worst force of the certificate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .controllers import swarm_controller
+from .design import Design
+from .following import FOLLOW_PUSH_TIME, push_direction_of
+from .law import swarm_theta
+from .metrics import link_report
+from .scenario import Scenario
+from .simulate import ForceFeedback, simulate
+
+SQUARE_HALF_PERIODS = (0.25, 1.0, 3.0)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One validation profile: a name and the operator as (t, x, v) -> f."""
+
+    name: str
+    force: ForceFeedback
+
+
+def _constant(force: np.ndarray) -> ForceFeedback:
+    return lambda t, x, v: force
+
+
+def _square(force: np.ndarray, half_period: float) -> ForceFeedback:
+    return lambda t, x, v: force if int(t // half_period) % 2 == 0 else -force
+
+
+def _pull_along_longest_link(scenario: Scenario) -> ForceFeedback:
+    neighbours = np.asarray(scenario.tree.neighbours[0], dtype=int)
+
+    def force(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        links = x[0] - x[neighbours]
+        lengths = np.linalg.norm(links, axis=1)
+        k = int(np.argmax(lengths))
+        return scenario.f_bar * links[k] / lengths[k] if lengths[k] > 0 else np.zeros_like(x[0])
+    return force
+
+
+def _along_s1(scenario: Scenario, design: Design) -> ForceFeedback:
+    push = scenario.f_bar * push_direction_of(scenario)
+
+    def force(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        theta_1 = swarm_theta(x, scenario.tree, design.P, design.Q, design.r)[0]
+        s_1 = v[0] + design.sigma * theta_1
+        norm = float(np.linalg.norm(s_1))
+        return scenario.f_bar * s_1 / norm if norm > 1e-12 else push
+    return force
+
+
+def validation_profiles(scenario: Scenario, design: Design) -> list[Profile]:
+    """The operator profiles of the module docstring."""
+    p = push_direction_of(scenario)
+    across = np.zeros_like(p)
+    across[int(np.argmin(np.abs(p)))] = 1.0
+    across -= (across @ p) * p
+    across /= np.linalg.norm(across)
+    f = scenario.f_bar
+    profiles = [Profile('push along f', _constant(f * p)),
+                Profile('push against f', _constant(-f * p)),
+                Profile('push across f', _constant(f * across)),
+                Profile('push across f, other side', _constant(-f * across))]
+    profiles += [Profile(f'square wave along f, half-period {half:g} s', _square(f * p, half))
+                 for half in SQUARE_HALF_PERIODS]
+    profiles += [Profile('pull slave 1 along its longest link',
+                         _pull_along_longest_link(scenario)),
+                 Profile('push along s_1', _along_s1(scenario, design))]
+    return profiles
+
+
+def validation_delays(relay_delay: int) -> list[int]:
+    """D, D + 2 and 2 D (just 0 for a design without relay delay)."""
+    if relay_delay <= 0:
+        return [0]
+    return sorted({relay_delay, relay_delay + 2, 2 * relay_delay})
+
+
+def validate_profiles(scenario: Scenario, design: Design, period: float, relay_delay: int,
+                      compute_delay: int = 0, margin: float = 0.0,
+                      duration: float = FOLLOW_PUSH_TIME) -> dict[str, Any]:
+    """Every profile at every delay of ``validation_delays``; ``links_kept`` when every run
+    kept every link with margin ``margin`` r. Stops at the first failure."""
+    controller = swarm_controller('tree_connectivity', design, scenario.tree,
+                                  scenario.positions)
+    runs = []
+    kept_all = True
+    for delay in validation_delays(relay_delay):
+        for profile in validation_profiles(scenario, design):
+            run = simulate(scenario, controller, period=period, duration=duration,
+                           stop_distance=scenario.radius, relay_delay=delay,
+                           compute_delay=compute_delay, feedback=profile.force)
+            report = link_report(run.x, scenario.tree, scenario.radius)
+            complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
+            kept = complete and report['connectivity_preserved'] and \
+                report['min_margin'] > margin * scenario.radius
+            runs.append({'profile': profile.name, 'relay_delay_steps': delay,
+                         'links_kept': bool(kept),
+                         'max_link_distance': report['max_link_distance']})
+            if not kept:
+                kept_all = False
+                break
+        if not kept_all:
+            break
+    worst = max(runs, key=lambda item: item['max_link_distance'])
+    return {'links_kept': kept_all, 'runs': len(runs), 'delays': validation_delays(relay_delay),
+            'profiles': [p.name for p in validation_profiles(scenario, design)],
+            'worst': worst, 'failed': None if kept_all else runs[-1]}
