@@ -1,26 +1,28 @@
-"""``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h.
+"""``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h
+and the swarm follows the operator (README, "Design tool" and "Following").
 
 Theorem 1 is a continuous-time guarantee for any admissible heuristic pick; a sampled controller
 whose neighbours' positions arrive late is not covered by it, and many admissible picks are too
-stiff to run at a network's period (README, "Choosing the gains"). The search:
+stiff to run at a network's period (README, "Choosing the gains"). The search (``optimise``):
 
 1. draws candidate picks (rho, sigma, eta, gamma, zeta, Gamma, B, Q fraction) from a scrambled
    Sobol sequence in log space (seeded, so every process gets the same design), plus a known
-   stiffness-aware pick;
-2. keeps those for which Theorem 1 is feasible (steps 2-5);
-3. ranks them by how fast the swarm would follow a steady push: the common drift speed under a
-   force f is |f| / sum_i (K_i(0) + D_i);
-4. keeps candidates whose zero-order-hold linearisation at x(0) has spectral radius below
-   exp(-h / settle_time) (stable, and every mode settles in time), in that ranking; when none
-   settles in time (large, slowly mixing trees), the stable ones, fastest-settling first;
-5. confirms kept candidates by a sampled nonlinear run of the scenario with every push raised
-   to f_bar, and returns the one whose swarm moved furthest along the push with every link
-   kept.
+   stiffness-aware pick, and keeps those for which Theorem 1 is feasible (steps 2-5);
+2. maximises the steady follow speed (``following.steady_push_state``) with Nelder-Mead from
+   the fastest samples, subject to Theorem 1 and the sampled-loop predictor of ``optimiser``
+   (stable at x(0), settling in time at the travelling state, with the design's delays);
+3. confirms the fastest candidates by sampled nonlinear runs: the scenario with every push
+   raised to f_bar, the follow run, and with late data every profile of ``validation`` at
+   D, D + 2 and 2 D; returns the confirmed design with the highest measured follow speed.
 
-Steps 4 and 5 close the loop the design will really run in: neighbour positions
-``relay_delay`` periods old (the scenario's ``control.relay_delay_steps``) and, in realtime
-mode, the force computed from state k applied over step k + 1 (``compute_delay`` = 1): the
-linearisation is augmented with the delayed states and the nonlinear runs use the same delays.
+``strategy='ranking'`` is the search of 0d95bb9, kept for comparisons: 257 fixed samples
+ranked by f_bar / sum_i (K_i(0) + D_i), filtered by the x(0) spectral radius, confirmed by the
+scenario run.
+
+Late data, as the loop will really run: neighbour positions ``relay_delay`` periods old (the
+scenario's ``control.relay_delay_steps``) and, in realtime mode, the force computed from state
+k applied over step k + 1 (``compute_delay`` = 1): the linearisation is augmented with the
+delayed states and the nonlinear runs use the same delays.
 """
 
 from __future__ import annotations
@@ -67,8 +69,10 @@ class AutoOptions:
     gain_form: str = 'corrected'  # 'printed': (22) as printed, for comparisons only
     strategy: str = 'optimise'  # 'ranking': the fixed-sample ranking of 0d95bb9 (benchmarks)
     samples: int = 256  # 'optimise': Sobol samples the starts are taken from
-    starts: int = 3  # Nelder-Mead starts (the fastest samples that meet the predictor)
-    max_evaluations: int = 100  # per start
+    starts: int = 2  # Nelder-Mead starts (the fastest samples that meet the predictor)
+    max_evaluations: int = 80  # per start
+    late_starts: int = 3  # the same with late data (relay or compute delay): fewer picks work
+    late_evaluations: int = 100
 
 
 def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
@@ -173,6 +177,8 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
     (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs."""
     delay = scenario.relay_delay_steps
+    if delay or compute_delay:
+        opts = replace(opts, starts=opts.late_starts, max_evaluations=opts.late_evaluations)
     h = scenario.period if period is None else period
     settle = opts.settle_time or following_settle_time(scenario)
     radius_limit = math.exp(-h / settle)
@@ -196,12 +202,15 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                           f'Theorem 1; first failure: {failed.failure}')
         return failed
     feasible.sort(key=lambda item: -item.speed)
-    for item in feasible:
-        evaluator(item.pick)  # the predictor, fastest first
+    limits = Limits(start=1.0, settle=radius_limit)
+    settles = []
+    for item in feasible:  # the predictor, fastest first, until enough starts meet it
+        if evaluator(item.pick).meets(limits):
+            settles.append(item)
+            if len(settles) >= opts.starts:
+                break
     samples = list(evaluator.evaluated)
     best_radius = min(item.radius for item in samples)
-    limits = Limits(start=1.0, settle=radius_limit)
-    settles = [item for item in samples if item.meets(limits)]
     if not settles:
         limits = Limits(start=1.0, settle=1.0)
     # starts: the fastest samples meeting the predictor, then the best by penalised objective
