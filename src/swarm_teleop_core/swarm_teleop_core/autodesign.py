@@ -43,7 +43,7 @@ from .robot import RobotModel
 from .scenario import Scenario
 from .optimiser import Evaluator, Limits, objective, optimise
 from .simulate import simulate
-from .validation import validate_profiles
+from .validation import validate_profiles, validation_delays
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
 SEARCH_SPACE = {'rho': (-3.0, 0.0), 'sigma': (-2.0, 1.0), 'eta': (-2.0, 1.0),
@@ -73,6 +73,7 @@ class AutoOptions:
     max_evaluations: int = 80  # per start
     late_starts: int = 3  # the same with late data (relay or compute delay): fewer picks work
     late_evaluations: int = 100
+    predictor_delay: int | None = None  # relay delay of the predictor (default: the design's)
 
 
 def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
@@ -153,6 +154,14 @@ def auto_design(scenario: Scenario, period: float | None = None,
         raise ValueError(f'strategy must be one of {STRATEGIES}, got {opts.strategy!r}')
     search = _search if opts.strategy == 'ranking' else _search_following
     design = search(scenario, period, opts, models, compute_delay)
+    delay = scenario.relay_delay_steps
+    if not design.feasible and math.isfinite(design.P) and opts.strategy == 'optimise' and \
+            delay > 0 and opts.predictor_delay is None:
+        # the optimiser ran to the edge of what D allows and D + 2 or 2 D broke it: predict
+        # at the longest delay the validation runs
+        opts = replace(opts, predictor_delay=max(validation_delays(delay)))
+        design = search(scenario, period, opts, models, compute_delay)
+        design.search = dict(design.search or {}, predictor_delay=opts.predictor_delay)
     if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
         wider = replace(opts, candidates=opts.candidates * opts.escalate,
                         samples=opts.samples * opts.escalate, escalate=1)
@@ -182,7 +191,8 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     h = scenario.period if period is None else period
     settle = opts.settle_time or following_settle_time(scenario)
     radius_limit = math.exp(-h / settle)
-    evaluator = Evaluator(scenario, h, delay, compute_delay, models, opts.gain_form)
+    predictor_delay = delay if opts.predictor_delay is None else opts.predictor_delay
+    evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, opts.gain_form)
     picks = candidate_picks(replace(opts, candidates=opts.samples))
     first_failure, feasible = None, []
     for pick in picks:
@@ -211,7 +221,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                 break
     samples = list(evaluator.evaluated)
     best_radius = min(item.radius for item in samples)
-    if not settles:
+    if not settles:  # no sample settles in time (large, slowly mixing trees): stable ones
         limits = Limits(start=1.0, settle=1.0)
     # starts: the fastest samples meeting the predictor, then the best by penalised objective
     meeting = [item for item in samples if item.meets(limits)]
@@ -220,10 +230,11 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                     key=lambda item: objective(item, limits))
     starts += others[:opts.starts - len(starts)]
     stats.update({'stable': sum(item.radius < 1.0 for item in samples),
-                  'settle_requirement_met': bool(settles), 'best_spectral_radius': best_radius,
+                  'best_spectral_radius': best_radius,
                   'best_sample_speed': meeting[0].speed if meeting else math.nan})
     good = optimise(evaluator, [item.pick for item in starts], limits, SEARCH_SPACE,
                     Q_FRACTION_RANGE, opts.max_evaluations)
+    stats['settle_requirement_met'] = bool(settles)
     stats.update({'evaluations': len(evaluator.evaluated), 'meeting_predictor': len(good)})
     confirmed: list[tuple[float, Design]] = []
     tried, rejected_below = 0, math.inf
@@ -249,7 +260,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
         if ok:
             confirmed.append((follow['follow_speed'], design))
         else:
-            rejected_below = 0.98 * item.speed
+            rejected_below = 0.93 * item.speed  # walk down the speeds: sturdier designs
         if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
             break
     stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
