@@ -31,6 +31,7 @@ from swarm_teleop_core.validation import validate_profiles
 
 SCENARIOS = ('default', 'random_tree_14', 'eight_hosts', 'baseline_push')
 DELAYS = (0, 1, 2, 4, 6, 8)
+SETTLE_TIMES = (2.0, 3.0, 5.0, 10.0)
 
 
 def _speed(scenario, design, **kwargs) -> float:
@@ -102,6 +103,26 @@ def margin_front(name: str) -> list[tuple[float, float]]:
             if item.meets(seen['limits'])]
 
 
+def settle_sweep(name: str) -> list[dict]:
+    """What the settle requirement costs: the design for several settle times, its follow
+    speed and how still the swarm is at the end of the scenario (offline run)."""
+    from swarm_teleop_core.controllers import swarm_controller
+    from swarm_teleop_core.metrics import link_report
+    from swarm_teleop_core.simulate import simulate
+    s = load_scenario(ROOT / 'config' / 'scenarios' / f'{name}.yaml')
+    out = []
+    for settle in SETTLE_TIMES:
+        d = make_design(s, options=AutoOptions(settle_time=settle))
+        row = {'scenario': name, 'settle_time': settle, 'follow_speed': _speed(s, d)}
+        if d.feasible:
+            run = simulate(s, swarm_controller('tree_connectivity', d, s.tree, s.positions))
+            row['sync_error_final'] = link_report(run.x, s.tree, s.radius)['sync_error_final']
+            row['speed_final_max'] = float(np.linalg.norm(run.v[-1], axis=1).max())
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
 def figure(budgets: dict, fronts: dict) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -141,14 +162,23 @@ def main() -> None:
     budgets = {name: delay_budget(name) for name in ('default', 'random_tree_14')}
     fronts = {name: margin_front(name) for name in ('default', 'random_tree_14')}
     figure(budgets, fronts)
+    settles = settle_sweep('default') + settle_sweep('random_tree_14')
+    settle_table = markdown(
+        ['scenario', 'settle time [s]', 'follow [m/s]', 'final sync error [m]',
+         'final speed [m/s]'],
+        [(r['scenario'], r['settle_time'], r['follow_speed'], r.get('sync_error_final'),
+          r.get('speed_final_max')) for r in settles])
     budget_table = markdown(['scenario'] + [f'D = {d}' for d in DELAYS],
                             [[name] + [p[1] for p in points] for name, points in budgets.items()])
-    save('follow', {'rows': rows, 'delay_budget': budgets,
+    save('follow', {'rows': rows, 'delay_budget': budgets, 'settle': settles,
                     'margin_front': {k: v for k, v in fronts.items()}},
          f'Shipped scenarios, h = 20 ms, offline sampled runs (point masses, exact ZOH); follow '
          f'speed in m/s (NaN: a link was lost):\n\n{table}\n\nFollow speed of the optimised '
-         f'`--relay-delay D` design, run at D:\n\n{budget_table}\n\nFigure: '
-         f'follow_tradeoff.png', '.venv/bin/python bench/bench_follow.py')
+         f'`--relay-delay D` design, run at D:\n\n{budget_table}\n\nThe settle requirement '
+         f'(slowest mode at the travelling state, default: a quarter of the time left after '
+         f'the push, at least 2 s) against following, end of the scenario\'s run:'
+         f'\n\n{settle_table}\n\nFigure: follow_tradeoff.png',
+         '.venv/bin/python bench/bench_follow.py')
 
 
 if __name__ == '__main__':

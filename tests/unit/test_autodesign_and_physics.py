@@ -47,7 +47,7 @@ def test_random_tree_14_design_follows_much_faster_than_the_ranking() -> None:
     fast = follow_speed(s, d)
     slow = follow_speed(s, ranking)
     assert fast['links_kept'] and slow['links_kept']
-    assert fast['follow_speed'] > 2.5 * slow['follow_speed']
+    assert fast['follow_speed'] > 2.0 * slow['follow_speed']
 
 
 def test_default_design_runs_in_mujoco_and_follows_then_synchronises() -> None:

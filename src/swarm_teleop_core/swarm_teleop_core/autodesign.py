@@ -189,7 +189,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     if delay or compute_delay:
         opts = replace(opts, starts=opts.late_starts, max_evaluations=opts.late_evaluations)
     h = scenario.period if period is None else period
-    settle = opts.settle_time or following_settle_time(scenario)
+    settle = opts.settle_time or default_settle_time(scenario)
     radius_limit = math.exp(-h / settle)
     predictor_delay = delay if opts.predictor_delay is None else opts.predictor_delay
     evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, opts.gain_form)
@@ -280,16 +280,6 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     chosen.search = stats
     chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
     return chosen
-
-
-def following_settle_time(scenario: Scenario) -> float:
-    """Half the time left after the last push (at least 2 s): the slowest mode of the loop
-    linearised at x(0) must decay by e^-2 before the run ends."""
-    last_push = 0.0
-    for segment in scenario.profile:
-        if np.linalg.norm(segment.force) > 0:
-            last_push = segment.until
-    return max(2.0, (scenario.duration - min(last_push, scenario.duration)) / 2.0)
 
 
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
