@@ -93,7 +93,12 @@ def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> N
     assert all(not link['broken'] for link in m['links']) and len(m['links']) == 5
     assert m['centroid_displacement_along_f'] > 1.0  # the swarm followed the push along +x
     assert m['centroid_displacement'][0] > 1.0
-    assert m['sync_error_final'] < 1e-3 and m['speed_final_max'] < 1e-3  # after f = 0
+    # after f = 0 (20 s): synchronised, and stopped to 2 % of the speed it followed at
+    assert m['sync_error_final'] < 1e-3 and m['speed_final_max'] < 0.02 * m['follow_speed']
+    # it followed at its design's follow speed (README "Following"), faster than 0d95bb9's
+    # design (0.465 m/s)
+    assert m['follow_speed'] == pytest.approx(m['design_follow_speed'], rel=0.05)
+    assert m['follow_speed'] > 0.465
     assert m['Vp_max'] <= m['Vp_bound'] < m['psi_max']
     assert m['sim_time'] == 30.0 and m['missed_steps'] == 0
     for name in ('links', 'energy', 'gains', 'speeds', 'trajectories'):
