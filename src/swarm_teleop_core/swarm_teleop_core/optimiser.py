@@ -7,10 +7,10 @@ q fraction) subject to
 
 - Theorem 1 (steps 2-5 feasible: (22) Dbar_i >= 0, (4), (23), V_p(0) + Delta < psi_max);
 - the sampled-loop predictor, with the design's relay and compute delays: the spectral radius
-  of the zero-order-hold loop linearised at x(0) (and, with ``stretch``, at x(0) with every
-  link stretched towards r) below ``Limits.start`` (stable where the run starts), and linearised
-  at the travelling state of ``following.steady_push_state`` below ``Limits.settle`` (where the
-  swarm is when the operator lets go: its slowest mode must settle in time). x(0) is no
+  of the zero-order-hold loop linearised at x(0) below ``Limits.start`` (stable where the run
+  starts), and linearised at the travelling state of ``following.steady_push_state`` below
+  ``Limits.settle`` (where the swarm is when the operator lets go: its slowest mode must settle
+  in time). x(0) is no
   equilibrium (the barrier pulls the links in), the travelling state is one, in the frame
   moving with the swarm.
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -43,7 +43,7 @@ INFEASIBLE = 1e6
 
 @dataclass(frozen=True)
 class Limits:
-    """Spectral-radius limits of the predictor: ``start`` at x(0) (and stretched copies),
+    """Spectral-radius limits of the predictor: ``start`` at x(0),
     ``settle`` at the travelling state, where the swarm is when the operator lets go."""
 
     start: float
@@ -57,7 +57,7 @@ class Evaluated:
     pick: dict[str, float]
     design: Design
     speed: float
-    radius: float  # worst over x(0) and its stretched copies
+    radius: float  # at x(0)
     settle_radius: float = math.inf  # at the travelling state
     steady: SteadyPush | None = None
 
@@ -84,28 +84,17 @@ def vector_to_pick(z: np.ndarray, box: dict[str, tuple[float, float]],
     return pick
 
 
-def stretched_positions(positions: np.ndarray, tree_edges: np.ndarray, radius: float,
-                        fraction: float) -> np.ndarray:
-    """x(0) with every link scaled so that the longest is ``fraction`` of r (root fixed)."""
-    x_e = positions[tree_edges[:, 0]] - positions[tree_edges[:, 1]]
-    longest = float(np.max(np.linalg.norm(x_e, axis=1)))
-    scale = fraction * radius / longest if longest > 0 else 1.0
-    return positions[0] + (positions - positions[0]) * max(scale, 1.0)
-
-
 class Evaluator:
     """Evaluates picks for one scenario, period and delay pair (memoised by pick)."""
 
     def __init__(self, scenario: Scenario, period: float, relay_delay: int,
                  compute_delay: int, models: Sequence[RobotModel] | None = None,
-                 gain_form: str = 'corrected', stretch: Sequence[float] = ()) -> None:
+                 gain_form: str = 'corrected') -> None:
         self.scenario, self.period = scenario, period
         self.relay_delay, self.compute_delay = relay_delay, compute_delay
         self.models, self.gain_form = models, gain_form
         self.push = scenario.f_bar * push_direction_of(scenario)
-        self.configurations = [scenario.positions] + [
-            stretched_positions(scenario.positions, scenario.tree.edge_array,
-                                scenario.radius, f) for f in stretch]
+        self.configurations = [scenario.positions]
         self.evaluated: list[Evaluated] = []
         self._memo: dict[tuple, Evaluated] = {}
 
@@ -116,8 +105,8 @@ class Evaluator:
                                gain_form=self.gain_form)
 
     def radii(self, design: Design, steady: SteadyPush | None) -> tuple[float, float]:
-        """The predictor: (worst spectral radius over x(0) at rest and its stretched copies,
-        spectral radius at the travelling state under the push)."""
+        """The predictor: (spectral radius at x(0) at rest, spectral radius at the travelling
+        state under the push)."""
         return self.radii_at(design, steady, self.relay_delay)
 
     def radii_at(self, design: Design, steady: SteadyPush | None, relay_delay: int
@@ -169,13 +158,10 @@ def objective(item: Evaluated, limits: Limits) -> float:
 
 def optimise(evaluator: Evaluator, starts: Sequence[dict[str, float]], limits: Limits,
              box: dict[str, tuple[float, float]], q_range: tuple[float, float],
-             max_evaluations: int = 150, stop: Callable[[], bool] | None = None
-             ) -> list[Evaluated]:
+             max_evaluations: int = 150) -> list[Evaluated]:
     """Nelder-Mead from each start; every evaluated candidate meeting the constraints, best
     (fastest) first."""
     for start in starts:
-        if stop is not None and stop():
-            break
         z0 = pick_to_vector(start)
 
         def f(z: np.ndarray) -> float:
