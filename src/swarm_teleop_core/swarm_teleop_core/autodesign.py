@@ -1,26 +1,28 @@
-"""``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h.
+"""``design: auto``: pick Theorem 1's free parameters so that the sampled loop runs at period h
+and the swarm follows the operator (README, "Design tool" and "Following").
 
 Theorem 1 is a continuous-time guarantee for any admissible heuristic pick; a sampled controller
 whose neighbours' positions arrive late is not covered by it, and many admissible picks are too
-stiff to run at a network's period (README, "Choosing the gains"). The search:
+stiff to run at a network's period (README, "Choosing the gains"). The search (``optimise``):
 
 1. draws candidate picks (rho, sigma, eta, gamma, zeta, Gamma, B, Q fraction) from a scrambled
    Sobol sequence in log space (seeded, so every process gets the same design), plus a known
-   stiffness-aware pick;
-2. keeps those for which Theorem 1 is feasible (steps 2-5);
-3. ranks them by how fast the swarm would follow a steady push: the common drift speed under a
-   force f is |f| / sum_i (K_i(0) + D_i);
-4. keeps candidates whose zero-order-hold linearisation at x(0) has spectral radius below
-   exp(-h / settle_time) (stable, and every mode settles in time), in that ranking; when none
-   settles in time (large, slowly mixing trees), the stable ones, fastest-settling first;
-5. confirms kept candidates by a sampled nonlinear run of the scenario with every push raised
-   to f_bar, and returns the one whose swarm moved furthest along the push with every link
-   kept.
+   stiffness-aware pick, and keeps those for which Theorem 1 is feasible (steps 2-5);
+2. maximises the steady follow speed (``following.steady_push_state``) with Nelder-Mead from
+   the fastest samples, subject to Theorem 1 and the sampled-loop predictor of ``optimiser``
+   (stable at x(0), settling in time at the travelling state, with the design's delays);
+3. confirms the fastest candidates by sampled nonlinear runs: the scenario with every push
+   raised to f_bar, the follow run, and with late data every profile of ``validation`` at
+   D, D + 2 and 2 D; returns the confirmed design with the highest measured follow speed.
 
-Steps 4 and 5 close the loop the design will really run in: neighbour positions
-``relay_delay`` periods old (the scenario's ``control.relay_delay_steps``) and, in realtime
-mode, the force computed from state k applied over step k + 1 (``compute_delay`` = 1): the
-linearisation is augmented with the delayed states and the nonlinear runs use the same delays.
+``strategy='ranking'`` is the search of 0d95bb9, kept for comparisons: 257 fixed samples
+ranked by f_bar / sum_i (K_i(0) + D_i), filtered by the x(0) spectral radius, confirmed by the
+scenario run.
+
+Late data, as the loop will really run: neighbour positions ``relay_delay`` periods old (the
+scenario's ``control.relay_delay_steps``) and, in realtime mode, the force computed from state
+k applied over step k + 1 (``compute_delay`` = 1): the linearisation is augmented with the
+delayed states and the nonlinear runs use the same delays.
 """
 
 from __future__ import annotations
@@ -36,11 +38,14 @@ from .analysis import law_spectral_radius
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .el_plant import plant_for
+from .following import follow_speed as follow_speed_run, following_figure
 from .metrics import displacement_along, link_report, potential_series, push_direction
+from .optimiser import Evaluator, Limits, objective, optimise
 from .period import shorter_period_design
 from .robot import RobotModel
 from .scenario import Scenario
 from .simulate import simulate
+from .validation import validate_profiles, validation_delays
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
 SEARCH_SPACE = {'rho': (-3.0, 0.0), 'sigma': (-2.0, 1.0), 'eta': (-2.0, 1.0),
@@ -64,6 +69,13 @@ class AutoOptions:
     link_margin: float = 0.01
     escalate: int = 4  # when no candidate is confirmed, search once more with this many times
     gain_form: str = 'corrected'  # 'printed': (22) as printed, for comparisons only
+    strategy: str = 'optimise'  # 'ranking': the fixed-sample ranking of 0d95bb9 (benchmarks)
+    samples: int = 256  # 'optimise': Sobol samples the starts are taken from
+    starts: int = 2  # Nelder-Mead starts (the fastest samples that meet the predictor)
+    max_evaluations: int = 80  # per start
+    late_starts: int = 3  # the same with late data (relay or compute delay): fewer picks work
+    late_evaluations: int = 100
+    predictor_delay: int | None = None  # relay delay of the predictor (default: the design's)
 
 
 def candidate_picks(options: AutoOptions) -> list[dict[str, float]]:
@@ -124,8 +136,9 @@ def validate(scenario: Scenario, design: Design, period: float,
             'profile': 'scenario profile with every push raised to f_bar'}
 
 
-def follow_speed(design: Design, f_bar: float) -> float:
-    """Common drift speed of the swarm under a steady push of f_bar: f_bar / sum(K_i(0) + D_i)."""
+def drift_speed_proxy(design: Design, f_bar: float) -> float:
+    """The ranking proxy of the ``ranking`` strategy (0d95bb9): f_bar / sum(K_i(0) + D_i).
+    It ignores how the coupling c_i = sigma K_i + B_i shares the push (``following``)."""
     return f_bar / float(np.sum(design.K0 + design.D))
 
 
@@ -139,13 +152,136 @@ def auto_design(scenario: Scenario, period: float | None = None,
     Delays leave few stable picks (realtime's compute delay at N = 48: none of 256), so when
     nothing is confirmed the search runs once more with ``escalate`` times the candidates."""
     opts = options or AutoOptions()
-    design = _search(scenario, period, opts, models, compute_delay)
+    if opts.strategy not in STRATEGIES:
+        raise ValueError(f'strategy must be one of {STRATEGIES}, got {opts.strategy!r}')
+    search = _search if opts.strategy == 'ranking' else _search_following
+    design = search(scenario, period, opts, models, compute_delay)
+    delay = scenario.relay_delay_steps
+    if not design.feasible and math.isfinite(design.P) and opts.strategy == 'optimise' and \
+            delay > 0 and opts.predictor_delay is None:
+        # the optimiser ran to the edge of what D allows and D + 2 or 2 D broke it: predict
+        # at the longest delay the validation runs
+        opts = replace(opts, predictor_delay=max(validation_delays(delay)))
+        design = search(scenario, period, opts, models, compute_delay)
+        design.search = dict(design.search or {}, predictor_delay=opts.predictor_delay)
     if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
-        wider = replace(opts, candidates=opts.candidates * opts.escalate, escalate=1)
-        retry = _search(scenario, period, wider, models, compute_delay)
+        wider = replace(opts, candidates=opts.candidates * opts.escalate,
+                        samples=opts.samples * opts.escalate, escalate=1)
+        retry = search(scenario, period, wider, models, compute_delay)
         retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
-        return retry
+        design = retry
+    _add_following(scenario, design)
     return design
+
+
+def _add_following(scenario: Scenario, design: Design) -> None:
+    """The following figure of a validated design (README, "Following")."""
+    if design.feasible and design.period is not None:
+        design.following = following_figure(scenario, design)
+
+
+STRATEGIES = ('optimise', 'ranking')
+
+
+def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
+                      models: Sequence[RobotModel] | None, compute_delay: int) -> Design:
+    """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
+    (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs."""
+    delay = scenario.relay_delay_steps
+    if delay or compute_delay:
+        opts = replace(opts, starts=opts.late_starts, max_evaluations=opts.late_evaluations)
+    h = scenario.period if period is None else period
+    settle = opts.settle_time or default_settle_time(scenario)
+    radius_limit = math.exp(-h / settle)
+    predictor_delay = delay if opts.predictor_delay is None else opts.predictor_delay
+    evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, opts.gain_form)
+    picks = candidate_picks(replace(opts, candidates=opts.samples))
+    first_failure, feasible = None, []
+    for pick in picks:
+        item = evaluator(pick, with_radius=False)
+        if item.design.feasible and math.isfinite(item.speed):
+            feasible.append(item)
+        elif first_failure is None:
+            first_failure = item.design
+    stats: dict[str, Any] = {'strategy': 'optimise', 'candidates': len(picks),
+                             'theorem1_feasible': len(feasible),
+                             'spectral_radius_limit': radius_limit, 'settle_time': settle,
+                             'period': h}
+    if not feasible:
+        failed = first_failure or evaluator.design(picks[0])
+        failed.search = stats
+        failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
+                          f'Theorem 1; first failure: {failed.failure}')
+        return failed
+    feasible.sort(key=lambda item: -item.speed)
+    limits = Limits(start=1.0, settle=radius_limit)
+    settles = []
+    for item in feasible:  # the predictor, fastest first, until enough starts meet it
+        if evaluator(item.pick).meets(limits):
+            settles.append(item)
+            if len(settles) >= opts.starts:
+                break
+    samples = list(evaluator.evaluated)
+    best_radius = min(item.radius for item in samples)
+    if not settles:  # no sample settles in time (large, slowly mixing trees): stable ones
+        limits = Limits(start=1.0, settle=1.0)
+    # starts: the fastest samples meeting the predictor, then the best by penalised objective
+    meeting = [item for item in samples if item.meets(limits)]
+    starts = meeting[:max(1, opts.starts - 1)] if meeting else []
+    others = sorted((item for item in samples if item not in starts),
+                    key=lambda item: objective(item, limits))
+    starts += others[:opts.starts - len(starts)]
+    stats.update({'stable': sum(item.radius < 1.0 for item in samples),
+                  'best_spectral_radius': best_radius,
+                  'best_sample_speed': meeting[0].speed if meeting else math.nan})
+    good = optimise(evaluator, [item.pick for item in starts], limits, SEARCH_SPACE,
+                    Q_FRACTION_RANGE, opts.max_evaluations)
+    stats['settle_requirement_met'] = bool(settles)
+    stats.update({'evaluations': len(evaluator.evaluated), 'meeting_predictor': len(good)})
+    confirmed: list[tuple[float, Design]] = []
+    tried, rejected_below = 0, math.inf
+    for item in good:
+        if item.speed >= rejected_below:
+            continue  # a near copy of a candidate that failed
+        tried += 1
+        design = item.design
+        check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
+                         compute_delay=compute_delay)
+        check.update({'spectral_radius': item.radius, 'settle_spectral_radius': item.settle_radius,
+                      'steady_follow_speed': item.speed})
+        follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                  compute_delay=compute_delay)
+        check['follow_speed'] = follow['follow_speed']
+        ok = check['links_kept'] and follow['links_kept']
+        if ok and (delay or compute_delay):
+            check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
+                                                  margin=opts.link_margin)
+            ok = check['profiles']['links_kept']
+        check['links_kept'] = bool(ok)
+        design.validation = check
+        if ok:
+            confirmed.append((follow['follow_speed'], design))
+        else:
+            rejected_below = 0.93 * item.speed  # walk down the speeds: sturdier designs
+        if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
+            break
+    stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
+    if not confirmed:
+        worst = feasible[0].design
+        worst.feasible = False
+        worst.failed_condition = 'sampled stability'
+        worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
+                         f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
+                         f' (best spectral radius {best_radius:.6g}, {stats["stable"]} below 1, '
+                         f'{tried} nonlinear runs)')
+        worst.search = stats
+        return worst
+    confirmed.sort(key=lambda item: -item[0])
+    chosen = confirmed[0][1]
+    chosen.period = h
+    chosen.search = stats
+    chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
+    return chosen
 
 
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
@@ -162,7 +298,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         design = theorem1_design(scenario, HeuristicParameters.from_mapping(pick, n), models,
                                  method='auto', gain_form=opts.gain_form)
         if design.feasible:
-            feasible.append((follow_speed(design, scenario.f_bar), pick, design))
+            feasible.append((drift_speed_proxy(design, scenario.f_bar), pick, design))
         elif first_failure is None:
             first_failure = design
     stats = {'candidates': len(picks), 'theorem1_feasible': len(feasible),
@@ -192,7 +328,9 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
                          compute_delay=compute_delay)
         check['spectral_radius'] = radius
-        check['follow_speed'] = speed
+        check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                                 compute_delay=compute_delay)['follow_speed']
+        check['drift_speed_proxy'] = speed
         design.validation = check
         if check['links_kept']:
             confirmed.append((check['centroid_displacement_along_f'], design))
@@ -293,8 +431,10 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
         check['spectral_radius'] = law_spectral_radius(
             scenario.positions, scenario.velocities, scenario.tree, design.gains(),
             plant_for(scenario, design, h), h, delay, compute_delay)
-        check['follow_speed'] = follow_speed(design, scenario.f_bar)
+        check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                                                 compute_delay=compute_delay)['follow_speed']
         design.validation = check
         design.period = h if check['links_kept'] else None
         design.relay_delay_steps, design.compute_delay_steps = delay, compute_delay
+        _add_following(scenario, design)
     return design
