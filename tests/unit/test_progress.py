@@ -24,13 +24,17 @@ def test_the_smallest_margin_is_the_smallest_over_the_run():
     progress = Progress(scenario, stream=out)
     data = SimpleNamespace(last_status={'sim_time': 1.0}, last_links=_links([0.5] * 5))
     for margins in ([0.5, 0.4, 0.6, 0.7, 0.8], [0.9, 0.293, 0.9, 0.9, 0.9],
-                    [1.0, 1.0, 1.0, 1.0, 1.0]):
+                    [1.0, 1.0, 1.0, 1.0, 1.0]):  # a world that does not count it
         data.last_links = _links(margins)
-        progress.watch(data)
+        progress.watch(data, data.last_links)
     progress.show(data, 2.0, force=True)
     line = out.getvalue()
     assert 'smallest margin 0.293 m' in line and 'links in range 5/5' in line
     assert f'/ {scenario.duration:.2f} s' in line
+    # the world's own count over every step wins over what the samples saw
+    data.last_status['smallest_margin'] = 0.25
+    progress.show(data, 3.0, force=True)
+    assert 'smallest margin 0.250 m' in out.getvalue()
 
 
 def test_an_open_ended_session_shows_its_command_and_a_slowed_world():

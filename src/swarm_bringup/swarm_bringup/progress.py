@@ -6,6 +6,8 @@ import sys
 import time
 
 from typing import Any
+
+import numpy as np
 from swarm_teleop_core.scenario import Scenario
 
 from .recorder import Recorder
@@ -48,20 +50,24 @@ class Progress:
         self.smallest_margin = float('inf')
         self.command: str | None = None  # the operator's command, in a driven session
 
-    def watch(self, data: RunData) -> None:
-        """Fold the newest link table into the run's smallest margin (call at every poll)."""
-        links = data.last_links
-        if links is not None and len(links):
+    def watch(self, data: RunData, links: np.ndarray | None) -> None:
+        """The run's smallest margin: the world's own count over every step
+        (``smallest_margin`` in /world/status), else the newest link table's (a world of an
+        older build)."""
+        counted = data.last_status.get('smallest_margin')
+        if counted is not None and np.isfinite(counted):
+            self.smallest_margin = min(self.smallest_margin, float(counted))
+        elif links is not None and len(links):
             self.smallest_margin = min(self.smallest_margin, float(links[:, 1].min()))
 
     def show(self, data: RunData, wall: float, force: bool = False) -> None:
-        self.watch(data)
         now = time.monotonic()
         if not force and now - self.last < (0.25 if self.tty else 2.0):
             return
         self.last = now
         sim = data.last_status.get('sim_time', 0.0)
-        links = data.last_links
+        links = data.last_links  # decoded here only: the loop must not slow the recorder
+        self.watch(data, links)
         in_range = int(links[:, 2].sum()) if links is not None and len(links) else 0
         margin = f'{self.smallest_margin:.3f}' if self.smallest_margin < float('inf') else '-'
         until = f'{self.duration:.2f} s' if self.duration > 0 else 'open'

@@ -38,7 +38,7 @@ CONTROLLER_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'absent_slaves',
                        'latency_median_ms', 'latency_p99_ms', 'relays_dropped',
                        'real_time_factor', 'late_steps', 'worst_lateness',
-                       'publish_median_ms', 'publish_p99_ms')
+                       'publish_median_ms', 'publish_p99_ms', 'smallest_margin')
 
 
 @dataclass(frozen=True)

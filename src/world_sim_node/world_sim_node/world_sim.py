@@ -93,6 +93,7 @@ class WorldSim(Node):
         self.step_wall_time = 0.0
         self.latency = LatencyMeter(self.h_ns)
         self.latency_summary = [float('nan'), float('nan')]
+        self.smallest_margin = float('inf')  # r - the longest tree link, over the run so far
         self.publishing_summary = [float('nan'), float('nan')]
         # realtime: the current step's monitoring, until every slave has answered the step
         self.unsent_monitoring: StepSnapshot | None = None
@@ -332,6 +333,7 @@ class WorldSim(Node):
         now = self.t_ns
         self.latency.published(self.t_ns, self.k, time.monotonic_ns())
         lengths = s.tree.link_lengths(x)
+        self.smallest_margin = min(self.smallest_margin, float(s.radius - lengths.max()))
         if new_step:
             self._relay_messages(now, x, lengths)
         # slave by slave, its relays then its state (a re-send: the same relays): the first
@@ -390,7 +392,8 @@ class WorldSim(Node):
             'relays_dropped': self.relays.dropped,
             'real_time_factor': pacer.factor if pacer else float('nan'),
             'late_steps': pacer.late_steps if pacer else 0,
-            'worst_lateness': pacer.worst_lateness if pacer else 0},
+            'worst_lateness': pacer.worst_lateness if pacer else 0,
+            'smallest_margin': self.smallest_margin},
             k * self.h_ns, topics.WORLD_FRAME))
 
 
