@@ -29,8 +29,27 @@ pytestmark = pytest.mark.skipif(os.geteuid() != 0 or shutil.which('ip') is None,
 SCENARIO = Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'eight_hosts.yaml'
 
 
-def runner(out: Path, domain: int, *extra: str) -> subprocess.Popen:
-    args = [str(executable('swarm_bringup', 'experiment')), str(SCENARIO), '--out', str(out),
+def quickly_settling(directory: Path, duration: float) -> Path:
+    """eight_hosts with an explicit design that comes to rest soon after the push (the
+    fixed-sample ranking's pick): slaves cut off for seconds drift at their last velocity,
+    and the test of a host coming back needs them still in range when it does. (``design:
+    auto`` follows faster and settles over a quarter of the time left after the push.)"""
+    import yaml
+    from swarm_teleop_core.autodesign import AutoOptions, make_design
+    from swarm_teleop_core.scenario import load_scenario
+    d = make_design(load_scenario(SCENARIO).with_duration(duration),
+                    options=AutoOptions(strategy='ranking'))
+    raw = yaml.safe_load(SCENARIO.read_text())
+    raw['control']['design'] = {'rho': d.rho, 'sigma': d.sigma, 'eta': d.eta.tolist(),
+                                'gamma': d.gamma.tolist(), 'zeta': d.zeta.tolist(),
+                                'Gamma': d.Gamma, 'B': d.B.tolist(), 'Q': d.Q, 'P': d.P}
+    path = directory / 'eight_hosts_settling.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def runner(out: Path, domain: int, *extra: str, scenario: Path = SCENARIO) -> subprocess.Popen:
+    args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out', str(out),
             '--domain-id', str(domain), '--no-plots', *extra]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=ros_environment(domain, dict(os.environ)))
@@ -113,8 +132,9 @@ def test_a_slave_host_that_goes_down_is_dropped_and_rejoins_when_it_is_back(tmp_
     domain = fresh_domain_id()
     # 60 s of sim time: at today's speed the time left after the cable is back must still
     # give DDS a few wall seconds to deliver the host's data again
+    scenario = quickly_settling(tmp_path, 60.0)
     proc = runner(tmp_path, domain, '--hosts', '3', '--tolerate-slave-death',
-                  '--duration', '60')
+                  '--duration', '60', scenario=scenario)
     with killed_on_failure(proc):
         wait_for_progress(tmp_path, 10.0, proc)  # let go at 4 s: nearly at rest by now
         set_link(domain, 2, 'down')
