@@ -1,4 +1,5 @@
-"""The README's snippets work as written: every YAML block is a valid scenario."""
+"""The README's and docs/'s snippets work as written: every YAML block is a valid scenario,
+every command runs an installed executable with real options, every path and link exists."""
 
 from __future__ import annotations
 
@@ -10,21 +11,37 @@ import yaml
 from swarm_teleop_core.scenario import parse_scenario
 
 README = Path(__file__).resolve().parents[1] / 'README.md'
+DOCS = [README, *sorted((README.parent / 'docs').glob('*.md')),
+        README.parent / 'bench' / 'README.md']
 
 
-def test_every_yaml_block_of_the_readme_is_a_valid_scenario() -> None:
-    blocks = re.findall(r'```yaml\n(.*?)```', README.read_text(), flags=re.S)
-    assert blocks, 'the README shows no scenario'
+def _all_text() -> str:
+    return '\n'.join(doc.read_text() for doc in DOCS)
+
+
+def test_every_yaml_block_of_the_docs_is_a_valid_scenario() -> None:
+    blocks = re.findall(r'```yaml\n(.*?)```', _all_text(), flags=re.S)
+    assert blocks, 'the docs show no scenario'
     for block in blocks:
-        scenario = parse_scenario(yaml.safe_load(block), 'README.md')
+        scenario = parse_scenario(yaml.safe_load(block), 'docs')
         assert scenario.n_slaves >= 2
 
 
-def test_the_readme_points_at_nothing_outside_the_repository() -> None:
+def test_the_docs_point_at_nothing_outside_the_repository() -> None:
+    for doc in DOCS:
+        text = doc.read_text()
+        assert '../shared' not in text, doc
+        quoted = r'`((?:config|bench|tests|src|docs)/[^`\s*]+\.(?:yaml|py|md|json))`'
+        for path in re.findall(quoted, text):
+            assert (README.parent / path.split('::')[0]).exists(), (doc, path)
+        for link in re.findall(r'\]\(([^)#\s]+)(?:#[^)]*)?\)', text):  # markdown links
+            if not re.match(r'[a-z]+://', link):
+                assert (doc.parent / link).exists(), (doc, link)
+
+
+def test_the_readme_is_short_with_a_table_of_contents() -> None:
     text = README.read_text()
-    assert '../shared' not in text
-    for path in re.findall(r'`((?:config|bench|tests|src)/[^`\s*]+\.(?:yaml|py|md|json))`', text):
-        assert (README.parent / path.split('::')[0]).exists(), path
+    assert len(text.splitlines()) <= 300 and '## Contents' in text
 
 
 ROOT = README.parent
@@ -36,7 +53,7 @@ def _readme_commands() -> list[tuple[str, str, list[str]]]:
     the README's bash blocks (continuation lines joined, comments and redirections cut)."""
     import shlex
     found = []
-    for block in re.findall(r'```bash\n(.*?)```', README.read_text(), flags=re.S):
+    for block in re.findall(r'```bash\n(.*?)```', _all_text(), flags=re.S):
         for line in block.replace('\\\n', ' ').splitlines():
             for part in re.split(r'\s(?:&&|;|&)(?:\s|$)|\s&$', line):
                 words = shlex.split(re.sub(r'\s>\s*\S+', ' ', part), comments=True)
@@ -99,5 +116,5 @@ def test_every_command_of_the_readme_runs_an_installed_executable_with_real_opti
 
 def test_the_readmes_make_targets_exist() -> None:
     targets = set(re.findall(r'^([a-z-]+):', (ROOT / 'Makefile').read_text(), flags=re.M))
-    for target in re.findall(r'^make ([a-z-]+)', README.read_text(), flags=re.M):
+    for target in re.findall(r'^make ([a-z-]+)', _all_text(), flags=re.M):
         assert target in targets, f'README: no make target {target}'

@@ -1,4 +1,4 @@
-"""The README's "Running the nodes by hand" blocks, run as written: the design tool, world_sim,
+"""The "Running the nodes by hand" blocks (docs/running.md), run as written: the design tool, world_sim,
 six slave processes and the master bridge, from the repository root with the params files;
 the second block driven by Twist commands; each stopped as Ctrl-C stops it (one SIGINT to the
 script's process group), which must leave nothing running.
@@ -31,9 +31,8 @@ ROS2_RUN = ('ros2() { [ "$1" = run ] || { echo "only ros2 run here" >&2; return 
 
 def by_hand_blocks() -> list[str]:
     """The section's first two bash blocks: running the nodes, and driving them."""
-    text = (ROOT / 'README.md').read_text()
-    section = text.split('## Running the nodes by hand', 1)[1].split('\n## ', 1)[0]
-    return re.findall(r'```bash\n(.*?)```', section, flags=re.S)[:2]
+    text = (ROOT / 'docs' / 'running.md').read_text()
+    return re.findall(r'```bash\n(.*?)```', text, flags=re.S)[:2]
 
 
 def _ctrl_c(proc: subprocess.Popen, timeout: float = 30.0) -> list[int]:
