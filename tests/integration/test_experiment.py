@@ -15,6 +15,7 @@ from swarm_bringup.rundata import load_bag, metrics
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design
 from swarm_teleop_core.scenario import load_scenario
+import yaml
 
 from .harness import child_pid, DEFAULT_SCENARIO, default_scenario_data, fresh_domain_id, \
     start_runner, wait_for_progress, write_scenario
@@ -107,6 +108,12 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     meta = read_metadata(out / 'run.mcap')
     assert json.loads(meta['design']['json'])['feasible'] is True
     assert 'default_six_planar' in meta['scenario']['text']
+    # the publishers' offered QoS, as rosbag2 records it: the latched start signal reads as
+    # transient local (durability 1), the control loop as reliable (1) and volatile (2)
+    start = yaml.safe_load(channels[topics.WORLD_START].metadata['offered_qos_profiles'])
+    assert start and all(q['durability'] == 1 and q['reliability'] == 1 for q in start)
+    clock = yaml.safe_load(channels[topics.CLOCK].metadata['offered_qos_profiles'])
+    assert clock and all(q['durability'] == 2 and q['reliability'] == 1 for q in clock)
 
 
 def test_the_bags_log_time_is_sim_time_and_its_publish_time_the_wall_clock(short_run) -> None:

@@ -1,5 +1,6 @@
-"""The "Running the nodes by hand" blocks (docs/running.md), run as written: the design tool, world_sim,
-six slave processes and the master bridge, from the repository root with the params files;
+"""The "Running the nodes by hand" blocks (docs/running.md), run as written: the design tool,
+world_sim, six slave processes and the master bridge, from the repository root with the
+params files;
 the second block driven by Twist commands; each stopped as Ctrl-C stops it (one SIGINT to the
 script's process group), which must leave nothing running.
 

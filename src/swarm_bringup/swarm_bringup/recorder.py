@@ -17,13 +17,38 @@ from .bag import BagWriter, message_class
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-# rosbag2's YAML form of the QoS the recorder requested (reliable, volatile, keep last).
+# rosbag2's YAML form of the QoS the recorder requested (reliable, volatile, keep last): what
+# a channel says when the graph no longer shows its publishers.
 OFFERED_QOS = (f'- history: 1\n  depth: {RECORD_QOS.depth}\n  reliability: 1\n  durability: 2\n'
                '  deadline:\n    sec: 9223372036\n    nsec: 854775807\n'
                '  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n'
                '  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n'
                '    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n')
 IGNORED = {'/parameter_events'}
+_FOREVER_NS = 9223372036854775807
+
+
+def _duration_yaml(ns: int) -> str:
+    sec, nsec = divmod(min(int(ns), _FOREVER_NS) if ns else _FOREVER_NS, 1_000_000_000)
+    return f'    sec: {sec}\n    nsec: {nsec}\n'
+
+
+def offered_qos_yaml(profiles: list[Any]) -> str:
+    """The publishers' offered QoS as rosbag2 writes it in a channel's
+    ``offered_qos_profiles`` (a YAML list, enums as their rmw numbers), from
+    ``get_publishers_info_by_topic``'s profiles; '' for none."""
+    lines = []
+    for q in profiles:
+        lines.append(
+            f'- history: {int(q.history.value)}\n  depth: {int(q.depth)}\n'
+            f'  reliability: {int(q.reliability.value)}\n  durability: {int(q.durability.value)}\n'
+            f'  deadline:\n{_duration_yaml(q.deadline.nanoseconds)}'
+            f'  lifespan:\n{_duration_yaml(q.lifespan.nanoseconds)}'
+            f'  liveliness: {int(q.liveliness.value)}\n'
+            '  liveliness_lease_duration:\n'
+            f'{_duration_yaml(q.liveliness_lease_duration.nanoseconds)}'
+            '  avoid_ros_namespace_conventions: false\n')
+    return ''.join(lines)
 
 
 class Recorder(Node):
@@ -53,6 +78,8 @@ class Recorder(Node):
         self.topics: set[str] = set()
         self.received = 0
         self.subscriptions_by_topic: dict[str, Any] = {}
+        self.types: dict[str, str] = {}
+        self.channels: set[str] = set()
         for topic, type_name in known.items():
             self._subscribe(topic, type_name)
         self.gate = [self.subscriptions_by_topic[topic] for topic in known]
@@ -62,10 +89,13 @@ class Recorder(Node):
         self.create_timer(1.0, self.bag.flush)
 
     def _subscribe(self, topic: str, type_name: str) -> None:
+        """Subscribe now; the bag's channel is added at the first message, when the graph
+        knows the publishers whose offered QoS it records (a latched topic reads as
+        transient local, as rosbag2 records it)."""
         if topic in self.topics or topic in IGNORED:
             return
         cls = message_class(type_name)
-        self.bag.add_channel(topic, type_name, OFFERED_QOS)
+        self.types[topic] = type_name
         self.subscriptions_by_topic[topic] = self.create_subscription(
             cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data), RECORD_QOS, raw=True)
         self.topics.add(topic)
@@ -92,6 +122,11 @@ class Recorder(Node):
                 pass  # the bag keeps the bytes; the time falls back to the last /clock
             if topic == topics.CLOCK:
                 self.sim_now = max(self.sim_now, log_time)
+        if topic not in self.channels:
+            offered = offered_qos_yaml([info.qos_profile for info in
+                                        self.get_publishers_info_by_topic(topic)])
+            self.bag.add_channel(topic, self.types[topic], offered or OFFERED_QOS)
+            self.channels.add(topic)
         self.bag.write(topic, data, log_time, now)
         self.received += 1
         if topic in self.decode:
