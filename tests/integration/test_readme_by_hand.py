@@ -36,7 +36,7 @@ def by_hand_blocks() -> list[str]:
     return re.findall(r'```bash\n(.*?)```', text, flags=re.S)[:2]
 
 
-def _ctrl_c(proc: subprocess.Popen, timeout: float = 30.0) -> list[int]:
+def _ctrl_c(proc: subprocess.Popen, timeout: float = 45.0) -> list[int]:
     """What a terminal does on Ctrl-C: SIGINT to the foreground process group (the script's
     own here). Returns the pids still in the group after ``timeout`` (then SIGKILLed)."""
     os.killpg(proc.pid, signal.SIGINT)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 from pathlib import Path
 import signal
@@ -208,22 +209,38 @@ def run_nodes(factory: Callable[[], list[Node]], args: list[str] | None = None) 
         print(f'{prog}: error: {exc}', file=sys.stderr)
         code = 2
     finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        # the teardown is bounded: a Fast DDS call can block for good while holding Python's
+        # lock (seen: a shared-memory port's mutex left locked by a killed process), where no
+        # signal handler runs any more; a C watchdog then ends the process (exit 1, the
+        # stacks on stderr), so that stopping a node never leaves it running
+        stop.tearing_down = True
+        faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
+        try:
+            for node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     return code
+
+
+TEARDOWN_LIMIT = 10.0  # wall seconds a node's teardown may take before the process ends anyway
 
 
 class _StopSignal:
     """SIGINT / SIGTERM handler: the first asks the spin loop to end, a second one interrupts
-    whatever is running (a stuck callback)."""
+    whatever is running (a stuck callback); during the teardown further ones are ignored (a
+    script's ``trap 'kill 0' EXIT`` after Ctrl-C would otherwise interrupt it half-way)."""
 
     def __init__(self) -> None:
         self.received: int | None = None
+        self.tearing_down = False
 
     def __call__(self, signum: int, _frame: Any) -> None:
+        if self.tearing_down:
+            return
         if self.received is not None:
             raise KeyboardInterrupt
         self.received = signum
