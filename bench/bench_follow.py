@@ -7,7 +7,7 @@ design time, follow speed (README "Following"; along the scenario's push and, as
 along x), guaranteed margin psi_max - V_p(0) - Delta, certified (Theorem 1 feasible) and
 validated; the delay-free design run with relays 4 periods late; the `--relay-delay 4` design at
 4 (and whether it keeps every link under the nine validation profiles at 4, 6 and 8); the
-realtime design (compute delay 1).
+realtime design (compute delay 1: what realtime designs assumed until 78d5746).
 
 Figures (bench/results/follow_tradeoff.png): follow speed of the optimised design against the
 relay delay it is designed for (0..8 periods), and follow speed against the guaranteed margin

@@ -107,9 +107,9 @@ def test_default_closed_loop_keeps_links_follows_and_synchronises(tmp_path) -> N
 
 
 def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
-    """Realtime runs a design validated for its compute delay (the force of state k may only
-    be applied over the next step): the swarm follows at least half as far as that delayed
-    loop predicts offline (the real loop is late only part of the time)."""
+    """Realtime runs a design validated for its measured timing (forces on time, some a
+    period late: validation.realtime_timing): the swarm follows at least half as far as
+    that loop predicts offline, and the world reports how late the forces were."""
     from swarm_teleop_core.controllers import swarm_controller
     from swarm_teleop_core.design import Design
     from swarm_teleop_core.metrics import displacement_along
@@ -117,11 +117,13 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     m = run_experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
     assert m['mode'] == 'realtime' and m['connectivity_preserved']
     design = Design.from_dict(json.loads((tmp_path / 'rt' / 'design.json').read_text()))
-    assert design.compute_delay_steps == 1 == m['design_compute_delay_steps']
+    assert design.compute_delay_steps == 0 == m['design_compute_delay_steps']
+    assert design.covered_lateness_steps == 1 and m['design_late_fraction_covered'] == 0.2
+    assert m['worst_lateness_periods'] >= 0 and m['late_steps'] >= 0
     scenario = load_scenario(DEFAULT_SCENARIO)
     offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
                                                   scenario.positions),
-                       duration=m['sim_time'], compute_delay=1)
+                       duration=m['sim_time'])
     predicted = displacement_along(offline.x, np.array([1.0, 0.0]))
     assert predicted > 0 and m['centroid_displacement_along_f'] > 0.5 * predicted
     assert 0 < m['latency_median_ms'] <= m['latency_p99_ms']

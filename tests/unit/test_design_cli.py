@@ -74,7 +74,9 @@ def test_relay_delay_is_designed_for_and_reported(tmp_path: Path) -> None:
     assert data['validation']['relay_delay_steps'] == 3 and data['validation']['links_kept']
     assert data['gain_form'] == 'corrected'
     realtime = json.loads(_run(str(DEFAULT), '--realtime', '--json').stdout)
-    assert realtime['compute_delay_steps'] == 1
+    assert realtime['compute_delay_steps'] == 0  # the measured latency is under a period
+    assert realtime['late_fraction_covered'] == 0.2 and realtime['late_burst_covered'] == 1.0
+    assert realtime['validation']['lateness']['links_kept']
 
 
 def test_an_unmet_relay_delay_exits_2_with_the_longest_delay_met(tmp_path: Path) -> None:

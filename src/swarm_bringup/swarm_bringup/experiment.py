@@ -36,6 +36,7 @@ from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
+from swarm_teleop_core.validation import Lateness, realtime_timing
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .bag import BagWriter
@@ -99,12 +100,14 @@ def sim_stamped_topics(scenario: Scenario) -> set[str]:
     return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS}
 
 
-def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
-    """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
-    the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
+def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
+                   lateness: Lateness | None = None) -> Design:
+    """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late,
+    the force ``compute_delay`` periods late and, in realtime, intermittently late forces
+    (``lateness``). Refused unless ``force``: a design whose sampled
     run at the period lost a link (explicit parameters, or an auto search that found no stable
     pick). A design Theorem 1 rejects has no gains and cannot run at all."""
-    design = make_design(scenario, compute_delay=compute_delay)
+    design = make_design(scenario, compute_delay=compute_delay, lateness=lateness)
     validated = design.validation is not None and design.validation.get('links_kept', False)
     if design.feasible and validated:
         return design
@@ -154,7 +157,7 @@ def start_nodes(group: ProcessGroup, scenario_file: Path, design_file: Path, sce
                 {**common, 'clock_mode': args.mode, 'duration': duration, 'exit_at_end': True,
                  'min_subscribers': 2, 'wait_for_start_signal': True, 'linger': 2.0,
                  'monitor_every': args.monitor_every, 'on_overload': args.on_overload,
-                 'design_compute_delay_steps': design.compute_delay_steps,
+                 'design_compute_delay_steps': design.covered_lateness_steps,
                  **faults}, executor, prefix=rt)  # the recorder gets the first and last step
     # no use_sim_time for the slaves: their time is their own state's stamp and they never
     # read the node clock, so a /clock subscription each would be one more delivery and
@@ -245,7 +248,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     prepare_output(out, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
-    compute_delay = 1 if args.mode == 'realtime' else 0
+    compute_delay, lateness = realtime_timing(scenario.period) if args.mode == 'realtime' \
+        else (0, None)
     args.slaves_per_process = args.slaves_per_process or \
         default_slaves_per_process(scenario.n_slaves)
     hosts = placement(scenario, args)
@@ -254,8 +258,9 @@ def run(args: argparse.Namespace) -> int:
     check_realtime_priority(args.rt_priority)
     print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
           f'{scenario.relay_delay_steps} period(s) late'
-          f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
-    design = prepare_design(scenario, args.force, compute_delay)
+          f'{f", forces {compute_delay} period(s) late" if compute_delay else ""}'
+          f'{", some forces a period late (realtime)" if lateness else ""} ...', flush=True)
+    design = prepare_design(scenario, args.force, compute_delay, lateness)
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)

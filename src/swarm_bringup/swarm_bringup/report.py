@@ -61,6 +61,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                               'fault_seed': args.fault_seed},
                    'design_relay_delay_steps': design.relay_delay_steps,
                    'design_compute_delay_steps': design.compute_delay_steps,
+                   'design_late_fraction_covered': design.late_fraction_covered,
                    'processes': usage or {},
                    'memory_total_mib': sum(u.get('peak_rss_mib', 0.0)
                                            for u in (usage or {}).values()),

@@ -45,7 +45,7 @@ from .period import shorter_period_design
 from .robot import RobotModel
 from .scenario import Scenario
 from .simulate import simulate
-from .validation import validate_profiles, validation_delays
+from .validation import Lateness, validate_lateness, validate_profiles, validation_delays
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
 SEARCH_SPACE = {'rho': (-3.0, 0.0), 'sigma': (-2.0, 1.0), 'eta': (-2.0, 1.0),
@@ -144,7 +144,8 @@ def drift_speed_proxy(design: Design, f_bar: float) -> float:
 
 def auto_design(scenario: Scenario, period: float | None = None,
                 options: AutoOptions | None = None,
-                models: Sequence[RobotModel] | None = None, compute_delay: int = 0) -> Design:
+                models: Sequence[RobotModel] | None = None, compute_delay: int = 0,
+                lateness: Lateness | None = None) -> Design:
     """Search the heuristic parameters; returns the chosen (validated) design or an infeasible
     design whose ``failure`` says which stage eliminated every candidate. Relays are taken
     ``scenario.relay_delay_steps`` periods late.
@@ -155,19 +156,19 @@ def auto_design(scenario: Scenario, period: float | None = None,
     if opts.strategy not in STRATEGIES:
         raise ValueError(f'strategy must be one of {STRATEGIES}, got {opts.strategy!r}')
     search = _search if opts.strategy == 'ranking' else _search_following
-    design = search(scenario, period, opts, models, compute_delay)
+    design = search(scenario, period, opts, models, compute_delay, lateness)
     delay = scenario.relay_delay_steps
     if not design.feasible and math.isfinite(design.P) and opts.strategy == 'optimise' and \
             delay > 0 and opts.predictor_delay is None:
         # the optimiser ran to the edge of what D allows and D + 2 or 2 D broke it: predict
         # at the longest delay the validation runs
         opts = replace(opts, predictor_delay=max(validation_delays(delay)))
-        design = search(scenario, period, opts, models, compute_delay)
+        design = search(scenario, period, opts, models, compute_delay, lateness)
         design.search = dict(design.search or {}, predictor_delay=opts.predictor_delay)
     if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
         wider = replace(opts, candidates=opts.candidates * opts.escalate,
                         samples=opts.samples * opts.escalate, escalate=1)
-        retry = search(scenario, period, wider, models, compute_delay)
+        retry = search(scenario, period, wider, models, compute_delay, lateness)
         retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
         design = retry
     _add_following(scenario, design)
@@ -184,7 +185,8 @@ STRATEGIES = ('optimise', 'ranking')
 
 
 def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
-                      models: Sequence[RobotModel] | None, compute_delay: int) -> Design:
+                      models: Sequence[RobotModel] | None, compute_delay: int,
+                      lateness: Lateness | None = None) -> Design:
     """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
     (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs."""
     delay = scenario.relay_delay_steps
@@ -257,6 +259,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
             check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
                                                   margin=opts.link_margin)
             ok = check['profiles']['links_kept']
+        ok = ok and _covers_lateness(scenario, design, h, lateness, check, opts.link_margin)
         check['links_kept'] = bool(ok)
         design.validation = check
         if ok:
@@ -281,11 +284,30 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     chosen.period = h
     chosen.search = stats
     chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
+    _mark_lateness(chosen, lateness)
     return chosen
 
 
+def _covers_lateness(scenario: Scenario, design: Design, h: float, lateness: Lateness | None,
+                     check: dict[str, Any], margin: float) -> bool:
+    """Whether the design keeps every link under ``lateness`` (always, when None); the
+    verdict goes into ``check['lateness']``."""
+    if lateness is None:
+        return True
+    check['lateness'] = validate_lateness(scenario, design, h, scenario.relay_delay_steps,
+                                          lateness, margin=margin)
+    return bool(check['lateness']['links_kept'])
+
+
+def _mark_lateness(design: Design, lateness: Lateness | None) -> None:
+    if lateness is not None:
+        design.late_fraction_covered, design.late_burst_covered = \
+            lateness.fraction, lateness.burst
+
+
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
-            models: Sequence[RobotModel] | None, compute_delay: int) -> Design:
+            models: Sequence[RobotModel] | None, compute_delay: int,
+            lateness: Lateness | None = None) -> Design:
     delay = scenario.relay_delay_steps
     h = scenario.period if period is None else period
     settle = opts.settle_time or default_settle_time(scenario)
@@ -331,6 +353,8 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
                                                  compute_delay=compute_delay)['follow_speed']
         check['drift_speed_proxy'] = speed
+        check['links_kept'] = check['links_kept'] and _covers_lateness(
+            scenario, design, h, lateness, check, opts.link_margin)
         design.validation = check
         if check['links_kept']:
             confirmed.append((check['centroid_displacement_along_f'], design))
@@ -352,6 +376,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
     chosen.period = h
     chosen.search = stats
     chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
+    _mark_lateness(chosen, lateness)
     return chosen
 
 
@@ -367,22 +392,26 @@ def _delays(relay_delay: int, compute_delay: int) -> str:
 
 def make_design(scenario: Scenario, period: float | None = None,
                 models: Sequence[RobotModel] | None = None,
-                options: AutoOptions | None = None, compute_delay: int = 0) -> Design:
+                options: AutoOptions | None = None, compute_delay: int = 0,
+                lateness: Lateness | None = None) -> Design:
     """The scenario's design: ``auto`` search, or its explicit parameters (then validated at
     the period so the report says whether the sampled loop keeps the links), both for relays
-    ``scenario.relay_delay_steps`` periods late and the force ``compute_delay`` periods late.
+    ``scenario.relay_delay_steps`` periods late and the force ``compute_delay`` periods late;
+    with ``lateness``, also under intermittently late forces (a realtime loop).
 
     When that delay is not met, the design says so (``failed_condition`` 'relay delay') and
     ``search['longest_relay_delay_met']`` gives the longest relay delay that is."""
     h = scenario.period if period is None else period
-    design = _design_at(scenario, h, models, options, compute_delay)
+    design = _design_at(scenario, h, models, options, compute_delay, lateness)
     if not scenario.point_masses_only and not _validated(design) and math.isfinite(design.P):
         shorter = shorter_period_design(  # arms: a shorter period, reported (period.py)
-            scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay))
+            scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay,
+                                                   lateness))
         design = shorter or design
     delay = scenario.relay_delay_steps
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
-        met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay)
+        met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay,
+                                 lateness)
         design.feasible = False
         design.failed_condition = 'relay delay'
         longest = ('no relay delay is met, not even 0' if met is None else
@@ -397,12 +426,12 @@ def make_design(scenario: Scenario, period: float | None = None,
 
 def _longest_delay_met(scenario: Scenario, upper: int, h: float,
                        models: Sequence[RobotModel] | None, options: AutoOptions | None,
-                       compute_delay: int) -> int | None:
+                       compute_delay: int, lateness: Lateness | None = None) -> int | None:
     """Largest relay delay in [0, upper] with a validated design, by bisection (a design
     that tolerates a delay is taken to tolerate the shorter ones), or None."""
     def met(delay: int) -> bool:
         return _validated(_design_at(scenario.with_relay_delay(delay), h, models, options,
-                                     compute_delay))
+                                     compute_delay, lateness))
     if not met(0):
         return None
     lo, hi = 0, upper  # met(lo) holds
@@ -420,9 +449,10 @@ def _validated(design: Design) -> bool:
 
 
 def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None,
-               options: AutoOptions | None, compute_delay: int) -> Design:
+               options: AutoOptions | None, compute_delay: int,
+               lateness: Lateness | None = None) -> Design:
     if scenario.design == 'auto':
-        return auto_design(scenario, h, options, models, compute_delay)
+        return auto_design(scenario, h, options, models, compute_delay, lateness)
     delay = scenario.relay_delay_steps
     params = HeuristicParameters.from_mapping(scenario.design, scenario.n_slaves)
     design = theorem1_design(scenario, params, models, method='explicit')
@@ -433,8 +463,11 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
             plant_for(scenario, design, h), h, delay, compute_delay)
         check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
                                                  compute_delay=compute_delay)['follow_speed']
+        check['links_kept'] = check['links_kept'] and _covers_lateness(
+            scenario, design, h, lateness, check, 0.0)
         design.validation = check
         design.period = h if check['links_kept'] else None
         design.relay_delay_steps, design.compute_delay_steps = delay, compute_delay
+        _mark_lateness(design, lateness)
         _add_following(scenario, design)
     return design

@@ -84,6 +84,10 @@ class Design:
     gain_form: str = 'corrected'
     relay_delay_steps: int = 0
     compute_delay_steps: int = 0
+    # intermittent lateness the design was validated for (realtime; validation.Lateness):
+    # this fraction of the forces one period late, and every force late for this many seconds
+    late_fraction_covered: float = 0.0
+    late_burst_covered: float = 0.0
     conditions: dict[str, Any] = field(default_factory=dict)
     failure: str | None = None
     failed_condition: str | None = None
@@ -92,6 +96,12 @@ class Design:
     search: dict[str, Any] | None = None
     following: dict[str, Any] | None = None  # following.following_figure (README "Following")
     forced: str | None = None  # why this design runs although it is not feasible (--force)
+
+    @property
+    def covered_lateness_steps(self) -> int:
+        """Periods a force may be late without leaving what the design was validated for."""
+        intermittent = self.late_fraction_covered > 0 or self.late_burst_covered > 0
+        return self.compute_delay_steps + int(intermittent)
 
     @property
     def runnable(self) -> bool:

@@ -119,6 +119,8 @@ DEFINITIONS = {
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
     'design_compute_delay_steps': 'periods: the compute delay the design was validated for',
+    'design_late_fraction_covered': 'realtime: the fraction of forces one period late the '
+                                    'design was validated for (and 1 s of every force late)',
     'late_steps': 'count (realtime): steps at whose end some live slave\'s newest force was '
                   'not the one for that step',
     'worst_lateness_periods': 'periods (realtime): the most late a force was when applied',

@@ -35,7 +35,8 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
              duration: float | None = None, profile: ForceProfile | None = None,
              backend: PhysicsBackend | None = None, stop_distance: float | None = None,
              relay_delay: int = 0, compute_delay: int = 0,
-             feedback: ForceFeedback | None = None) -> Trajectory:
+             feedback: ForceFeedback | None = None,
+             late: np.ndarray | None = None) -> Trajectory:
     """Run the sampled closed loop; stops early if the state diverges or a link exceeds
     ``stop_distance`` (to keep design searches cheap).
 
@@ -43,7 +44,11 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
     slave's own state of step k - ``compute_delay`` (realtime mode: 1) and its neighbours'
     positions of ``relay_delay`` steps before that (relays before t = 0 hold x(0)); while no
     force has been computed yet (k < compute_delay) the slaves apply none. ``feedback``, when
-    given, replaces ``profile``: the operator force of step k from (t_k, x_k, v_k)."""
+    given, replaces ``profile``: the operator force of step k from (t_k, x_k, v_k).
+
+    ``late`` (bool, steps + 1 by N): intermittent lateness as the realtime world meets it
+    (``world.pacer``): where ``late[k, i]``, slave i's force of step k missed the tick and the
+    world holds its previous one, the force it computed one step earlier."""
     h = scenario.period if period is None else period
     total = scenario.duration if duration is None else duration
     force_at = scenario.operator_force if profile is None else profile
@@ -59,6 +64,7 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
         np.zeros((steps + 1, d))
     diverged = False
     edges = scenario.tree.edge_array
+    previous = np.zeros((n, d))  # each slave's force of the step before (``late``)
     for k in range(steps + 1):
         x, v = backend.positions, backend.velocities
         xs[k], vs[k] = x, v
@@ -69,6 +75,8 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
             u, K = controller(x, v)
         else:
             u, K = controller(xs[own], vs[own], xs[max(own - relay_delay, 0)])
+        if late is not None and k < len(late):
+            u, previous = np.where(late[k][:, None], previous, u), u
         f = clip_force(force_at(k * h) if feedback is None else feedback(k * h, x, v),
                        scenario.f_bar)
         us[k], Ks[k], fs[k] = u, K, f

@@ -126,3 +126,88 @@ def validate_profiles(scenario: Scenario, design: Design, period: float, relay_d
     return {'links_kept': kept_all, 'runs': len(runs), 'delays': validation_delays(relay_delay),
             'profiles': [p.name for p in validation_profiles(scenario, design)],
             'worst': worst, 'failed': None if kept_all else runs[-1]}
+
+
+@dataclass(frozen=True)
+class Lateness:
+    """Intermittent lateness a realtime design must cover (docs/design.md, "Realtime").
+
+    The realtime world applies each slave's newest force at the tick that ends a step
+    (``world.pacer``): a force that missed its tick is one period late, and the world holds
+    the slave's previous force instead. The pacer slows the world when more than its
+    ``late_fraction`` of a window's steps had a late force, or one later than a period. A
+    design covers ``fraction`` of the steps late (each slave on its own, and every slave at
+    once), and ``burst`` seconds of every force late in a row (what the pacer needs to react).
+    """
+
+    fraction: float = 0.2
+    burst: float = 1.0
+    seed: int = 0
+
+    def masks(self, steps: int, n_slaves: int, period: float) -> dict[str, np.ndarray]:
+        """The lateness patterns validated (bool, steps + 1 by N: force late), by name."""
+        rng = np.random.default_rng(self.seed)
+        each = rng.random((steps + 1, n_slaves)) < self.fraction
+        together = np.repeat((rng.random(steps + 1) < self.fraction)[:, None], n_slaves, 1)
+        burst = np.zeros((steps + 1, n_slaves), dtype=bool)
+        start = (steps + 1) // 2
+        burst[start:start + max(1, int(round(self.burst / period)))] = True
+        return {f'{self.fraction:.0%} of the forces late, each slave on its own': each,
+                f'{self.fraction:.0%} of the steps with every force late': together,
+                f'every force late for {self.burst:g} s': burst}
+
+
+def validate_lateness(scenario: Scenario, design: Design, period: float, relay_delay: int,
+                      lateness: Lateness, margin: float = 0.0,
+                      duration: float = FOLLOW_PUSH_TIME) -> dict[str, Any]:
+    """Every profile of ``validation_profiles`` under every pattern of ``Lateness.masks``, at
+    the design's relay delay; ``links_kept`` when every run kept every link with margin
+    ``margin`` r. Stops at the first failure."""
+    controller = swarm_controller('tree_connectivity', design, scenario.tree,
+                                  scenario.positions)
+    steps = int(round(duration / period))
+    masks = lateness.masks(steps, scenario.n_slaves, period)
+    runs: list[dict[str, Any]] = []
+    kept_all = True
+    for pattern, mask in masks.items():
+        for profile in validation_profiles(scenario, design):
+            run = simulate(scenario, controller, period=period, duration=duration,
+                           stop_distance=scenario.radius, relay_delay=relay_delay,
+                           feedback=profile.force, late=mask)
+            report = link_report(run.x, scenario.tree, scenario.radius)
+            complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
+            kept = complete and report['connectivity_preserved'] and \
+                report['min_margin'] > margin * scenario.radius
+            runs.append({'profile': profile.name, 'lateness': pattern, 'links_kept': bool(kept),
+                         'max_link_distance': report['max_link_distance']})
+            if not kept:
+                kept_all = False
+                break
+        if not kept_all:
+            break
+    worst = max(runs, key=lambda item: item['max_link_distance'])
+    return {'links_kept': kept_all, 'runs': len(runs), 'patterns': list(masks),
+            'fraction': lateness.fraction, 'burst': lateness.burst, 'worst': worst,
+            'failed': None if kept_all else runs[-1]}
+
+
+# pose -> force latency, p99, of the realtime system at N = 24 (bench/results/runtime.md,
+# "Realtime", 18.6 ms; 8-10 ms at N = 6, bench/results/latency.md): what realtime designs assume
+MEASURED_LATENCY_P99 = 0.0186
+
+
+def realtime_timing(period: float, latency_p99: float = MEASURED_LATENCY_P99
+                    ) -> tuple[int, Lateness]:
+    """The compute delay a realtime design assumes and the lateness it must cover.
+
+    A slave's force for step k reaches the world ``latency`` after the world published state
+    k and is applied at the tick that ends step k when it came within the period; so a force
+    at the latency's p99 is ``floor(p99 / h)`` periods late (0 while p99 < h). That is the
+    sustained compute delay. The tail beyond it (under 1 %, and stalls of a busy machine) is
+    covered as intermittent lateness (``Lateness``), which the world's pacer bounds by slowing
+    the world when more forces come late."""
+    if not period > 0:
+        raise ValueError(f'period: must be positive, got {period!r}')
+    if not latency_p99 >= 0:
+        raise ValueError(f'latency_p99: must be non-negative, got {latency_p99!r}')
+    return int(latency_p99 // period), Lateness()

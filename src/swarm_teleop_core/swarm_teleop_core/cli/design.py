@@ -13,6 +13,7 @@ import numpy as np
 from ..autodesign import make_design
 from ..design import Design, jsonable
 from ..scenario import installed_config, load_scenario
+from ..validation import realtime_timing
 from .common import EXIT_USAGE, friendly_errors
 
 
@@ -64,7 +65,10 @@ def describe(design: Design) -> str:
     lines.append(f'  validated for period: '
                  f'{design.period if design.period is not None else "none"}, relays '
                  f'{design.relay_delay_steps} period(s) late, force applied '
-                 f'{design.compute_delay_steps} period(s) after its state')
+                 f'{design.compute_delay_steps} period(s) after its state'
+                 + (f', {design.late_fraction_covered:.0%} of the forces a period late and '
+                    f'all of them for {design.late_burst_covered:g} s'
+                    if design.covered_lateness_steps > design.compute_delay_steps else ''))
     return '\n'.join(lines)
 
 
@@ -78,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='design for neighbour relays D control periods late (default: the '
                         "scenario's control.relay_delay_steps)")
     parser.add_argument('--realtime', action='store_true',
-                        help='design for realtime mode: the force computed from state k is '
-                        'applied over step k + 1')
+                        help='design for realtime mode: the compute delay its measured '
+                        'latency gives (0 periods at h = 20 ms) and intermittently late forces '
+                        '(docs/design.md, "Realtime")')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--certify', type=int, nargs='?', const=64, default=None,
                         metavar='SAMPLES', help='also check the whole proof (proof.certify) at '
@@ -90,7 +95,11 @@ def main(argv: list[str] | None = None) -> int:
         scenario = scenario.with_period(args.period)
     if args.relay_delay is not None:
         scenario = scenario.with_relay_delay(args.relay_delay)
-    design = make_design(scenario, compute_delay=1 if args.realtime else 0)
+    if args.realtime:
+        compute_delay, lateness = realtime_timing(scenario.period)
+        design = make_design(scenario, compute_delay=compute_delay, lateness=lateness)
+    else:
+        design = make_design(scenario)
     report = None
     if args.certify is not None and design.runnable:
         from ..proof import certify
