@@ -85,7 +85,7 @@ def started_by_runner(tmp_path, **changes) -> RecordingGroup:
         'rt_priority': 0, **changes})
     group = RecordingGroup()
     start_nodes(group, DEFAULT_SCENARIO, tmp_path / 'design.json', scenario,
-                SimpleNamespace(compute_delay_steps=0), args, 2.0,
+                SimpleNamespace(compute_delay_steps=0, covered_lateness_steps=0), args, 2.0,
                 {0: list(range(1, scenario.n_slaves + 1))})
     return group
 
