@@ -40,6 +40,7 @@ demo: setup
 
 lint: setup
 	$(BIN)/python -m flake8 --max-line-length 99 src tests bench
+	$(BIN)/python -m mypy --config-file mypy.ini src/swarm_teleop_core/swarm_teleop_core
 
 bench: setup
 	source install/setup.bash && $(BIN)/python bench/run_all.py

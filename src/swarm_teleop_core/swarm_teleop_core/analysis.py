@@ -6,6 +6,7 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from .controllers import SwarmController
+from .el_plant import SampledPlant
 from .graph import Tree
 from .law import swarm_coupling_gain, swarm_theta, SwarmGains, theta_jacobian
 
@@ -26,15 +27,15 @@ def jacobians(controller: SwarmController, x: np.ndarray, v: np.ndarray, step: f
     return jx, jv
 
 
-def zoh_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim: int,
-                    period: float) -> np.ndarray:
+def zoh_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | SampledPlant,
+                    dim: int, period: float) -> np.ndarray:
     """Transition matrix of [x; v] over one period for point masses under held u = Jx x + Jv v.
 
     Exact ZOH of xddot = M^-1 u: x+ = x + h v + h^2/2 M^-1 u, v+ = v + h M^-1 u.
     ``masses`` may instead be an ``el_plant.SampledPlant`` (any slave model): then
     [x+; v+] = A [x; v] + B u with its A, B.
     """
-    if hasattr(masses, 'A'):
+    if isinstance(masses, SampledPlant):
         gain = np.hstack([jx, jv])
         return masses.A + masses.B @ gain
     minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
@@ -105,10 +106,10 @@ def law_jacobians(positions: np.ndarray, velocities: np.ndarray, tree: Tree,
         grad = (2.0 * g.sigma * dl * sign)[:, None] * x_e
         np.add.at(dK, (end, end), grad)
         np.add.at(dK, (end, other), -grad)
-    dK = dK.reshape(n_nodes, n_nodes * dim)
+    dK_flat = dK.reshape(n_nodes, n_nodes * dim)
     coupling = np.repeat(g.sigma * K + g.B, dim)[:, None]
     jx = -coupling * dtheta
-    jx -= (g.sigma * theta + velocities).reshape(-1, 1) * np.repeat(dK, dim, axis=0)
+    jx -= (g.sigma * theta + velocities).reshape(-1, 1) * np.repeat(dK_flat, dim, axis=0)
     jv = -np.diag(np.repeat(K + g.D, dim))
     return jx, jv
 
@@ -120,8 +121,8 @@ def split_own_neighbour(jx: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarra
     return np.where(mask, jx, 0.0), np.where(mask, 0.0, jx)
 
 
-def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim: int,
-                        period: float, relay_delay: int = 0, compute_delay: int = 0
+def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | SampledPlant,
+                        dim: int, period: float, relay_delay: int = 0, compute_delay: int = 0
                         ) -> np.ndarray:
     """Transition matrix of the linearised sampled loop with late data.
 
@@ -137,8 +138,6 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim:
         return zoh_closed_loop(jx, jv, masses, dim, period)
     size = jx.shape[0]
     j_own, j_nb = split_own_neighbour(jx, dim)
-    plant = masses if hasattr(masses, 'A') else None  # el_plant.SampledPlant: any model
-    minv = None if plant else np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
     h = period
     nx, nv = lag + 1, c + 1
     total = (nx + nv) * size
@@ -156,13 +155,14 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray, dim:
     u_rows[:, xs(lag)] += j_nb
     u_rows[:, vs(c)] += jv
     eye = np.eye(size)
-    if plant is not None:
-        T[xs(0)] = plant.B[:size] @ u_rows
-        T[vs(0)] = plant.B[size:] @ u_rows
+    if isinstance(masses, SampledPlant):  # any slave model
+        T[xs(0)] = masses.B[:size] @ u_rows
+        T[vs(0)] = masses.B[size:] @ u_rows
         for rows, part in ((xs(0), slice(0, size)), (vs(0), slice(size, 2 * size))):
-            T[rows, xs(0)] += plant.A[part, :size]
-            T[rows, vs(0)] += plant.A[part, size:]
+            T[rows, xs(0)] += masses.A[part, :size]
+            T[rows, vs(0)] += masses.A[part, size:]
     else:
+        minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
         T[xs(0)] = 0.5 * h * h * minv * u_rows
         T[xs(0), xs(0)] += eye
         T[xs(0), vs(0)] += h * eye

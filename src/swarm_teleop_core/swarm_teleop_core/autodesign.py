@@ -292,7 +292,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
     radius_limit = math.exp(-h / settle)
     n = scenario.n_slaves
     feasible: list[tuple[float, dict[str, float], Design]] = []
-    first_failure = None
+    first_failure: Design | None = None
     picks = candidate_picks(opts)
     for pick in picks:
         design = theorem1_design(scenario, HeuristicParameters.from_mapping(pick, n), models,
@@ -305,6 +305,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
              'spectral_radius_limit': radius_limit, 'settle_time': settle, 'period': h}
     if not feasible:
         failed = first_failure
+        assert failed is not None  # every pick was tried and none is feasible
         failed.search = stats
         failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
                           f'Theorem 1; first failure: {failed.failure}')
@@ -421,7 +422,7 @@ def _validated(design: Design) -> bool:
 
 def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None,
                options: AutoOptions | None, compute_delay: int) -> Design:
-    if scenario.design == 'auto':
+    if isinstance(scenario.design, str):  # 'auto', the only word a scenario may give
         return auto_design(scenario, h, options, models, compute_delay)
     delay = scenario.relay_delay_steps
     params = HeuristicParameters.from_mapping(scenario.design, scenario.n_slaves)

@@ -17,9 +17,10 @@ the ``design`` report; the controller never needs it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Sequence, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .design import Design
 from .graph import Tree
@@ -27,7 +28,7 @@ from .law import potential_energy, sliding_surface, swarm_law, swarm_mismatch_su
     theta_jacobian
 from .models import coriolis_matrix, forward_acceleration, PointMass
 
-Models = 'np.ndarray | Sequence[Any]'
+Models: TypeAlias = 'np.ndarray | Sequence[Any]'  # point masses, or slave models
 
 
 def as_models(masses: Any) -> list[Any]:
@@ -164,7 +165,7 @@ def _blocks(x: np.ndarray, design: Design, tree: Tree, masses: Models):
     gains = design.gains()
     K = swarm_law(x, np.zeros_like(x), tree, gains)[1]
 
-    def per_coordinate(values: np.ndarray) -> np.ndarray:
+    def per_coordinate(values: ArrayLike) -> np.ndarray:
         return np.repeat(np.asarray(values, dtype=float), dim)
     theta = swarm_theta(x, tree, g.P, g.Q, g.r)
     jac = theta_jacobian(x, tree, g.P, g.Q, g.r)

@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -21,10 +21,16 @@ from .law import SlaveCommand, control, grad_psi, link_weight, sliding_surface, 
 
 CONTROLLERS = ('tree_connectivity', 'fixed_gain', 'linear_consensus')
 
-# (x, v, neighbour positions or None) -> (u, K): each slave sees its own x_i, v_i and the
-# positions it holds of its neighbours (late relays: older than x); None means x itself.
-SwarmController = Callable[[np.ndarray, np.ndarray, 'np.ndarray | None'],
-                           tuple[np.ndarray, np.ndarray]]
+
+class SwarmController(Protocol):
+    """(x, v[, neighbour positions]) -> (u, K) of the whole swarm: each slave sees its own
+    x_i, v_i and the positions it holds of its neighbours (late relays: older than x); None
+    (or left out) means x itself."""
+
+    def __call__(self, x: np.ndarray, v: np.ndarray, nb: np.ndarray | None = None, /
+                 ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 SlaveController = Callable[[np.ndarray, np.ndarray, np.ndarray], SlaveCommand]
 
 
@@ -56,7 +62,10 @@ def swarm_controller(name: str, design: Design, tree: Tree, positions0: np.ndarr
     _check(name)
     gains = design.gains()
     if name == 'tree_connectivity':
-        return lambda x, v, nb=None: swarm_law(x, v, tree, gains, nb)
+        def proposed(x: np.ndarray, v: np.ndarray, nb: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+            return swarm_law(x, v, tree, gains, nb)
+        return proposed
     if name == 'fixed_gain':
         K0 = design.K0.copy()
 

@@ -121,8 +121,8 @@ class Design:
     def from_dict(cls, data: Mapping[str, Any]) -> 'Design':
         """Inverse of :meth:`to_dict` (design files handed to nodes)."""
         arrays = ('eta', 'gamma', 'zeta', 'B', 'D', 'K_margin', 'lambda1', 'lambda2', 'c', 'K0')
-        kwargs = {k: (np.array(v, dtype=float) if k in arrays else v) for k, v in data.items()
-                  if k in cls.__dataclass_fields__}
+        kwargs: dict[str, Any] = {k: (np.array(v, dtype=float) if k in arrays else v)
+                                  for k, v in data.items() if k in cls.__dataclass_fields__}
         for key in ('Q', 'P', 'psi_max', 'Vp0', 'Delta'):
             if kwargs.get(key) is None:
                 kwargs[key] = math.nan

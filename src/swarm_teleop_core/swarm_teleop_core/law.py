@@ -7,10 +7,14 @@ constants of (2). Arrays of link vectors have shape (..., n).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload, TypeAlias
 
 import numpy as np
 
 from .graph import Tree
+
+# a per-slave quantity: one value per slave (an array) or one slave's (a float); broadcast
+PerSlave: TypeAlias = 'np.ndarray | float'
 
 
 def _squared_norm(x_ij: np.ndarray) -> np.ndarray:
@@ -81,9 +85,21 @@ def _mismatch_gain(d2: np.ndarray, lambda2_i: float, c_i: float, eta_i: float,
             + c_i ** 2 * scale * d2 / (2.0 * zeta_i * den4))
 
 
-def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: np.ndarray,
-                  Gamma_i: np.ndarray, b_1: float, K_margin: np.ndarray | float = 0.0,
-                  printed_22: bool = False) -> np.ndarray:
+@overload
+def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: PerSlave,
+                  Gamma_i: PerSlave, b_1: float, K_margin: PerSlave = ...,
+                  printed_22: bool = ...) -> np.ndarray: ...
+
+
+@overload
+def coupling_gain(lambda_sum: float, sigma: float, rho: float, lambda2_i: float,
+                  Gamma_i: float, b_1: float, K_margin: float = ...,
+                  printed_22: bool = ...) -> float: ...
+
+
+def coupling_gain(lambda_sum: PerSlave, sigma: float, rho: float, lambda2_i: PerSlave,
+                  Gamma_i: PerSlave, b_1: float, K_margin: PerSlave = 0.0,
+                  printed_22: bool = False) -> PerSlave:
     """Smallest K_i(t) meeting (24) through (22), plus a non-negative margin.
 
     Kbar_i = K_i - sigma sum_j Lambda_ij - Gamma_i / b_1 >= rho lambda_i2 / 2, so
@@ -99,8 +115,8 @@ def coupling_gain(lambda_sum: np.ndarray, sigma: float, rho: float, lambda2_i: n
     return sigma * lambda_sum + gamma_term + 0.5 * rho * lambda2_i + K_margin
 
 
-def control(K_i: np.ndarray, s_i: np.ndarray, xdot_i: np.ndarray, theta_i: np.ndarray,
-            D_i: np.ndarray, B_i: np.ndarray) -> np.ndarray:
+def control(K_i: PerSlave, s_i: np.ndarray, xdot_i: np.ndarray, theta_i: np.ndarray,
+            D_i: PerSlave, B_i: PerSlave) -> np.ndarray:
     """u_i = -K_i(t) s_i - D_i xdot_i - B_i theta_i, eq. (13) (K, D, B broadcast per slave)."""
     K_i, D_i, B_i = (np.asarray(v, dtype=float)[..., None] for v in (K_i, D_i, B_i))
     return -K_i * s_i - D_i * np.asarray(xdot_i) - B_i * theta_i
@@ -230,9 +246,10 @@ def theta_jacobian(positions: np.ndarray, tree: Tree, P: float, Q: float, r: flo
               + (8.0 * P * (r * r + Q) / den ** 3)[:, None, None]
               * np.einsum('ki,kj->kij', x_e, x_e))
     jac = np.zeros((n_nodes, dim, n_nodes, dim))
+    by_node_pair = jac.transpose(0, 2, 1, 3)  # a view: (i, j, a, b) is jac[i, a, j, b]
     for rows, cols, sign in ((e[:, 0], e[:, 0], 1.0), (e[:, 1], e[:, 1], 1.0),
                              (e[:, 0], e[:, 1], -1.0), (e[:, 1], e[:, 0], -1.0)):
-        np.add.at(jac, (rows, slice(None), cols), sign * blocks)
+        np.add.at(by_node_pair, (rows, cols), sign * blocks)
     return jac.reshape(n_nodes * dim, n_nodes * dim)
 
 

@@ -91,7 +91,8 @@ def press(layout: KeyLayout, key: str, command: KeyCommand) -> KeyCommand:
     if key in layout.speed_keys:
         return replace(command, speed=command.speed * layout.speed_keys[key])
     if key in layout.moves:
-        return replace(command, direction=tuple(float(v) for v in layout.moves[key]))
+        x, y, z = layout.moves[key]
+        return replace(command, direction=(float(x), float(y), float(z)))
     if layout.other_keys_stop and key.isprintable():
         return replace(command, direction=(0.0, 0.0, 0.0))
     return command

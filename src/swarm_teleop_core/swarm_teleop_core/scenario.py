@@ -229,6 +229,11 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
             found.add('sim.timestep', f'the control period {period:g} s must be a whole number '
                       f'of physics steps of {timestep:g} s')
     found.raise_if_any()
+    # every field is known here: a required key missing or wrong was a problem, raised above
+    assert dim is not None and radius is not None and epsilon is not None and \
+        tree is not None and f_bar is not None and profile is not None and \
+        period is not None and design is not None and duration is not None and \
+        timestep is not None
     return Scenario(name=name, dim=dim, radius=radius, epsilon=epsilon,
                     masses=np.array(masses), positions=positions,
                     velocities=np.array(velocities), tree=tree, f_bar=f_bar,

@@ -97,12 +97,12 @@ def format_slave_ids(ids: list[int]) -> str:
     """``[1, 2, 3, 7]`` -> ``'1-3,7'`` (runs of consecutive ids as ranges, in the order
     given); ``parse_slave_ids`` reads it back."""
     parts: list[str] = []
-    start = previous = None
-    for i in list(ids) + [None]:
-        if start is not None and i == previous + 1:
+    start = previous = 0  # 0: no run yet (ids are 1-based)
+    for i in [*ids, 0]:  # the 0 closes the last run
+        if start and i == previous + 1:
             previous = i
             continue
-        if start is not None:
+        if start:
             parts.append(str(start) if start == previous else f'{start}-{previous}')
         start = previous = i
     return ','.join(parts)

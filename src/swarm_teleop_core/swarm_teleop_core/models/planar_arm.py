@@ -214,8 +214,9 @@ def parse(entry: dict[str, Any], dim: int, check: Any) -> PlanarArm | None:
         length = check.positive(f'{where}.length', values['length']) \
             if 'length' in values else None
         armature = check.non_negative(f'{where}.armature', values.get('armature', 0.0))
-        ok = ok and None not in (mass, length, armature)
-        if ok:
+        if mass is None or length is None or armature is None:
+            ok = False
+        elif ok:
             parsed.append(Link(mass, length, armature))
     if not ok:
         return None
