@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from swarm_bringup.experiment import known_topics
+from swarm_bringup.recorded_topics import known_topics
 from swarm_bringup.layout import layout_json
 from swarm_bringup.live_view import energy_sample, ENERGY_TOPIC, live_topics
 from swarm_teleop_core import topics

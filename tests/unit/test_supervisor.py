@@ -23,7 +23,10 @@ def _supervisor(tolerate: bool = False, limit: float = 100.0):
     group, said = FakeGroup(), []
     data = RunData(DEFAULT)
     data.last_status['sim_time'] = 2.5
-    return group, said, Supervisor(group, data, limit, tolerate, say=said.append)
+    # process name -> slaves: the launch plan's data (names are never parsed)
+    slaves_of = {'slave_3': (3,), 'slaves_4-6': (4, 5, 6)}
+    return group, said, Supervisor(group, data, limit, tolerate, say=said.append,
+                                   slaves_of=slaves_of)
 
 
 def test_the_run_ends_when_the_world_finishes_after_draining_the_last_steps():
@@ -87,7 +90,7 @@ def test_a_dead_slave_group_is_dated_by_the_last_step_any_of_its_slaves_answered
 def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
     import threading
     import time as clock
-    from swarm_bringup import experiment
+    from swarm_bringup import session
     release = threading.Event()
 
     finished = threading.Event()
@@ -100,11 +103,11 @@ def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
         def destroy_node(self) -> None:
             finished.set()
 
-    monkeypatch.setattr(experiment, '_TEARDOWN_BLOCKED', False)
-    monkeypatch.setattr(experiment.rclpy, 'try_shutdown', lambda context=None: None)
+    monkeypatch.setattr(session, 'TEARDOWN_BLOCKED', False)
+    monkeypatch.setattr(session.rclpy, 'try_shutdown', lambda context=None: None)
     started = clock.monotonic()
-    experiment._shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5)
-    assert clock.monotonic() - started < 5 and experiment._TEARDOWN_BLOCKED
+    session.shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5)
+    assert clock.monotonic() - started < 5 and session.TEARDOWN_BLOCKED
     release.set()  # the teardown then completes on its own
     assert finished.wait(10)
 
@@ -112,8 +115,8 @@ def test_a_blocked_ros_teardown_does_not_hang_the_runner(monkeypatch):
 GIL_HOLDING_TEARDOWN = '''
 import ctypes, sys
 from pathlib import Path
-from swarm_bringup import experiment
-experiment.rclpy.try_shutdown = lambda context=None: None
+from swarm_bringup import session
+session.rclpy.try_shutdown = lambda context=None: None
 
 class StuckExecutor:
     def remove_node(self, node):
@@ -123,8 +126,8 @@ class Recorder:
     def destroy_node(self):
         pass
 
-experiment._shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5,
-                          report=Path(sys.argv[1]))
+session.shut_down_ros(StuckExecutor(), Recorder(), None, limit=0.5,
+                       report=Path(sys.argv[1]))
 print('not reached')
 '''
 
@@ -148,8 +151,22 @@ def test_a_teardown_blocked_while_holding_the_gil_still_ends_the_runner(tmp_path
 
 
 def test_a_teardown_that_finishes_leaves_no_report(tmp_path, monkeypatch):
-    from swarm_bringup import experiment
-    monkeypatch.setattr(experiment.rclpy, 'try_shutdown', lambda context=None: None)
+    from swarm_bringup import session
+    monkeypatch.setattr(session.rclpy, 'try_shutdown', lambda context=None: None)
     report = tmp_path / 'ros_teardown_blocked.txt'
-    experiment._shut_down_ros(None, None, None, limit=5.0, report=report)
+    session.shut_down_ros(None, None, None, limit=5.0, report=report)
     assert not report.exists()
+
+
+def test_which_slaves_a_process_runs_is_the_plans_data_not_its_name():
+    """A tolerated death marks dead the slaves the plan gave the process, whatever its name;
+    a process the plan gives no slave is no slave process, even if named like one."""
+    group, said = FakeGroup(), []
+    told = []
+    sup = Supervisor(group, RunData(DEFAULT), 100.0, True, say=said.append,
+                     slaves_of={'robots_a': (2, 5)}, on_slave_death=told.append)
+    group.ended = [('robots_a', 1)]
+    assert sup.poll(1.0, lambda: None) and sup.dead_slaves == [2, 5] and told == [[2, 5]]
+    group.ended.append(('slave_1', 1))
+    assert not sup.poll(2.0, lambda: None) and sup.code == EXIT_NODE_DIED
+    assert sup.reason.startswith('node slave_1 died')

@@ -10,7 +10,7 @@ import shutil
 import signal
 import subprocess
 import time
-from typing import Any, Callable, IO
+from typing import Any, Callable, IO, Mapping
 
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -121,7 +121,7 @@ def process_usage(pid: int) -> dict[str, float] | None:
             'rss_mib': memory['VmRSS'], 'peak_rss_mib': memory['VmHWM']}
 
 
-def param_args(params: dict[str, Any]) -> list[str]:
+def param_args(params: Mapping[str, Any]) -> list[str]:
     """``--ros-args [--params-file F] -p k:=v ...`` for a parameter mapping (the key
     ``params_file`` names a ROS 2 parameter file; -p values override it)."""
     args = ['--ros-args']
@@ -152,18 +152,6 @@ def slave_process_name(ids: list[int]) -> str:
     """``slave_4`` for one slave (the ``slave`` executable), ``slaves_1-3`` or
     ``slaves_1-3,7`` for a group."""
     return f'slave_{ids[0]}' if len(ids) == 1 else f'slaves_{topics.format_slave_ids(ids)}'
-
-
-def slaves_in(process_name: str) -> list[int]:
-    """The 1-based slave ids a process of ``slave_process_name`` runs (empty otherwise)."""
-    prefix, _, ids = process_name.partition('_')
-    if prefix not in ('slave', 'slaves'):
-        return []
-    try:
-        found = topics.parse_slave_ids(ids)
-    except ValueError:
-        return []
-    return found if (prefix == 'slaves') == (len(found) > 1 or '-' in ids) else []
 
 
 def split_evenly(ids: list[int], per_process: int) -> list[list[int]]:
@@ -202,12 +190,15 @@ class ProcessGroup:
             if sample is not None and n.popen.poll() is None:
                 self.usage[n.name] = sample
 
-    def start(self, name: str, package: str, exe: str, params: dict[str, Any],
+    def start(self, name: str, package: str, exe: str, params: Mapping[str, Any],
               arguments: tuple[str, ...] = (), host: int = 0,
-              prefix: tuple[str, ...] = ()) -> NodeProcess:
+              prefix: tuple[str, ...] = (), env: Mapping[str, str] | None = None
+              ) -> NodeProcess:
         """Start an executable (on emulated host ``host`` when the group has hosts), after
-        ``prefix`` (e.g. ``realtime_prefix``)."""
-        host_prefix, env = self.hosts(host) if self.hosts is not None else ([], self.env)
+        ``prefix`` (e.g. ``realtime_prefix``), with ``env`` set over the group's (or the
+        host's) environment."""
+        host_prefix, base = self.hosts(host) if self.hosts is not None else ([], self.env)
+        env = {**base, **(env or {})}
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
         popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Any
+from typing import Any, Mapping, TYPE_CHECKING
 
 from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.metrics import DEFINITIONS
 from swarm_teleop_core.scenario import Scenario
 
-from .drive import BRIDGE_MODES
 from .rundata import metrics, RunData
+from .runconfig import RunConfig
+
+if TYPE_CHECKING:
+    from .hosts import HostNetwork
 
 OVERLOAD_FRACTION = 0.8  # realtime: warn below this share of the nominal control rate
 PACKAGES = ('numpy', 'scipy', 'mujoco', 'mcap', 'matplotlib')
@@ -46,47 +48,47 @@ def provenance() -> dict[str, Any]:
 
 
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
-           events: list[dict[str, Any]], args: argparse.Namespace, code: int, reason: str,
+           events: list[dict[str, Any]], config: RunConfig, code: int, reason: str,
            wall: float, usage: dict[str, dict[str, float]] | None = None,
            hosts: dict[str, Any] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
     result = metrics(data, design)
-    result.update({'controller': args.controller, 'mode': args.mode,
-                   'input_mode': BRIDGE_MODES.get(getattr(args, 'drive', None), 'profile'),
-                   'drive': getattr(args, 'drive', None), 'wall_time': wall,
+    result.update({'controller': config.controller, 'mode': config.mode,
+                   'input_mode': config.input_mode,
+                   'drive': config.drive, 'wall_time': wall,
                    'complete': code == 0, 'end_reason': reason, 'events': events,
                    'scenario': scenario.name, 'design': design.to_dict(),
-                   'faults': {'relay_drop_probability': args.relay_drop,
-                              'relay_delay_steps': args.relay_delay or 0,
-                              'fault_seed': args.fault_seed},
+                   'faults': {'relay_drop_probability': config.relay_drop,
+                              'relay_delay_steps': config.relay_delay_steps,
+                              'fault_seed': config.fault_seed},
                    'design_relay_delay_steps': design.relay_delay_steps,
                    'design_compute_delay_steps': design.compute_delay_steps,
                    'processes': usage or {},
                    'memory_total_mib': sum(u.get('peak_rss_mib', 0.0)
                                            for u in (usage or {}).values()),
-                   'runtime': {'executor': getattr(args, 'executor', None),
-                               'slaves_per_process': getattr(args, 'slaves_per_process', None),
-                               'monitor_every': getattr(args, 'monitor_every', 1),
-                               'on_overload': getattr(args, 'on_overload', None),
-                               'rt_priority': getattr(args, 'rt_priority', 0)},
+                   'runtime': {'executor': config.executor,
+                               'slaves_per_process': config.slaves_per_process,
+                               'monitor_every': config.monitor_every,
+                               'on_overload': config.on_overload,
+                               'rt_priority': config.rt_priority},
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     if hosts is not None:
         result['hosts'] = hosts
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
-    if result.get('samples', 0) > 1 and not args.no_plots:
+    if result.get('samples', 0) > 1 and not config.no_plots:
         from .plots import plot_run
         figures = plot_run(data.series(), scenario, design, out,
-                           f'{scenario.name} ({args.controller})')
+                           f'{scenario.name} ({config.controller})')
     rate = result.get('control_rate_median_hz')
     changes = result.get('real_time_factor_changes') or []
-    if args.mode == 'realtime' and changes:
+    if config.mode == 'realtime' and changes:
         lowest = min(c['to'] for c in changes)
         print(f'experiment: note: overloaded: the world slowed down {len(changes)} time(s), '
               f'to a real-time factor of {lowest:.3g} at the lowest, so that the forces '
               'came in time (on_overload slow; the changes are in metrics.json)',
               file=sys.stderr)
-    elif args.mode == 'realtime' and rate is not None and \
+    elif config.mode == 'realtime' and rate is not None and \
             rate < OVERLOAD_FRACTION * result['nominal_control_rate_hz']:
         print(f'experiment: warning: overloaded: the slaves computed at {rate:.3g} Hz (median) '
               f'instead of {result["nominal_control_rate_hz"]:g} Hz; this realtime run does not '
@@ -104,7 +106,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
             print('neighbours reported: ' + '; '.join(shown))
         kept = 'every link kept' if result['connectivity_preserved'] else \
             f'{sum(link["broken"] for link in result["links"])} link(s) broken'
-        print(f'{scenario.name} [{args.controller}, {args.mode}]: {kept}; max link '
+        print(f'{scenario.name} [{config.controller}, {config.mode}]: {kept}; max link '
               f'{result["max_link_distance"]:.4f} m (r = {scenario.radius:g}); swarm moved '
               f'{result["centroid_displacement_along_f"]:.3f} m along f; final sync error '
               f'{result["sync_error_final"]:.2e} m; {result["missed_steps"]} missed steps; '
@@ -112,3 +114,22 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
     print(f'results in {out}/: run.mcap, metrics.json, design.json'
           + (', ' + ', '.join(p.name for p in figures) if figures else ''))
     return code
+
+
+def hosts_report(network: HostNetwork, nodes: Mapping[int, list[str]],
+                 hosts: Mapping[int, tuple[int, ...]], traffic: dict[int, dict[str, int]],
+                 latencies: dict[int, Any]) -> dict[str, Any]:
+    """metrics.json's ``hosts``: per host its namespace, address, processes and slaves, the
+    traffic through its interface and the pose -> force latency of its slaves."""
+    import numpy as np
+    result = {}
+    for host in network.hosts:
+        ids = list(hosts.get(host.index, ()))
+        samples = [latencies[i - 1] for i in ids if i - 1 in latencies]
+        values = np.concatenate(samples) if samples else np.zeros(0)
+        result[str(host.index)] = {
+            **host.to_dict(), 'nodes': nodes.get(host.index, []), 'slaves': ids,
+            **traffic.get(host.index, {}),
+            'latency_median_ms': float(np.median(values)) if values.size else None,
+            'latency_p99_ms': float(np.percentile(values, 99)) if values.size else None}
+    return result

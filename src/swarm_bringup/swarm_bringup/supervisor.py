@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import sys
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from swarm_teleop_core.topics import format_slave_ids
 
 from .hosts import HostNetwork
-from .processes import ProcessGroup, slaves_in
+from .processes import ProcessGroup
 from .rundata import RunData
 
 EXIT_NODE_DIED = 1
@@ -29,7 +29,9 @@ class Supervisor:
     code: int = 0
     reason: str = 'finished'
     network: HostNetwork | None = None  # --hosts: whose links are watched
-    placement: dict[int, list[int]] = field(default_factory=dict)
+    placement: Mapping[int, tuple[int, ...]] = field(default_factory=dict)
+    # process name -> the slaves it runs (the launch plan's), for the processes that run any
+    slaves_of: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
     link_check_every: float = 0.25  # wall seconds
     # told the ids of every slave whose process ended, at once (the world then stops waiting
     # for them and relaying them, instead of noticing their silence)
@@ -54,14 +56,15 @@ class Supervisor:
                   and n not in self.tolerated]
         if self.tolerate_slave_death:
             for name, rc in failed:
-                if slaves_in(name):
+                if self.slaves_of.get(name):
                     sim = self.data.last_status.get('sim_time', 0.0)
                     self.events.append({'event': 'node_died', 'node': name, 'exit_code': rc,
                                         'sim_time': sim, 'wall_time': wall})
                     self.tolerated.add(name)
                     self.say(f'experiment: {name} died (exit code {rc}) at t = {sim:.2f} s; '
                              'continuing without it')
-                    self.dead_slaves += [i for i in slaves_in(name) if i not in self.dead_slaves]
+                    self.dead_slaves += [i for i in self.slaves_of[name]
+                                         if i not in self.dead_slaves]
                     if self.on_slave_death is not None:
                         self.on_slave_death(list(self.dead_slaves))
             failed = [(n, rc) for n, rc in failed if n not in self.tolerated]
@@ -99,7 +102,7 @@ class Supervisor:
                 self._links[host] = up
                 continue
             self._links[host] = up
-            slaves = self.placement.get(host, [])
+            slaves = list(self.placement.get(host, ()))
             sim = self.data.last_status.get('sim_time', 0.0)
             h = self.network.hosts[host]
             self.events.append({'event': 'host_up' if up else 'host_down', 'host': host,
@@ -127,7 +130,7 @@ class Supervisor:
         for event in self.events:
             if 'noticed_at_sim_time' in event:  # dated already
                 continue
-            ids = slaves_in(event['node']) if event['event'] == 'node_died' else []
+            ids = self.slaves_of.get(event['node'], ()) if event['event'] == 'node_died' else ()
             steps = [self.data.last_step[i - 1] for i in ids if i - 1 in self.data.last_step]
             if steps:
                 event['noticed_at_sim_time'] = event['sim_time']

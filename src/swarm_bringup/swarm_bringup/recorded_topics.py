@@ -1,0 +1,54 @@
+"""The topics of a run the recorder subscribes to, and how it treats each (recorded only,
+decoded live, kept raw, read for stamps)."""
+
+from __future__ import annotations
+
+from swarm_ros_common import codec
+from swarm_ros_common.ports import slave_ports
+from swarm_teleop_core import topics
+from swarm_teleop_core.scenario import Scenario
+
+
+def known_topics(scenario: Scenario) -> dict[str, str]:
+    """Every topic the system publishes, with its type (subscribed before nodes start)."""
+    known = {topics.CLOCK: 'rosgraph_msgs/msg/Clock',
+             topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
+             topics.OPERATOR_FEEDBACK: 'geometry_msgs/msg/WrenchStamped',
+             topics.WORLD_LINKS: codec.LINKS_TYPE,
+             topics.WORLD_STATUS: codec.STATUS_TYPE,
+             topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
+             '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
+    ports = slave_ports(scenario)  # the topics and types of each slave's model
+    for i, port in enumerate(ports, start=1):
+        known[port.state_topic] = port.state_type_name
+        known[port.command_topic] = port.command_type_name
+        known[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
+    for i, j in scenario.tree.edges:
+        known[ports[j].relay_topic(i + 1)] = ports[j].relay_type_name
+        known[ports[i].relay_topic(j + 1)] = ports[i].relay_type_name
+    return known
+
+
+def decoded_topics(scenario: Scenario) -> set[str]:
+    """Topics the runner decodes live, for the progress line and the supervisor; the metrics
+    are computed from the bag once it is closed, so recording costs no decoding."""
+    return {topics.WORLD_STATUS}
+
+
+def raw_topics(scenario: Scenario) -> set[str]:
+    """Topics the runner keeps undecoded, only the newest message (``/world/links``, decoded
+    when the progress line is drawn)."""
+    return {topics.WORLD_LINKS}
+
+
+def stamped_topics(scenario: Scenario) -> set[str]:
+    """Topics whose stamps the runner reads live from the raw bytes (when a slave last
+    answered, to date a death)."""
+    return {port.command_topic for port in slave_ports(scenario)}
+
+
+def sim_stamped_topics(scenario: Scenario) -> set[str]:
+    """Topics whose messages start with a sim-time stamp (a header, or /clock's time): their
+    MCAP log time is that stamp. The others (/rosout, the markers, /world/start) are logged at
+    the last /clock time."""
+    return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS}

@@ -1,0 +1,79 @@
+"""What a run reads and writes in its output folder: the design (made and checked), the
+scenario copy and design.json the nodes read, and the refusal of a folder holding another
+run."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+import shutil
+
+from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.scenario import load_scenario, Scenario
+
+
+def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0) -> Design:
+    """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
+    the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
+    run at the period lost a link (explicit parameters, or an auto search that found no stable
+    pick). A design Theorem 1 rejects has no gains and cannot run at all."""
+    design = make_design(scenario, compute_delay=compute_delay)
+    validated = design.validation is not None and design.validation.get('links_kept', False)
+    if design.feasible and validated:
+        return design
+    if not math.isfinite(design.P) or design.K0.size == 0:
+        raise SwarmTeleopError(f'infeasible design: {design.failure} (Theorem 1 gives no gains '
+                               'to run, even with --force)')
+    why = design.failure or (f'its sampled run at h = {scenario.period:g} s does not keep '
+                             'every link')
+    if not force:
+        raise SwarmTeleopError(f'infeasible design refused (use --force to run it anyway): '
+                               f'{why}')
+    design.forced = why
+    return design
+
+
+# what a run writes into its --out folder (besides the scenario copy and the logs folder)
+RUN_OUTPUTS = ('run.mcap', 'metrics.json', 'design.json', 'foxglove_layout.json',
+               'ros_teardown_blocked.txt')
+
+
+def prepare_output(out: Path, overwrite: bool) -> None:
+    """Refuse a folder that holds another run (its bag next to new figures would mislead),
+    unless ``overwrite``: then that run's outputs are removed first, and nothing else."""
+    from .plots import FORMATS, RUN_FIGURES
+    figures = [f'{name}.{ext}' for name in RUN_FIGURES for ext in FORMATS]
+    found = [name for name in (*RUN_OUTPUTS, *figures) if (out / name).exists()]
+    if not found:
+        return
+    if not overwrite:
+        shown = ', '.join(found[:3]) + (f' and {len(found) - 3} more' if len(found) > 3 else '')
+        raise SwarmTeleopError(f'--out {out}: holds another run ({shown}); give another folder, '
+                               'or --overwrite to replace that run')
+    for name in found:
+        (out / name).unlink()
+    if (out / 'logs').is_dir():
+        shutil.rmtree(out / 'logs')
+
+
+def write_inputs(out: Path, scenario_file: str, design: Design,
+                 scenario: Scenario | None = None) -> Path:
+    """design.json and a copy of the scenario in ``out`` (what the nodes read); with the
+    period the design chose when it differs from the file's."""
+    (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
+    try:
+        from .layout import layout_json
+        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file)))
+    except ImportError:  # foxglove-sdk is not installed (apt set-up without it): no layout
+        pass
+    (out / 'logs').mkdir(exist_ok=True)
+    scenario_copy = out / 'scenario.yaml'
+    if scenario is not None and scenario.period != load_scenario(scenario_file).period:
+        import yaml
+        scenario_copy.write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+    elif Path(scenario_file).resolve() != scenario_copy.resolve():
+        shutil.copyfile(scenario_file, scenario_copy)
+    return scenario_copy

@@ -1,0 +1,259 @@
+"""One run's session: the nodes started from the launch plan, the recording and supervision
+until the run ends, the orderly stop and the ROS teardown, then the report."""
+
+from __future__ import annotations
+
+import faulthandler
+import json
+import os
+from pathlib import Path
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import UInt32MultiArray
+from swarm_ros_common import LATCHED_QOS, make_executor
+from swarm_teleop_core import topics
+from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.scenario import Scenario
+
+from .bag import BagWriter
+from .drive import device_help, TerminalKeyboard
+from .hosts import host_environment, HostNetwork
+from .launch_plan import launch_plan, LaunchPlan, RECORDER
+from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
+    ProcessGroup, ros_environment
+from .progress import drain, Progress
+from .recorded_topics import decoded_topics, known_topics, raw_topics, sim_stamped_topics, \
+    stamped_topics
+from .recorder import Recorder
+from .report import hosts_report, report
+from .rundata import load_bag, RunData
+from .runconfig import RunConfig
+from .run_files import prepare_design, prepare_output, write_inputs
+from .supervisor import Supervisor
+
+EXIT_INTERRUPTED = 130
+TEARDOWN_LIMIT = 10.0  # wall seconds the ROS teardown may take at the end of a run
+TEARDOWN_BLOCKED = False  # set when the teardown was given up: the process must _exit
+
+
+def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
+    """What ran, as the bag's ``run`` metadata (so replot and compare know it from the bag)."""
+    return {'controller': config.controller, 'clock_mode': config.mode,
+            'input_mode': config.input_mode, 'drive': config.drive or '',
+            'input_topic': config.input_topic,
+            'design': design.method,
+            'design_relay_delay_steps': str(design.relay_delay_steps),
+            'design_compute_delay_steps': str(design.compute_delay_steps),
+            'relay_delay_steps': str(config.relay_delay_steps),
+            'relay_drop_probability': repr(config.relay_drop),
+            'duration': repr(config.world_duration),
+            'command': ' '.join(config.command)}
+
+
+def run(config: RunConfig) -> int:
+    """The run of ``config``, from the design to the report; its exit code."""
+    scenario = config.scenario
+    out = config.out
+    prepare_output(out, config.overwrite)
+    out.mkdir(parents=True, exist_ok=True)
+    compute_delay = config.compute_delay_steps
+    if config.hosts:
+        HostNetwork.check_privileges()
+    check_realtime_priority(config.rt_priority)
+    print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
+          f'{scenario.relay_delay_steps} period(s) late'
+          f'{", force one period late (realtime)" if compute_delay else ""} ...', flush=True)
+    design = prepare_design(scenario, config.force, compute_delay)
+    if design.period is not None and design.period != scenario.period:  # arms (period.py)
+        print(f'the design shortened the period to h = {design.period:g} s', flush=True)
+        scenario = scenario.with_period(design.period)
+    write_inputs(out, config.scenario_file, design, scenario)
+    plan = launch_plan(config)
+    domain_id = config.domain_id
+    env = ros_environment(domain_id)
+    network = None
+    if config.hosts:  # host 0 is where this process (the recorder), the world and bridge run
+        network = HostNetwork(domain_id, config.hosts)
+        env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
+                                           DDS_PROFILES_VARIABLE) if k in env})
+    try:
+        if network is not None:
+            network.create()
+            print(f'network: {config.hosts} hosts in namespaces {network.prefix}h0..'
+                  f'h{config.hosts - 1} on {network.subnet}', flush=True)
+            network.enter(0)
+        return _record_run(config, plan, scenario, design, env, network)
+    finally:
+        if network is not None:
+            for problem in network.remove():
+                print(f'experiment: warning: could not remove {problem}', file=sys.stderr)
+
+
+def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design: Design,
+                env: dict[str, str], network: HostNetwork | None) -> int:
+    """Start the nodes, record the run until it ends, write the results."""
+    out = config.out
+    bag = BagWriter(out / 'run.mcap')
+    bag.add_metadata('scenario', {'file': str(config.scenario_file),
+                                  'text': Path(config.scenario_file).read_text()})
+    bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
+    bag.add_metadata('run', run_metadata(config, design))
+    live = RunData(scenario)  # what the progress line and the supervisor need
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=config.domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    executor = make_executor(config.executor, context)
+    group = ProcessGroup(env, config.log_dir, None if network is None else (
+        lambda host: (network.command(host), env if host == 0 else host_environment(env))))
+    progress = Progress(scenario, duration=config.world_duration)
+    supervisor = Supervisor(group, live, config.time_limit,
+                            config.tolerate_slave_death, say=lambda text: _say(progress, text),
+                            network=network, placement=config.placement,
+                            slaves_of=plan.slaves_of())
+    # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
+    # unrelated error; the loop below turns it into an orderly stop.
+    stop_requested = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    recorder = None
+    keyboard: TerminalKeyboard | None = None
+    nodes: dict[int, list[str]] = {}
+    started = time.monotonic()
+    sampled = 0.0
+    own_cpu = time.process_time()
+    try:
+        recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
+                            live.add_force_stamp, stamped_topics(scenario),
+                            sim_stamped_topics(scenario), live.add_raw, raw_topics(scenario),
+                            context=context)
+        executor.add_node(recorder)
+        deaths = recorder.create_publisher(UInt32MultiArray, topics.WORLD_DEAD_SLAVES,
+                                           LATCHED_QOS)
+        supervisor.on_slave_death = lambda ids: deaths.publish(UInt32MultiArray(data=ids))
+        if config.drive == 'keyboard':
+            keyboard = TerminalKeyboard(recorder, scenario, config.keys, config.speed)
+        for spec in plan.processes:
+            group.start(spec.name, spec.package, spec.executable, spec.parameters,
+                        spec.arguments, host=spec.host, prefix=spec.prefix, env=spec.env)
+        nodes = plan.names_by_host()
+        if config.drive:
+            _say(progress, f'experiment: driving session: {device_help(config.drive)}; '
+                 f'|f| <= f_bar = {scenario.f_bar:g} N; '
+                 + (keyboard.layout.help if keyboard else 'Ctrl-C ends it'))
+        while True:
+            if stop_requested.is_set():
+                raise KeyboardInterrupt
+            drain(executor, recorder, 0.0)
+            if keyboard is not None:
+                keyboard.poll()
+                progress.command = keyboard.status()
+                if keyboard.quit:
+                    _end_by_operator(supervisor, started, 'q pressed')
+                    drain(executor, recorder, 0.3)  # the zero command, and what came with it
+                    break
+            wall = time.monotonic() - started
+            if wall - sampled > 0.5:
+                group.sample_usage()
+                sampled = wall
+            progress.show(live, wall)
+            if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
+                break
+    except KeyboardInterrupt:
+        if config.drive:  # how an operator ends a session: not an error
+            _end_by_operator(supervisor, started, 'Ctrl-C' if stop_requested.is_set() else
+                             'interrupted')
+            _say(progress, 'experiment: session ended by the operator; stopping the nodes and '
+                 'saving the record')
+        else:
+            supervisor.code, supervisor.reason = EXIT_INTERRUPTED, 'interrupted (Ctrl-C)'
+            supervisor.events.append({'event': 'interrupted',
+                                      'wall_time': time.monotonic() - started})
+            _say(progress, 'experiment: interrupted; stopping the nodes and saving what was '
+                 'recorded')
+    finally:
+        if keyboard is not None:
+            keyboard.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        group.stop()
+        traffic = network.counters() if network is not None else {}
+        supervisor.date_deaths()
+        # nothing spins any more, so no callback writes: the bag is complete and closed
+        # before the ROS teardown, which Fast DDS can block (seen once after an overloaded
+        # 48-slave realtime run, inside Publisher.destroy)
+        bag.add_metadata('events', {'json': json.dumps(supervisor.events),
+                                    'reason': supervisor.reason})
+        bag.close()
+        shut_down_ros(executor, recorder, context, report=out / 'ros_teardown_blocked.txt')
+    usage = dict(group.usage)
+    own = process_usage(os.getpid()) or {}
+    usage[RECORDER] = {**own, 'cpu_s': time.process_time() - own_cpu}
+    progress.show(live, time.monotonic() - started, force=True)
+    progress.done()
+    data = load_bag(out / 'run.mcap', scenario, config.monitor_every)
+    supervisor.data = data  # the bag's controller states date a death the live view missed
+    supervisor.date_deaths()
+    host_report = None if network is None else \
+        hosts_report(network, nodes, config.placement, traffic, data.answer_latencies())
+    return report(out, scenario, design, data, supervisor.events, config, supervisor.code,
+                  supervisor.reason, time.monotonic() - started, usage, host_report)
+
+
+def _end_by_operator(supervisor: Supervisor, started: float, how: str) -> None:
+    """A driven session ends when the operator says so: recorded, exit code 0."""
+    supervisor.reason = f'ended by the operator ({how})'
+    supervisor.events.append({'event': 'ended_by_operator', 'how': how,
+                              'sim_time': supervisor.data.last_status.get('sim_time', 0.0),
+                              'wall_time': time.monotonic() - started})
+
+
+def shut_down_ros(executor: Any, recorder: Recorder | None,
+                  context: rclpy.Context, limit: float = TEARDOWN_LIMIT,
+                  report: Path | None = None) -> None:
+    """Destroy the recorder and the context, giving up after ``limit`` seconds: the bag is
+    closed by then, and a blocked teardown must not hang the runner (the process then exits
+    without waiting for it, see ``main``).
+
+    A Fast DDS call can also block for good while holding the GIL (seen: a shared-memory port
+    whose mutex was never released, locked from inside ``rcl_logging_fini``); then no Python
+    thread runs again, so a watchdog in C (faulthandler) ends the process with exit code 1
+    after ``limit`` + 5 s, writing why and where to ``report``."""
+    def teardown() -> None:
+        if recorder is not None:
+            executor.remove_node(recorder)
+            recorder.destroy_node()
+        rclpy.try_shutdown(context=context)
+    watchdog = None
+    if report is not None:
+        watchdog = report.open('w')
+        watchdog.write('experiment: the ROS teardown blocked inside Fast DDS while holding '
+                       "Python's lock, so the runner ended itself (exit code 1). The bag is "
+                       'complete: `replot` recomputes the figures and metrics from it. Where '
+                       'it blocked:\n')
+        watchdog.flush()
+        faulthandler.dump_traceback_later(limit + 5.0, exit=True, file=watchdog)
+    worker = threading.Thread(target=teardown, name='ros-teardown', daemon=True)
+    worker.start()
+    worker.join(limit)
+    if watchdog is not None:
+        faulthandler.cancel_dump_traceback_later()
+        watchdog.close()
+        report.unlink()
+    if worker.is_alive():
+        global TEARDOWN_BLOCKED
+        TEARDOWN_BLOCKED = True
+        print(f'experiment: warning: the ROS teardown did not finish within {limit:g} s; '
+              'exiting without it (the bag and the results are complete)', file=sys.stderr)
+
+
+def _say(progress: Progress, text: str) -> None:
+    """A message on stderr, on a line of its own below the status line."""
+    progress.done()
+    print(text, file=sys.stderr)
