@@ -144,7 +144,7 @@ class RunConfig:
     @property
     def input_mode(self) -> str:
         """The master bridge's mode: the scenario's force profile, or the driving device's."""
-        return BRIDGE_MODES.get(self.drive, 'profile')
+        return BRIDGE_MODES[self.drive] if self.drive else 'profile'
 
     @property
     def input_topic(self) -> str:
