@@ -6,11 +6,11 @@
     mode: profile                 # profile | topic | twist | joy | spring
     tick_source: clock            # clock: one force per /clock tick; timer: own wall timer
     input_timeout: 0.5            # wall s after which operator input is stale (f = 0)
-    wrench_topic: /master/wrench_input  # topic mode: WrenchStamped force (haptic device)
-    twist_topic: /cmd_vel         # twist mode: Twist or TwistStamped commands
+    wrench_topic: master/wrench_input  # topic mode: WrenchStamped force (haptic device)
+    twist_topic: cmd_vel          # twist mode: Twist or TwistStamped commands
     twist_type: auto              # twist mode: Twist | TwistStamped | auto (what is offered)
     twist_scale: 5.0              # twist and joy modes: N of force per m/s (then <= f_bar)
-    joy_topic: /joy               # joy mode: sensor_msgs/Joy (the joy node)
+    joy_topic: joy                # joy mode: sensor_msgs/Joy (the joy node)
     axis_linear:                  # joy mode, as teleop_twist_joy: axis per component (-1: none)
       x: 1
       y: 0

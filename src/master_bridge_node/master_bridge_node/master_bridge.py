@@ -63,7 +63,7 @@ class MasterBridge(Node):
         self.wrench_topic = declare(self, 'wrench_topic', topics.MASTER_WRENCH_INPUT,
                                     'topic mode: the geometry_msgs/WrenchStamped force input '
                                     '(a haptic master device)')
-        self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
+        self.twist_topic = declare(self, 'twist_topic', topics.OPERATOR_COMMAND,
                                    'twist mode: the geometry_msgs/Twist or TwistStamped topic')
         self.twist_type = declare(self, 'twist_type', 'auto',
                                   'twist mode: Twist | TwistStamped | auto (the type the '
@@ -71,7 +71,7 @@ class MasterBridge(Node):
         self.twist_scale = declare(self, 'twist_scale', 5.0,
                                    'twist and joy modes: newtons of operator force per m/s of '
                                    'commanded velocity (then saturated at f_bar)')
-        self.joy_topic = declare(self, 'joy_topic', '/joy',
+        self.joy_topic = declare(self, 'joy_topic', topics.OPERATOR_JOY,
                                  'joy mode: the sensor_msgs/Joy topic (the joy node)')
         self.joy = self._declare_joy_mapping()
         self.tick_source = declare(self, 'tick_source', 'clock',

@@ -23,6 +23,7 @@ from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.node import Node
 from swarm_ros_common import CONTROL_QOS, declare, installed_config, request_exit, run_node
+from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.operator_input import describe_command, key_layout, KeyCommand, press
 from swarm_teleop_core.scenario import load_scenario
@@ -41,7 +42,8 @@ class TeleopKeyboard(Node):
 
     def __init__(self) -> None:
         super().__init__('teleop_keyboard')
-        topic = declare(self, 'twist_topic', '/cmd_vel', 'Where the Twist commands go')
+        topic = declare(self, 'twist_topic', topics.OPERATOR_COMMAND,
+                        'Where the Twist commands go (relative: in the node\'s namespace)')
         speed = declare(self, 'speed', 0.5, 'Linear speed of a key press [m/s]')
         rate = declare(self, 'rate', 10.0, 'Publishing rate [Hz]')
         layout = declare(self, 'layout', 'wasd', 'Key layout: wasd | twist_keyboard')

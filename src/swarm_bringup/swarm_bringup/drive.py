@@ -36,18 +36,19 @@ INPUT_TOPICS = {'twist': topics.OPERATOR_COMMAND, 'keyboard': topics.OPERATOR_CO
 TWIST_SCALE = 5.0  # the bridge's default newtons per m/s
 
 
-def device_help(drive: str) -> str:
-    """One line saying what the session listens to."""
-    return {'twist': f'publish geometry_msgs/Twist (or TwistStamped) on '
-                     f'{topics.OPERATOR_COMMAND}',
-            'joy': f'publish sensor_msgs/Joy on {topics.OPERATOR_JOY} (hold button 0 to move)',
+def device_help(drive: str, namespace: str = topics.ROOT) -> str:
+    """One line saying what the session listens to (the topic's name in the swarm's
+    ``namespace``)."""
+    topic = topics.resolve(namespace, INPUT_TOPICS[drive])
+    return {'twist': f'publish geometry_msgs/Twist (or TwistStamped) on {topic}',
+            'joy': f'publish sensor_msgs/Joy on {topic} (hold button 0 to move)',
             'keyboard': 'keys in this terminal',
-            'wrench': f'publish geometry_msgs/WrenchStamped on {topics.MASTER_WRENCH_INPUT}'}[
-                drive]
+            'wrench': f'publish geometry_msgs/WrenchStamped on {topic}'}[drive]
 
 
 class TerminalKeyboard:
-    """The runner's terminal as the input device: keys -> Twist on /cmd_vel at ``rate`` Hz.
+    """The runner's terminal as the input device: keys -> Twist on ``cmd_vel`` (in the
+    node's namespace) at ``rate`` Hz.
 
     The terminal is put in cbreak mode (keys arrive without Enter, Ctrl-C still signals) and
     restored by ``close``, however the session ends."""

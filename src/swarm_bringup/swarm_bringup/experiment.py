@@ -197,7 +197,9 @@ def run_config(args: argparse.Namespace, design: Design, scenario: Scenario) -> 
     """What ran, as the bag's ``run`` metadata (so replot and compare know it from the bag)."""
     return {'controller': args.controller, 'clock_mode': args.mode,
             'input_mode': input_mode(args), 'drive': args.drive or '',
-            'input_topic': INPUT_TOPICS[args.drive] if args.drive else '',
+            'input_topic': topics.resolve(_namespace(args), INPUT_TOPICS[args.drive])
+            if args.drive else '',
+            'namespace': _namespace(args),
             'design': design.method,
             'design_relay_delay_steps': str(design.relay_delay_steps),
             'design_compute_delay_steps': str(design.compute_delay_steps),
@@ -205,6 +207,11 @@ def run_config(args: argparse.Namespace, design: Design, scenario: Scenario) -> 
             'relay_drop_probability': repr(args.relay_drop),
             'duration': repr(_world_duration(args, scenario)),
             'command': ' '.join(sys.argv)}
+
+
+def _namespace(args: argparse.Namespace) -> str:
+    """The swarm namespace of the run (the root unless ``--namespace``)."""
+    return getattr(args, 'namespace', topics.ROOT)
 
 
 def _world_duration(args: argparse.Namespace, scenario: Scenario | None) -> float:
@@ -259,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)
-    scenario_copy = _write_inputs(out, args.scenario, design, scenario)
+    scenario_copy = _write_inputs(out, args.scenario, design, scenario, args.namespace)
     domain_id = args.domain_id if args.domain_id is not None else \
         int(os.environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
     env = ros_environment(domain_id)
@@ -292,13 +299,16 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
                                   'text': Path(args.scenario).read_text()})
     bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
     bag.add_metadata('run', run_config(args, design, scenario))
-    live = RunData(scenario)  # what the progress line and the supervisor need
+    live = RunData(scenario, namespace=args.namespace)  # for the progress line, supervisor
+    # every node, in this process (recorder, keyboard) and started, in the swarm's namespace
+    placed = topics.namespace_arguments(args.namespace)
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id,
+    rclpy.init(context=context, domain_id=domain_id, args=['--ros-args', *placed],
                signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(args.executor, context)
     group = ProcessGroup(env, out / 'logs', None if network is None else (
-        lambda host: (network.command(host), env if host == 0 else host_environment(env))))
+        lambda host: (network.command(host), env if host == 0 else host_environment(env))),
+        ros_arguments=placed)
     world_duration = _world_duration(args, scenario)
     progress = Progress(scenario, duration=world_duration)
     limit = args.timeout or (math.inf if world_duration == 0 else 60.0 + 30.0 * world_duration)
@@ -330,7 +340,8 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
         nodes = start_nodes(group, scenario_copy, out / 'design.json', scenario, design, args,
                             _world_duration(args, scenario), hosts)
         if args.drive:
-            _say(progress, f'experiment: driving session: {device_help(args.drive)}; '
+            _say(progress, 'experiment: driving session: '
+                 f'{device_help(args.drive, args.namespace)}; '
                  f'|f| <= f_bar = {scenario.f_bar:g} N; '
                  + (keyboard.layout.help if keyboard else 'Ctrl-C ends it'))
         while True:
@@ -383,7 +394,7 @@ def _record_run(args: argparse.Namespace, scenario: Scenario, design: Design,
     usage['experiment (recorder)'] = {**own, 'cpu_s': time.process_time() - own_cpu}
     progress.show(live, time.monotonic() - started, force=True)
     progress.done()
-    data = load_bag(out / 'run.mcap', scenario, args.monitor_every)
+    data = load_bag(out / 'run.mcap', scenario, args.monitor_every, args.namespace)
     supervisor.data = data  # the bag's controller states date a death the live view missed
     supervisor.date_deaths()
     host_report = None if network is None else \
@@ -478,13 +489,14 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 
 def _write_inputs(out: Path, scenario_file: str, design: Design,
-                  scenario: Scenario | None = None) -> Path:
+                  scenario: Scenario | None = None, namespace: str = topics.ROOT) -> Path:
     """design.json and a copy of the scenario in ``out`` (what the nodes read); with the
     period the design chose when it differs from the file's."""
     (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
     try:
         from .layout import layout_json
-        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file)))
+        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file),
+                                                              namespace))
     except ImportError:  # foxglove-sdk is not installed (apt set-up without it): no layout
         pass
     (out / 'logs').mkdir(exist_ok=True)
@@ -525,6 +537,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='run a design that failed its sampled-stability check')
     parser.add_argument('--duration', type=float, default=None,
                         help='override the scenario\'s sim.duration [s]')
+    parser.add_argument('--namespace', default=topics.ROOT, metavar='NS',
+                        help='the swarm namespace: every node, topic and the clock under NS '
+                        '(e.g. /fleet_a, so that two swarms share a domain; default: /)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID)')
     parser.add_argument('--timeout', type=float, default=None,
@@ -568,6 +583,10 @@ def main(argv: list[str] | None = None) -> int:
                         help='with --hosts: YAML "hosts: {1: [1, 2], 2: \'3-6\'}" saying '
                         'which slaves run on which host (default: contiguous blocks)')
     args = parser.parse_args(argv)
+    try:
+        args.namespace = topics.namespace(args.namespace)
+    except ValueError as exc:
+        parser.error(f'--namespace: not a ROS namespace: {exc}')
     if args.drive and args.mode == 'lockstep':
         parser.error('--drive runs in realtime (an operator drives in wall-clock time); leave '
                      '--mode out or give --mode realtime')

@@ -12,15 +12,21 @@ from __future__ import annotations
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import Scenario
 
+ENERGY_TOPIC = 'live/energy'  # JSON, computed by live_view (relative, like every topic)
 
-def layout_json(scenario: Scenario) -> str:
-    """The layout as Foxglove's JSON (built with the Foxglove SDK's layout types)."""
+
+def layout_json(scenario: Scenario, namespace: str = topics.ROOT) -> str:
+    """The layout as Foxglove's JSON (built with the Foxglove SDK's layout types), for the
+    topics of a swarm in ``namespace``."""
     import foxglove.layouts as fl
+
+    def name(topic: str) -> str:
+        return topics.resolve(namespace, topic)
     edges = scenario.tree.edges
-    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.effort[{k}]',
+    margins = [fl.PlotSeries(value=f'{name(topics.WORLD_LINKS)}.effort[{k}]',
                              label=f'r - |x_{i + 1} - x_{j + 1}|')
                for k, (i, j) in enumerate(edges)]
-    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.position[0]',
+    gains = [fl.PlotSeries(value=f'{name(topics.controller_state(i + 1))}.position[0]',
                            label=f'K_{i + 1}')
              for i in range(scenario.n_slaves)]
     plots = fl.SplitContainer(direction='column', items=[
@@ -33,15 +39,15 @@ def layout_json(scenario: Scenario) -> str:
         fl.SplitItem(content=fl.PlotPanel(
             title='V_p(t) of (3) against V_p(0) + Delta (Theorem 1; live only)',
             config=fl.PlotConfig(paths=[
-                fl.PlotSeries(value='/live/energy.V_p', label='V_p'),
-                fl.PlotSeries(value='/live/energy.V_p_bound', label='V_p(0) + Delta')],
+                fl.PlotSeries(value=f'{name(ENERGY_TOPIC)}.V_p', label='V_p'),
+                fl.PlotSeries(value=f'{name(ENERGY_TOPIC)}.V_p_bound', label='V_p(0) + Delta')],
                 min_y_value=0.0, show_legend=True))),
         fl.SplitItem(content=fl.LogPanel(title='Node messages (/rosout)'))])
     scene = fl.ThreeDeePanel(title=f'{scenario.name}: slaves, radius r, links by margin, '
                                    'operator force',
                              config=fl.ThreeDeeConfig(
                                  follow_tf=topics.WORLD_FRAME,
-                                 topics={topics.WORLD_MARKERS:
+                                 topics={name(topics.WORLD_MARKERS):
                                          fl.BaseRendererRosMarkerTopicSettings(visible=True)}))
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[
         fl.SplitItem(proportion=3, content=scene),

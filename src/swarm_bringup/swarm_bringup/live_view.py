@@ -15,9 +15,11 @@ against its bound V_p(0) + Delta of Theorem 1 and psi_max (the design from ``des
 from the scenario). The bound held means no link can reach r (Proposition 2). This channel is
 live only; on a bag the same curve is ``energy.pdf`` (``replot``).
 
-A client may also publish geometry_msgs/Twist (JSON) on ``twist_topic`` (default /cmd_vel,
-Foxglove's Teleop panel): it is published to ROS, where the master bridge in ``twist`` mode
-turns it into the bounded operator force.
+A client may also publish geometry_msgs/Twist (JSON) on ``twist_topic`` (default ``cmd_vel``
+in the view's namespace, i.e. /cmd_vel in the root; Foxglove's Teleop panel): it is published
+to ROS, where the master bridge in ``twist`` mode turns it into the bounded operator force.
+
+Channels carry the absolute names (``/fleet_a/world/links`` for a view in ``/fleet_a``).
 
 ``ros2 run swarm_bringup live_view --ros-args -p scenario_file:=S [-p port:=8765]``, then open
 Foxglove on ws://localhost:8765 and import the layout.
@@ -46,6 +48,7 @@ from swarm_teleop_core.law import psi, psi_max
 from swarm_teleop_core.scenario import Scenario
 
 from .bag import message_class, message_definition
+from .layout import ENERGY_TOPIC
 
 
 def live_topics(scenario: Scenario) -> dict[str, str]:
@@ -54,7 +57,7 @@ def live_topics(scenario: Scenario) -> dict[str, str]:
                topics.WORLD_LINKS: codec.LINKS_TYPE,
                topics.WORLD_STATUS: codec.STATUS_TYPE,
                topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
-               '/rosout': 'rcl_interfaces/msg/Log'}
+               topics.ROSOUT: 'rcl_interfaces/msg/Log'}
     for i in range(1, scenario.n_slaves + 1):
         relayed[topics.controller_state(i)] = codec.CONTROLLER_STATE_TYPE
     return relayed
@@ -72,7 +75,7 @@ class LiveView(Node):
         port = declare(self, 'port', 8765, 'WebSocket port (0: any free port, logged)')
         if not 0 <= port <= 65535:
             raise SwarmTeleopError(f'parameter port: must be in 0..65535, got {port}')
-        self.twist_topic = declare(self, 'twist_topic', '/cmd_vel',
+        self.twist_topic = declare(self, 'twist_topic', topics.OPERATOR_COMMAND,
                                    'Where a client\'s geometry_msgs/Twist (Foxglove\'s Teleop '
                                    'panel) is published; empty: the view is read-only')
         self.twist_pub = self.create_publisher(Twist, self.twist_topic, CONTROL_QOS) \
@@ -88,18 +91,21 @@ class LiveView(Node):
         for topic, type_name in live_topics(scenario).items():
             schema = foxglove.Schema(name=type_name, encoding='ros2msg',
                                      data=message_definition(type_name).encode())
-            self.channels[topic] = foxglove.Channel(topic, schema=schema,
-                                                    message_encoding='cdr')
+            # by its absolute name, as in the bag (/fleet_a/world/links under --namespace)
+            self.channels[topic] = foxglove.Channel(self.resolve_topic_name(topic),
+                                                    schema=schema, message_encoding='cdr')
             self.create_subscription(message_class(type_name), topic,
                                      lambda data, t=topic: self._relay(t, data), MONITOR_QOS,
                                      raw=True)
-        self.energy = foxglove.Channel(ENERGY_TOPIC, schema=ENERGY_SCHEMA)
+        self.energy = foxglove.Channel(topics.resolve(self.get_namespace(), ENERGY_TOPIC),
+                                       schema=ENERGY_SCHEMA)
         self.get_logger().info(f'live view on ws://{host}:{self.server.port} '
                                f'({len(self.channels)} channels)')
 
     def publish_client_twist(self, channel: Any, data: bytes) -> None:
         """A client's message on ``twist_topic`` (Foxglove's Teleop panel), to ROS."""
-        if self.twist_pub is None or channel.topic != self.twist_topic:
+        if self.twist_pub is None or channel.topic not in (
+                self.twist_topic, self.twist_pub.topic_name):
             return
         twist = twist_from_json(data) if channel.encoding == 'json' and \
             channel.schema_name in TWIST_SCHEMAS else None
@@ -143,7 +149,6 @@ class ClientInput(ServerListener):
             self.view.publish_client_twist(channel, data)
 
 
-ENERGY_TOPIC = '/live/energy'
 ENERGY_SCHEMA = {'type': 'object', 'properties': {
     'sim_time': {'type': 'number', 'description': 's'},
     'V_p': {'type': 'number', 'description': 'J: V_p(t) of (3) (null once a link is at r)'},

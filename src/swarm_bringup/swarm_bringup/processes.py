@@ -187,9 +187,12 @@ class ProcessGroup:
     """The processes of one run; stopped together (also when one dies)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path,
-                 hosts: Callable[[int], tuple[list[str], dict[str, str]]] | None = None) -> None:
+                 hosts: Callable[[int], tuple[list[str], dict[str, str]]] | None = None,
+                 ros_arguments: tuple[str, ...] = ()) -> None:
         self.env = env
         self.log_dir = log_dir
+        # after every process's --ros-args: e.g. the swarm namespace's remaps
+        self.ros_arguments = tuple(ros_arguments)
         self.hosts = hosts  # host index -> (command prefix, environment), for --hosts
         self.nodes: list[NodeProcess] = []
         self.usage: dict[str, dict[str, float]] = {}
@@ -211,7 +214,7 @@ class ProcessGroup:
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
         popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
-                                  *arguments, *param_args(params)],
+                                  *arguments, *param_args(params), *self.ros_arguments],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True,
                                  preexec_fn=_die_with_parent)

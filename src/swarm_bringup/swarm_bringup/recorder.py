@@ -52,10 +52,13 @@ def offered_qos_yaml(profiles: list[Any]) -> str:
 
 
 class Recorder(Node):
-    """Subscribes (raw) to the known topics at once and to any other topic as it appears.
+    """Subscribes (raw) to the known topics at once and to any other topic of its namespace
+    as it appears (the swarm's: another swarm in the same domain is not recorded).
 
     Once every known topic has a matched publisher it sends the latched start signal, so a
     world started with ``wait_for_start_signal`` takes step 0 only when nothing can be missed.
+    Topics are given, and handed on, by their names relative to the recorder's namespace
+    (``world/links``); the bag holds their absolute names (``/fleet_a/world/links``).
     """
 
     def __init__(self, bag: BagWriter, known: dict[str, str],
@@ -75,27 +78,30 @@ class Recorder(Node):
         # (publish time keeps the recorder's wall-clock arrival)
         self.sim_stamped = sim_stamped
         self.sim_now = 0
-        self.topics: set[str] = set()
+        self.topics: set[str] = set()  # absolute names
+        self.names: dict[str, str] = {}  # absolute name -> the name handed on
         self.received = 0
         self.subscriptions_by_topic: dict[str, Any] = {}
         self.types: dict[str, str] = {}
         self.channels: set[str] = set()
         for topic, type_name in known.items():
-            self._subscribe(topic, type_name)
-        self.gate = [self.subscriptions_by_topic[topic] for topic in known]
+            self._subscribe(self.resolve_topic_name(topic), type_name, topic)
+        self.gate = [self.subscriptions_by_topic[self.resolve_topic_name(topic)]
+                     for topic in known]
         self.start_pub = self.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
         self.gate_timer = self.create_timer(0.1, self._open_gate)
         self.create_timer(0.5, self._discover)
         self.create_timer(1.0, self.bag.flush)
 
-    def _subscribe(self, topic: str, type_name: str) -> None:
-        """Subscribe now; the bag's channel is added at the first message, when the graph
-        knows the publishers whose offered QoS it records (a latched topic reads as
-        transient local, as rosbag2 records it)."""
+    def _subscribe(self, topic: str, type_name: str, name: str) -> None:
+        """Subscribe now to absolute ``topic``, handed on as ``name``; the bag's channel is
+        added at the first message, when the graph knows the publishers whose offered QoS it
+        records (a latched topic reads as transient local, as rosbag2 records it)."""
         if topic in self.topics or topic in IGNORED:
             return
         cls = message_class(type_name)
         self.types[topic] = type_name
+        self.names[topic] = name
         self.subscriptions_by_topic[topic] = self.create_subscription(
             cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data), RECORD_QOS, raw=True)
         self.topics.add(topic)
@@ -106,21 +112,34 @@ class Recorder(Node):
             self.destroy_timer(self.gate_timer)
 
     def _discover(self) -> None:
+        ns = self.get_namespace()
         for topic, types in self.get_topic_names_and_types():
-            if topic not in self.topics and topic not in IGNORED and types:
-                self._subscribe(topic, types[0])
+            name = topics.relative(ns, topic)
+            if topic not in self.topics and topic not in IGNORED and types and name:
+                self._subscribe(topic, types[0], name)
+
+    def _own_log(self, data: bytes, cls: Any) -> bool:
+        """Whether a ``/rosout`` line (absolute by ROS convention, so shared by every swarm
+        of the domain) comes from a node of this recorder's namespace."""
+        ns = self.get_namespace()
+        if ns == topics.ROOT:
+            return True
+        return deserialize_message(data, cls).name.startswith(ns[1:].replace('/', '.') + '.')
 
     def _on(self, topic: str, cls: Any, data: bytes) -> None:
         now = time.time_ns()
         if self.bag.closed:
             return
         log_time = self.sim_now
-        if topic in self.sim_stamped:
+        name = self.names[topic]
+        if topic == topics.ROSOUT and not self._own_log(data, cls):
+            return
+        if name in self.sim_stamped:
             try:
                 log_time = wire.read_stamp(data)
             except wire.WireError:
                 pass  # the bag keeps the bytes; the time falls back to the last /clock
-            if topic == topics.CLOCK:
+            if name == topics.CLOCK:
                 self.sim_now = max(self.sim_now, log_time)
         if topic not in self.channels:
             offered = offered_qos_yaml([info.qos_profile for info in
@@ -129,12 +148,12 @@ class Recorder(Node):
             self.channels.add(topic)
         self.bag.write(topic, data, log_time, now)
         self.received += 1
-        if topic in self.decode:
-            self.on_message(topic, deserialize_message(data, cls), now)
-        elif topic in self.raw and self.on_raw is not None:
-            self.on_raw(topic, data)
-        elif topic in self.stamped and self.on_stamp is not None:
+        if name in self.decode:
+            self.on_message(name, deserialize_message(data, cls), now)
+        elif name in self.raw and self.on_raw is not None:
+            self.on_raw(name, data)
+        elif name in self.stamped and self.on_stamp is not None:
             try:
-                self.on_stamp(topic, wire.read_stamp(data))
+                self.on_stamp(name, wire.read_stamp(data))
             except wire.WireError:
                 pass  # not ours to judge: the bag keeps the bytes, the world rejects them

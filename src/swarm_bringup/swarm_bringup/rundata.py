@@ -46,6 +46,8 @@ class RunData:
     # when the recorder got slave i's state and its force for step t: (i, t) -> wall ns
     state_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
     force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
+    # the swarm's namespace: absolute topic names are read relative to it (others ignored)
+    namespace: str = topics.ROOT
 
     def __post_init__(self) -> None:
         ports = slave_ports(self.scenario)  # arms: JointState states and commands
@@ -59,9 +61,11 @@ class RunData:
         return table[t]
 
     def add(self, topic: str, msg: Any, wall_ns: int) -> None:
-        """Take one deserialized message received at ``wall_ns`` (any topic; unknown ones are
-        ignored)."""
+        """Take one deserialized message received at ``wall_ns`` (any topic, by its name
+        relative to the swarm's namespace or absolute; unknown ones are ignored)."""
         s = self.scenario
+        if topic.startswith('/'):
+            topic = topics.relative(self.namespace, topic) or ''
         if topic in self._odom:
             i, t = self._odom[topic], stamp_ns(msg.header.stamp)
             if i == 0:
@@ -228,9 +232,13 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
     }
 
 
-def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1) -> RunData:
-    """RunData read back from a recorded MCAP."""
-    data = RunData(scenario, monitor_every=monitor_every)
+def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1,
+             namespace: str | None = None) -> RunData:
+    """RunData read back from a recorded MCAP, its topics relative to the swarm's namespace
+    (default: the one the bag's ``run`` metadata names, else the root)."""
+    if namespace is None:
+        namespace = recorded_namespace(path)
+    data = RunData(scenario, monitor_every=monitor_every, namespace=namespace)
     for topic, _type, wall_time, msg in read_messages(path):
         data.add(topic, msg, wall_time)
     return data
@@ -266,8 +274,14 @@ def recorded_run_config(path: str | Path) -> dict[str, str]:
     return dict(read_metadata(path).get('run', {}))
 
 
+def recorded_namespace(path: str | Path) -> str:
+    """The swarm namespace a bag was recorded in (``run`` metadata; the root for bags of
+    versions without namespaces)."""
+    return recorded_run_config(path).get('namespace') or topics.ROOT
+
+
 def run_fields(config: dict[str, str]) -> dict[str, str]:
     """The metrics.json fields of a run's configuration (``recorded_run_config``)."""
     names = {'controller': 'controller', 'clock_mode': 'mode', 'input_mode': 'input_mode',
-             'drive': 'drive', 'design': 'design_method'}
+             'drive': 'drive', 'design': 'design_method', 'namespace': 'namespace'}
     return {field: config[key] for key, field in names.items() if key in config}

@@ -115,6 +115,7 @@ DEFINITIONS = {
     'input_mode': "the master bridge's mode: profile (the scenario's force), twist, joy or "
                   'topic (a force device)',
     'drive': 'the device of a driven session (--drive), null otherwise',
+    'namespace': 'the swarm namespace its nodes and topics ran in (--namespace; / the root)',
     'design_method': 'auto (searched) or explicit (the scenario\'s parameters)',
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
