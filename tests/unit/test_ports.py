@@ -49,9 +49,9 @@ def test_point_mass_ports_are_today_s_topics_and_bytes() -> None:
 def test_arm_ports_carry_joint_states_with_the_model_s_joint_names() -> None:
     s = load_scenario(ROOT / 'config' / 'scenarios' / 'arms_3link.yaml')
     port = slave_ports(s)[2]
-    assert port.state_topic == '/slave_3/joint_states'
-    assert port.relay_topic(1) == '/slave_1/neighbours/slave_3/joint_states'
-    assert port.command_topic == '/slave_3/joint_command'
+    assert port.state_topic == 'slave_3/joint_states'
+    assert port.relay_topic(1) == 'slave_1/neighbours/slave_3/joint_states'
+    assert port.command_topic == 'slave_3/joint_command'
     x, v, u = np.array([0.1, -0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.array([-1.0, 0, 2])
     state = deserialize_message(port.state_template().fill(5, x, v), JointState)
     assert list(state.name) == ['s3_joint1', 's3_joint2', 's3_joint3']
