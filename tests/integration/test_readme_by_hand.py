@@ -36,6 +36,14 @@ def by_hand_blocks() -> list[str]:
     return re.findall(r'```bash\n(.*?)```', text, flags=re.S)[:2]
 
 
+def namespaced_block() -> str:
+    """The block that starts the first one's swarm under a namespace."""
+    text = (ROOT / 'docs' / 'running.md').read_text()
+    found = [b for b in re.findall(r'```bash\n(.*?)```', text, flags=re.S) if '__ns:=' in b]
+    assert len(found) == 1, found
+    return found[0]
+
+
 def _ctrl_c(proc: subprocess.Popen, timeout: float = 45.0) -> list[int]:
     """What a terminal does on Ctrl-C: SIGINT to the foreground process group (the script's
     own here). Returns the pids still in the group after ``timeout`` (then SIGKILLed)."""
@@ -152,6 +160,53 @@ def test_the_readmes_driving_block_follows_twist_commands_and_ctrl_c_ends_it(
     assert all(abs(f.wrench.force.x) <= 5.0 + 1e-9 for f in forces)  # 5 N per m/s, f_bar 5
     moved = odom[-1].pose.pose.position.x - start.pose.pose.position.x
     assert moved > 0.02, moved  # slave 1 went where it was pushed
+    assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
+    log = log_path.read_text()
+    assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]
+
+
+def test_the_namespaced_block_places_the_whole_swarm_under_its_namespace(
+        tmp_path: Path) -> None:
+    """Every node of the block in /fleet_a: the swarm steps there (the bridge's force, ticked
+    by /fleet_a/clock, reaches the world) and nothing is published under the root names."""
+    block = namespaced_block()
+    assert 'NS=/fleet_a' in block and block.count('-r __ns:=$NS -r /clock:=$NS/clock') == 3
+    domain = fresh_domain_id()
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    probe = Probe(domain)
+    ns = '/fleet_a'
+    links = probe.subscribe(topics.resolve(ns, topics.WORLD_LINKS), JointState)
+    forces = probe.subscribe(topics.resolve(ns, topics.OPERATOR_FORCE), WrenchStamped)
+    states = {i: probe.subscribe(topics.resolve(ns, topics.controller_state(i)), JointState)
+              for i in range(1, scenario.n_slaves + 1)}
+    strays = [probe.subscribe(name, JointState)
+              for name in (topics.WORLD_LINKS, topics.controller_state(1))]
+    strays.append(probe.subscribe(topics.OPERATOR_FORCE, WrenchStamped))
+    nodes = {('world_sim', ns), ('master_bridge', ns), ('slave_3', ns)}
+    proc, log_path = _start(block, tmp_path, domain, 'namespaced')
+
+    def stepped(sim_seconds: float) -> bool:
+        if proc.poll() is not None:
+            raise AssertionError(f'the block ended (exit {proc.returncode}):\n'
+                                 f'{log_path.read_text()[-3000:]}')
+        return bool(links) and links[-1].header.stamp.sec >= sim_seconds and \
+            all(states.values()) and bool(forces) and \
+            nodes <= set(probe.node.get_node_names_and_namespaces())
+
+    try:
+        probe.spin_until(lambda: stepped(2), 240, '2 s of sim time from the /fleet_a swarm, '
+                         'its nodes in the graph')
+        graph = dict(probe.node.get_topic_names_and_types())
+        rooted = [n for n in graph if n.startswith(('/slave_', '/world/', '/operator/', '/clock'))
+                  and probe.node.count_publishers(n) > 0]
+    finally:
+        left = _ctrl_c(proc)
+        probe.close()
+    assert not left, f'Ctrl-C left processes running: {left}'
+    assert not any(strays), 'a topic was published under its root name'
+    mine = {n for n in graph if n.startswith(ns + '/')}
+    assert topics.resolve(ns, topics.odom(6)) in mine and topics.resolve(ns, topics.CLOCK) in mine
+    assert not rooted, f'published under root names: {rooted}'
     assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]
