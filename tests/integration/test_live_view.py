@@ -49,27 +49,34 @@ def _connect(port: int, deadline: float):
 
 def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(tmp_path):
     port = _free_port()
-    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '60', '--live', str(port))
+    # in a swarm namespace: the channels carry the names the bag has
+    ns = '/fleet_a'
+    proc = start_runner(tmp_path, DEFAULT_SCENARIO, '--duration', '60', '--live', str(port),
+                        '--namespace', ns)
     scenario = load_scenario(DEFAULT_SCENARIO)
+    markers_topic, links_topic, energy_topic = (
+        topics.resolve(ns, name) for name in (topics.WORLD_MARKERS, topics.WORLD_LINKS,
+                                              ENERGY_TOPIC))
     try:
         wait_for_progress(tmp_path, 0.5, proc)
         deadline = time.monotonic() + 60
         with _connect(port, deadline) as ws:
             assert ws.subprotocol == SUBPROTOCOL
             channels = {}
-            while not {topics.WORLD_MARKERS, topics.WORLD_LINKS, ENERGY_TOPIC} <= set(channels):
+            while not {markers_topic, links_topic, energy_topic} <= set(channels):
                 message = ws.recv(timeout=30)
                 if isinstance(message, str) and json.loads(message).get('op') == 'advertise':
                     for channel in json.loads(message)['channels']:
                         channels[channel['topic']] = channel
-            assert set(channels) == set(live_topics(scenario)) | {ENERGY_TOPIC}
-            markers = channels[topics.WORLD_MARKERS]
+            assert set(channels) == {topics.resolve(ns, name) for name in
+                                     [*live_topics(scenario), ENERGY_TOPIC]}
+            markers = channels[markers_topic]
             assert (markers['encoding'], markers['schemaName'], markers['schemaEncoding']) == \
                 ('cdr', 'visualization_msgs/msg/MarkerArray', 'ros2msg')
             ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
                 {'id': 1, 'channelId': markers['id']},
-                {'id': 2, 'channelId': channels[topics.WORLD_LINKS]['id']},
-                {'id': 3, 'channelId': channels[ENERGY_TOPIC]['id']}]}))
+                {'id': 2, 'channelId': channels[links_topic]['id']},
+                {'id': 3, 'channelId': channels[energy_topic]['id']}]}))
             got = {}
             while len(got) < 3:
                 message = ws.recv(timeout=30)
@@ -105,7 +112,7 @@ def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(
     view_log = (tmp_path / 'logs' / 'live_view.log').read_text()
     assert 'Callback failed' not in view_log and 'AttributeError' not in view_log, view_log
     assert json.loads((tmp_path / 'foxglove_layout.json').read_text()) == \
-        json.loads(layout_json(scenario))
+        json.loads(layout_json(scenario, ns))
 
 
 def test_the_layout_reads_only_topics_that_are_recorded_and_served_live():
@@ -113,7 +120,8 @@ def test_the_layout_reads_only_topics_that_are_recorded_and_served_live():
     committed = (ROOT / 'config' / 'foxglove' / 'default_layout.json').read_text()
     assert json.loads(committed) == json.loads(layout_json(scenario))  # regenerated, not stale
     text = json.dumps(json.loads(committed))
-    used = {topic for topic in known_topics(scenario) if f'"{topic}' in text}
+    used = {topic for topic in known_topics(scenario)
+            if f'"{topics.resolve(topics.ROOT, topic)}' in text}
     assert topics.WORLD_MARKERS in used and topics.WORLD_LINKS in used
     assert used <= set(live_topics(scenario)) and used <= set(known_topics(scenario))
     assert all(topics.controller_state(i) in used for i in range(1, 7))

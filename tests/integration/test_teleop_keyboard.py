@@ -70,12 +70,14 @@ def _controlling_terminal() -> None:
 
 
 def test_teleop_twist_keyboards_layout_shows_the_force_against_f_bar(system) -> None:
+    """Also: in a swarm namespace, the commands go to that swarm's cmd_vel."""
     from .harness import DEFAULT_SCENARIO
-    commands = system.probe.subscribe('/cmd_vel', Twist)
+    commands = system.probe.subscribe('/fleet_b/cmd_vel', Twist)
     master, slave = os.openpty()
     proc = subprocess.Popen([str(executable('master_bridge_node', 'teleop_keyboard')),
                              '--ros-args', '-p', 'layout:=twist_keyboard', '-p', 'speed:=2.0',
-                             '-p', f'scenario_file:={DEFAULT_SCENARIO}'],
+                             '-p', f'scenario_file:={DEFAULT_SCENARIO}', '-r',
+                             '__ns:=/fleet_b'],
                             stdin=slave, stdout=slave, stderr=slave, start_new_session=True,
                             preexec_fn=_controlling_terminal,
                             env=ros_environment(system.domain_id, dict(os.environ)))
