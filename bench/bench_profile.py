@@ -152,7 +152,7 @@ def profile(n: int, scenario: Path, spy: str) -> list[dict]:
         runner.communicate(timeout=120)
         steps = [(wall / 1e9, codec.decode_world_status(msg)['step'])
                  for topic, _type, wall, msg in read_messages(out / 'run.mcap')
-                 if topic == topics.WORLD_STATUS]
+                 if topic == topics.resolve(topics.ROOT, topics.WORLD_STATUS)]
     walls, numbers = np.array(steps).T
     stepped = np.interp(t1, walls, numbers) - np.interp(t0, walls, numbers)
     rows = []

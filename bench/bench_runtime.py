@@ -147,7 +147,7 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
         counts: dict[str, int] = {}
         for topic, _type, wall_time, msg in read_messages(out / 'run.mcap'):
             counts[topic] = counts.get(topic, 0) + 1
-            if topic == topics.WORLD_STATUS:
+            if topic == topics.resolve(topics.ROOT, topics.WORLD_STATUS):
                 steps.append(codec.decode_world_status(msg)['step'])  # any version's bag
                 walls.append(wall_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),

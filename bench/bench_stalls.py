@@ -42,7 +42,7 @@ def run(scenario: Path, profile: bool, domain: int) -> dict:
             raise SystemExit(f'run failed:\n{done.stderr[-2000:]}')
         steps = np.array([(codec.decode_world_status(msg)['step'], wall / 1e9)
                           for topic, _type, wall, msg in read_messages(Path(tmp) / 'out/run.mcap')
-                          if topic == topics.WORLD_STATUS])
+                          if topic == topics.resolve(topics.ROOT, topics.WORLD_STATUS)])
         m = json.loads((Path(tmp) / 'out/metrics.json').read_text())
     first = int(np.searchsorted(steps[:, 0], 5))
     k, wall = steps[first:, 0], steps[first:, 1]

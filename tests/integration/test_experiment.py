@@ -90,7 +90,8 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
         summary = reader.get_summary()
         header = reader.get_header()
     assert header.profile == 'ros2'
-    channels = {c.topic: c for c in summary.channels.values()}
+    channels = {c.topic: c for c in summary.channels.values()}  # absolute names, and
+    channels.update({topics.relative('/', t): c for t, c in list(channels.items())})  # as given
     schemas = {s.id: s for s in summary.schemas.values()}
     for topic in (topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
                   topics.controller_state(6), topics.OPERATOR_FORCE, topics.WORLD_LINKS,
@@ -130,17 +131,18 @@ def test_the_bags_log_time_is_sim_time_and_its_publish_time_the_wall_clock(short
                 log_time_order=False):
             assert message.publish_time >= started - 60_000_000_000  # a wall clock
             msg = deserialize_message(message.data, message_class(schema.name))
-            if channel.topic == topics.CLOCK:
+            if channel.topic == '/clock':
                 stamp = msg.clock
-            elif hasattr(msg, 'header') and channel.topic != '/rosout':
+            elif hasattr(msg, 'header') and channel.topic != topics.ROSOUT:
                 stamp = msg.header.stamp
             else:
                 assert message.log_time < 1e12  # the last /clock: sim seconds, not wall time
                 continue
             assert message.log_time == stamp.sec * 1_000_000_000 + stamp.nanosec, channel.topic
             seen.add(channel.topic)
-    assert {topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
-            topics.controller_state(6), topics.WORLD_LINKS, topics.WORLD_STATUS} <= seen
+    assert {topics.resolve('/', name) for name in (
+        topics.CLOCK, topics.odom(1), topics.relay(1, 2), topics.cmd_force(3),
+        topics.controller_state(6), topics.WORLD_LINKS, topics.WORLD_STATUS)} <= seen
 
 
 def test_a_killed_slave_is_named_and_the_run_exits_nonzero(tmp_path) -> None:

@@ -99,9 +99,10 @@ def wait_for_line(proc: subprocess.Popen, pattern: str, timeout: float = 120) ->
 
 
 def test_a_lockstep_run_across_three_hosts_is_bit_identical_to_one_host(tmp_path: Path):
+    """The run across hosts is also in a swarm namespace, which changes nothing either."""
     domain = fresh_domain_id()
     one, three = tmp_path / 'one', tmp_path / 'three'
-    for out, extra in ((one, ()), (three, ('--hosts', '3'))):
+    for out, extra in ((one, ()), (three, ('--hosts', '3', '--namespace', '/fleet_h'))):
         proc = runner(out, domain, *extra)
         stdout, stderr = finish(proc)
         assert proc.returncode == 0, stdout[-2000:] + stderr[-3000:]
@@ -111,6 +112,7 @@ def test_a_lockstep_run_across_three_hosts_is_bit_identical_to_one_host(tmp_path
     assert across['final_positions'] == single['final_positions']  # bit for bit (JSON repr)
     assert across['samples'] == single['samples'] == 501
     assert 'hosts' not in single
+    assert (single['namespace'], across['namespace']) == ('/', '/fleet_h')
     hosts = across['hosts']
     assert hosts['0']['nodes'] == ['world_sim', 'master_bridge', 'experiment (recorder)']
     assert (hosts['1']['slaves'], hosts['2']['slaves']) == ([1, 2, 3, 4], [5, 6, 7, 8])

@@ -145,14 +145,20 @@ class BagWriter:
 
 def read_messages(path: str | Path, topics: set[str] | None = None
                   ) -> Iterator[tuple[str, str, int, Any]]:
-    """(topic, type, wall_time_ns, message) for every message in recording order,
-    deserialized with rclpy. The wall time is the recorder's arrival clock (MCAP publish
-    time; the log time is sim time, for viewers). Bags of earlier versions, whose log time
-    was that wall clock too, read the same.
+    """(topic, type, wall_time_ns, message) for every message in recording order (or of
+    ``topics`` only: relative names are those of the bag's swarm namespace, its ``run``
+    metadata's, the root by default), deserialized with rclpy. Topics are absolute. The wall
+    time is the recorder's arrival clock (MCAP publish time; the log time is sim time, for
+    viewers). Bags of earlier versions, whose log time was that wall clock too, read the
+    same.
 
     Works on files without a summary (a writer that was killed) by reading sequentially.
     """
     from rclpy.serialization import deserialize_message
+    from swarm_teleop_core.topics import resolve, ROOT
+    if topics is not None and any(not t.startswith('/') for t in topics):
+        namespace = read_metadata(path).get('run', {}).get('namespace') or ROOT
+        topics = {resolve(namespace, t) for t in topics}
     classes: dict[str, Any] = {}
     with open(path, 'rb') as stream:
         reader = make_reader(stream)
