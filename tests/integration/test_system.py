@@ -43,7 +43,7 @@ def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, t
     for i in range(scenario.n_slaves):
         wanted = {topics.odom(i + 1)} | {topics.relay(i + 1, j + 1)
                                          for j in scenario.tree.neighbours[i]}
-        expected[topics.slave_name(i + 1)] = wanted
+        expected[topics.slave_name(i + 1)] = {topics.resolve('/', t) for t in wanted}
     seen: dict[str, set[str]] = {}
 
     def graph_settled() -> bool:
@@ -54,7 +54,7 @@ def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, t
             subs = node.get_subscriber_names_and_types_by_node(name, '/')
             seen[name] = {topic for topic, _ in subs} - INFRASTRUCTURE
             pubs = {topic for topic, _ in node.get_publisher_names_and_types_by_node(name, '/')}
-            if not {topics.cmd_force(int(name.split('_')[1]))} <= pubs:
+            if not {topics.resolve('/', topics.cmd_force(int(name.split('_')[1])))} <= pubs:
                 return False
         return all(seen.get(n) == expected[n] for n in expected)
 

@@ -10,6 +10,9 @@
   ``/slave_K/joint_command`` (frame ``slave_K``, stamp = the state it was computed from, which
   the lockstep world matches to the step).
 
+Topic names are relative (``slave_K/odom``): they resolve under the node's namespace, the
+swarm's (``topics``).
+
 Every reader returns the same tuple whatever the type, so the world and the slave node stay
 one node each; the model adapts them.
 """
