@@ -159,3 +159,12 @@ def test_the_plan_is_pure_and_starts_nothing(tmp_path, monkeypatch):
         spec.name = 'other'  # type: ignore[misc]
     with pytest.raises(TypeError):
         spec.parameters['duration'] = 1.0  # type: ignore[index]
+
+
+def test_a_namespace_places_every_process_and_none_in_the_root(tmp_path):
+    _, root = plan_of(tmp_path)
+    assert all(spec.ros_arguments == () for spec in root.processes)
+    _, placed = plan_of(tmp_path, '--namespace', '/fleet_a', '--live', '8765')
+    expected = ('-r', '__ns:=/fleet_a', '-r', '/clock:=/fleet_a/clock')
+    assert placed.names == root.names + ('live_view',)
+    assert all(spec.ros_arguments == expected for spec in placed.processes)

@@ -53,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run a design that failed its sampled-stability check')
     parser.add_argument('--duration', type=float, default=None,
                         help='override the scenario\'s sim.duration [s]')
+    parser.add_argument('--namespace', default=topics.ROOT, metavar='NS',
+                        help='the swarm namespace: every node, topic and the clock under NS '
+                        '(e.g. /fleet_a, so that two swarms share a domain; default: /)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID)')
     parser.add_argument('--timeout', type=float, default=None,

@@ -3,7 +3,7 @@ which slaves each one holds; a pure function of the ``RunConfig`` (no process is
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -29,6 +29,7 @@ class ProcessSpec:
     prefix: tuple[str, ...] = ()  # e.g. ``chrt --fifo P``
     env: Mapping[str, str] = field(default_factory=dict)  # set over the runner's environment
     slaves: tuple[int, ...] = ()  # the 1-based ids of the slaves it runs
+    ros_arguments: tuple[str, ...] = ()  # after the parameters: the swarm namespace's remaps
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'parameters', MappingProxyType(dict(self.parameters)))
@@ -128,4 +129,5 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
             'live_view', 'swarm_bringup', 'live_view',
             {**common, 'port': config.live, 'design_file': str(config.design_file)}, executor,
             env=ros_variables(config, 0)))
-    return LaunchPlan(tuple(specs))
+    placed = config.ros_arguments  # every process in the swarm namespace (none in the root)
+    return LaunchPlan(tuple(replace(spec, ros_arguments=placed) for spec in specs))

@@ -175,7 +175,8 @@ class ProcessGroup:
     """The processes of one run; stopped together (also when one dies)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path,
-                 hosts: Callable[[int], tuple[list[str], dict[str, str]]] | None = None) -> None:
+                 hosts: Callable[[int], tuple[list[str], dict[str, str]]] | None = None
+                 ) -> None:
         self.env = env
         self.log_dir = log_dir
         self.hosts = hosts  # host index -> (command prefix, environment), for --hosts
@@ -192,17 +193,18 @@ class ProcessGroup:
 
     def start(self, name: str, package: str, exe: str, params: Mapping[str, Any],
               arguments: tuple[str, ...] = (), host: int = 0,
-              prefix: tuple[str, ...] = (), env: Mapping[str, str] | None = None
-              ) -> NodeProcess:
+              prefix: tuple[str, ...] = (), env: Mapping[str, str] | None = None,
+              ros_arguments: tuple[str, ...] = ()) -> NodeProcess:
         """Start an executable (on emulated host ``host`` when the group has hosts), after
         ``prefix`` (e.g. ``realtime_prefix``), with ``env`` set over the group's (or the
-        host's) environment."""
+        host's) environment and ``ros_arguments`` after the parameters (e.g. the swarm
+        namespace's remaps)."""
         host_prefix, base = self.hosts(host) if self.hosts is not None else ([], self.env)
         env = {**base, **(env or {})}
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
         popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
-                                  *arguments, *param_args(params)],
+                                  *arguments, *param_args(params), *ros_arguments],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True,
                                  preexec_fn=_die_with_parent)

@@ -55,7 +55,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
     result = metrics(data, design)
     result.update({'controller': config.controller, 'mode': config.mode,
                    'input_mode': config.input_mode,
-                   'drive': config.drive, 'wall_time': wall,
+                   'drive': config.drive, 'wall_time': wall, 'namespace': config.namespace,
                    'complete': code == 0, 'end_reason': reason, 'events': events,
                    'scenario': scenario.name, 'design': design.to_dict(),
                    'faults': {'relay_drop_probability': config.relay_drop,

@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 import shutil
 
+from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -62,13 +63,14 @@ def prepare_output(out: Path, overwrite: bool) -> None:
 
 
 def write_inputs(out: Path, scenario_file: str, design: Design,
-                 scenario: Scenario | None = None) -> Path:
+                 scenario: Scenario | None = None, namespace: str = topics.ROOT) -> Path:
     """design.json and a copy of the scenario in ``out`` (what the nodes read); with the
     period the design chose when it differs from the file's."""
     (out / 'design.json').write_text(json.dumps(jsonable(design.to_dict()), indent=1))
     try:
         from .layout import layout_json
-        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file)))
+        (out / 'foxglove_layout.json').write_text(layout_json(load_scenario(scenario_file),
+                                                              namespace))
     except ImportError:  # foxglove-sdk is not installed (apt set-up without it): no layout
         pass
     (out / 'logs').mkdir(exist_ok=True)

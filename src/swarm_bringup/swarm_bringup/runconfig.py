@@ -13,6 +13,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from swarm_ros_common import installed_config
+from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.validation import Lateness, realtime_timing
@@ -54,6 +55,10 @@ def usage_problem(args: argparse.Namespace) -> str | None:
         return '--monitor-every must be >= 1'
     if args.live is not None and not 0 <= args.live <= 65535:
         return '--live: the port must be in 0..65535'
+    try:
+        topics.namespace(args.namespace)
+    except ValueError as exc:
+        return f'--namespace: not a ROS namespace: {exc}'
     return None
 
 
@@ -93,6 +98,7 @@ class RunConfig:
     tolerate_slave_death: bool = False
     hosts: int | None = None
     host_map: str | None = None
+    namespace: str = '/'  # the swarm namespace every node and topic is placed under
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -134,7 +140,8 @@ class RunConfig:
                    rt_priority=args.rt_priority, monitor_every=args.monitor_every,
                    on_overload=args.on_overload, live=args.live,
                    tolerate_slave_death=args.tolerate_slave_death, hosts=hosts,
-                   host_map=args.host_map, command=tuple(sys.argv))
+                   host_map=args.host_map, namespace=topics.namespace(args.namespace),
+                   command=tuple(sys.argv))
 
     @property
     def compute_delay_steps(self) -> int:
@@ -166,8 +173,14 @@ class RunConfig:
 
     @property
     def input_topic(self) -> str:
-        """The topic the driving device publishes ('' without --drive)."""
-        return INPUT_TOPICS[self.drive] if self.drive else ''
+        """The topic the driving device publishes, resolved in the swarm namespace ('' without
+        --drive)."""
+        return topics.resolve(self.namespace, INPUT_TOPICS[self.drive]) if self.drive else ''
+
+    @property
+    def ros_arguments(self) -> tuple[str, ...]:
+        """What places a node in the swarm namespace (after ``--ros-args``): none in the root."""
+        return tuple(topics.namespace_arguments(self.namespace))
 
     @property
     def world_duration(self) -> float:

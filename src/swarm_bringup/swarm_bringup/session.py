@@ -46,7 +46,7 @@ def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
     """What ran, as the bag's ``run`` metadata (so replot and compare know it from the bag)."""
     return {'controller': config.controller, 'clock_mode': config.mode,
             'input_mode': config.input_mode, 'drive': config.drive or '',
-            'input_topic': config.input_topic,
+            'input_topic': config.input_topic, 'namespace': config.namespace,
             'design': design.method,
             'design_relay_delay_steps': str(design.relay_delay_steps),
             'design_compute_delay_steps': str(design.compute_delay_steps),
@@ -75,7 +75,7 @@ def run(config: RunConfig) -> int:
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)
-    write_inputs(out, config.scenario_file, design, scenario)
+    write_inputs(out, config.scenario_file, design, scenario, config.namespace)
     plan = launch_plan(config)
     domain_id = config.domain_id
     env = ros_environment(domain_id)
@@ -107,9 +107,11 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                                   'text': Path(config.scenario_file).read_text()})
     bag.add_metadata('design', {'json': json.dumps(jsonable(design.to_dict()))})
     bag.add_metadata('run', run_metadata(config, design))
-    live = RunData(scenario)  # what the progress line and the supervisor need
+    live = RunData(scenario, namespace=config.namespace)  # for the progress line, supervisor
+    # the nodes of this process (recorder, keyboard) in the swarm's namespace too
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=config.domain_id,
+               args=['--ros-args', *config.ros_arguments],
                signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(config.executor, context)
     group = ProcessGroup(env, config.log_dir, None if network is None else (
@@ -143,10 +145,12 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
             keyboard = TerminalKeyboard(recorder, scenario, config.keys, config.speed)
         for spec in plan.processes:
             group.start(spec.name, spec.package, spec.executable, spec.parameters,
-                        spec.arguments, host=spec.host, prefix=spec.prefix, env=spec.env)
+                        spec.arguments, host=spec.host, prefix=spec.prefix, env=spec.env,
+                        ros_arguments=spec.ros_arguments)
         nodes = plan.names_by_host()
         if config.drive:
-            _say(progress, f'experiment: driving session: {device_help(config.drive)}; '
+            _say(progress, 'experiment: driving session: '
+                 f'{device_help(config.drive, config.namespace)}; '
                  f'|f| <= f_bar = {scenario.f_bar:g} N; '
                  + (keyboard.layout.help if keyboard else 'Ctrl-C ends it'))
         while True:
@@ -199,7 +203,7 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     usage[RECORDER] = {**own, 'cpu_s': time.process_time() - own_cpu}
     progress.show(live, time.monotonic() - started, force=True)
     progress.done()
-    data = load_bag(out / 'run.mcap', scenario, config.monitor_every)
+    data = load_bag(out / 'run.mcap', scenario, config.monitor_every, config.namespace)
     supervisor.data = data  # the bag's controller states date a death the live view missed
     supervisor.date_deaths()
     host_report = None if network is None else \
