@@ -20,9 +20,20 @@ $(VENV)/.installed: requirements.txt
 	$(BIN)/pip install --disable-pip-version-check -q -r requirements.txt
 	touch $@
 
+# The ROS 2 wheels install their ament index and CMake configs under the venv: the interface
+# package (ament_cmake) finds them through AMENT_PREFIX_PATH / CMAKE_PREFIX_PATH, and
+# config/cmake/pypi_wheels.cmake repairs the include paths their exported targets name. With
+# ROS 2 from apt neither is needed: a plain `colcon build`.
 install/.built: $(VENV)/.installed $(SOURCES) colcon.meta
-	source $(BIN)/activate && colcon --log-base log build --base-paths src \
-	  --build-base build --install-base install --metas colcon.meta 2>&1 | tail -1
+	mkdir -p log
+	source $(BIN)/activate && \
+	  export AMENT_PREFIX_PATH=$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH} && \
+	  export CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV)$${CMAKE_PREFIX_PATH:+:$$CMAKE_PREFIX_PATH} && \
+	  colcon --log-base log build --base-paths src \
+	  --build-base build --install-base install --metas colcon.meta \
+	  --cmake-args -DCMAKE_PROJECT_INCLUDE=$(CURDIR)/config/cmake/pypi_wheels.cmake \
+	  > log/colcon_build.txt 2>&1 || { tail -40 log/colcon_build.txt; exit 1; }
+	tail -1 log/colcon_build.txt
 	touch $@
 
 test: setup
