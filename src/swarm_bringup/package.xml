@@ -9,6 +9,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>swarm_teleop_core</exec_depend>
+  <exec_depend>swarm_teleop_interfaces</exec_depend>
   <exec_depend>swarm_ros_common</exec_depend>
   <exec_depend>world_sim_node</exec_depend>
   <exec_depend>swarm_slave_node</exec_depend>

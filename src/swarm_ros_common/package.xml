@@ -3,11 +3,12 @@
 <package format="3">
   <name>swarm_ros_common</name>
   <version>0.1.0</version>
-  <description>Shared rclpy helpers of the swarm nodes: QoS, parameters, scenario and design loading, time stamps, process entry.</description>
+  <description>Shared rclpy helpers of the swarm nodes: QoS, parameters, scenario and design loading, time stamps, process entry, the message codecs and wire formats.</description>
   <maintainer email="swarm-teleop@example.org">Swarm teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>swarm_teleop_core</exec_depend>
+  <exec_depend>swarm_teleop_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

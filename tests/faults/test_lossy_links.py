@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 
@@ -12,6 +11,7 @@ from nav_msgs.msg import Odometry
 from swarm_bringup.processes import executable, ros_environment
 from swarm_ros_common import stamp_ns
 from swarm_teleop_core import topics
+from swarm_teleop_interfaces.msg import RelayDropped
 
 from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id, run_experiment
 
@@ -31,20 +31,31 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
                               if odom else None))
     lossy = probe.subscribe(topics.relay(4, 2), PoseStamped)
     clean = probe.subscribe(topics.relay(5, 2), PoseStamped)
+    notices_to_1 = probe.subscribe(topics.relay_drops(1), RelayDropped)
+    notices_to_4 = probe.subscribe(topics.relay_drops(4), RelayDropped)
     probe.spin_until(lambda: len(odom) > 0 and stamp_ns(odom[-1].header.stamp) >= 2_000_000_000,
                      60, '2 s of sim time', system.group)
     probe.spin_until(lambda: len(clean) >= 100, 10, 'the clean relays', system.group)
-    # drop probability 1 on link 1-2: no position ever, only lockstep "dropped" notices
-    assert dropped and all(m.header.frame_id == topics.DROPPED_FRAME for m in dropped)
-    assert all(math.isnan(m.pose.position.x) for m in dropped)
+    # drop probability 1 on link 1-2: no position ever, a lockstep notice each step instead
+    assert not dropped
+    assert notices_to_1 and all((m.sender, m.receiver) == (2, 1) for m in notices_to_1)
+    noticed = [stamp_ns(m.header.stamp) for m in notices_to_1]  # a re-sent step: again
+    steps = sorted(set(noticed))
+    assert noticed == sorted(noticed) and steps == list(range(steps[0], steps[-1] + 1,
+                                                              20_000_000)), 'one per step'
     assert len(delayed) > 50 and not [m for m in delayed if m.header.frame_id != 'world']
     # a relay stamped t leaves with step t + 3h, after the state of t + 2h: it lags >= 2 steps
     late = [lag for lag in lags if lag is not None and lag >= 2 * 20_000_000]
     assert len(late) >= 0.9 * len(lags), lags[:20]
     n_clean = len(clean)
-    delivered = [m for m in lossy if m.header.frame_id == topics.WORLD_FRAME]
-    assert 0.3 * n_clean < len(delivered) < 0.7 * n_clean  # about half of link 2-4's relays
-    assert abs(len(lossy) - n_clean) <= 5  # the others announced as dropped, one per step
+    assert all(m.header.frame_id == topics.WORLD_FRAME for m in lossy)
+    assert 0.3 * n_clean < len(lossy) < 0.7 * n_clean  # about half of link 2-4's relays
+    from_2 = [m for m in notices_to_4 if m.sender == 2]
+    assert len(from_2) == len(notices_to_4)  # slave 4's only lossy link
+    # the others announced as dropped: a relay or a notice for every step
+    assert abs(len(lossy) + len(from_2) - n_clean) <= 5
+    relayed = {stamp_ns(m.header.stamp) for m in lossy}
+    assert not relayed & {stamp_ns(m.header.stamp) for m in from_2}
 
 
 def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) -> None:

@@ -11,13 +11,13 @@ import subprocess
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from sensor_msgs.msg import JointState
 from swarm_bringup.processes import executable, ros_environment
 from swarm_ros_common import stamp_ns
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.law import slave_law
 from swarm_teleop_core.scenario import load_scenario
+from swarm_teleop_interfaces.msg import ControllerState
 
 from tests.integration.harness import child_pid, DEFAULT_SCENARIO, fresh_domain_id, \
     wait_for_progress
@@ -85,10 +85,11 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
     relayed_to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
     status_at_1 = {}  # slave 1's view of slave 2: 0 fresh, 1 held, 2 lost
 
-    def keep_status(msg: JointState) -> None:
-        status_at_1[stamp_ns(msg.header.stamp)] = msg.position[msg.name.index('status_2')]
+    def keep_status(msg: ControllerState) -> None:
+        status_at_1[stamp_ns(msg.header.stamp)] = \
+            msg.neighbour_status[list(msg.neighbours).index(2)]
 
-    probe.subscribe(topics.controller_state(1), JointState, keep_status)
+    probe.subscribe(topics.controller_state(1), ControllerState, keep_status)
     # discovery of the world's and the slave's writers can finish at different times on a
     # loaded machine, so wait on every stream; and kill slave 2 once the swarm has nearly
     # synchronised: a dead slave drifts at its last velocity (no force, no damping) and should

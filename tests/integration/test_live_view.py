@@ -14,13 +14,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
 from swarm_bringup.experiment import known_topics
 from swarm_bringup.layout import layout_json
 from swarm_bringup.live_view import energy_sample, ENERGY_TOPIC, live_topics
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import load_design_file
 from swarm_teleop_core.scenario import load_scenario
+from swarm_teleop_interfaces.msg import TreeLinks
 from visualization_msgs.msg import MarkerArray
 from websockets.sync.client import connect
 
@@ -87,11 +87,12 @@ def test_a_foxglove_client_sees_the_scene_and_the_links_of_a_running_experiment(
         assert abs(((ring[5].x - centre.x) ** 2 + (ring[5].y - centre.y) ** 2) ** 0.5
                    - scenario.radius) < 1e-9
         assert len(by_ns['links'][0].points) == 2 * len(scenario.tree.edges)
-        links = deserialize_message(got[2], JointState)
-        assert links.name == [f'{i + 1}-{j + 1}' for i, j in scenario.tree.edges]
+        links = deserialize_message(got[2], TreeLinks)
+        assert [(i - 1, j - 1) for i, j in zip(links.slave_i, links.slave_j)] == \
+            list(scenario.tree.edges)
         assert links.header.frame_id == 'world' and links.header.stamp.sec >= 0
-        lengths = np.array(links.position)
-        assert np.allclose(np.array(links.effort), scenario.radius - lengths)
+        lengths = np.array(links.length)
+        assert np.allclose(np.array(links.margin), scenario.radius - lengths)
         energy = json.loads(got[3])
         design = load_design_file(str(tmp_path / 'design.json'))
         assert energy['V_p_bound'] == pytest.approx(design.Vp0 + design.Delta)
@@ -159,7 +160,7 @@ def test_a_client_twist_reaches_ros_and_a_malformed_one_does_not(system):
 def test_the_live_energy_is_the_sum_of_psi_over_the_links_and_null_once_a_link_is_at_r():
     """V_p = sum psi(d) = sum P d^2 / (r^2 - d^2 + Q), eq. (2)-(3), by hand for two links."""
     design = SimpleNamespace(P=2.0, Q=0.5, Vp0=0.1, Delta=0.4)
-    links = JointState(name=['1-2', '2-3'], position=[0.5, 1.0])
+    links = TreeLinks(slave_i=[1, 2], slave_j=[2, 3], length=[0.5, 1.0], margin=[1.0, 0.5])
     links.header.stamp.sec, links.header.stamp.nanosec = 3, 500_000_000
     sample = energy_sample(links, design, radius=1.5)
     by_hand = 2.0 * 0.25 / (2.25 - 0.25 + 0.5) + 2.0 * 1.0 / (2.25 - 1.0 + 0.5)
@@ -167,6 +168,6 @@ def test_the_live_energy_is_the_sum_of_psi_over_the_links_and_null_once_a_link_i
     assert sample['V_p_bound'] == pytest.approx(0.5) and sample['sim_time'] == 3.5
     assert sample['psi_max'] == pytest.approx(2.0 * 2.25 / 0.5)
     assert sample['bound_held'] is (by_hand <= 0.5)
-    links.position = [0.5, 1.5]
+    links.length, links.margin = [0.5, 1.5], [1.0, 0.0]
     broken = energy_sample(links, design, radius=1.5)
     assert broken['V_p'] is None and broken['bound_held'] is False

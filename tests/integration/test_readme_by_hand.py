@@ -20,9 +20,9 @@ import time
 
 from geometry_msgs.msg import Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
+from swarm_teleop_interfaces.msg import ControllerState, TreeLinks
 
 from .harness import DEFAULT_SCENARIO, fresh_domain_id, Probe, ROOT
 
@@ -92,8 +92,8 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     domain = fresh_domain_id()
     scenario = load_scenario(DEFAULT_SCENARIO)
     probe = Probe(domain)
-    links = probe.subscribe(topics.WORLD_LINKS, JointState)
-    states = {i: probe.subscribe(topics.controller_state(i), JointState)
+    links = probe.subscribe(topics.WORLD_LINKS, TreeLinks)
+    states = {i: probe.subscribe(topics.controller_state(i), ControllerState)
               for i in range(1, scenario.n_slaves + 1)}
     proc, log_path = _start(by_hand_blocks()[0], tmp_path, domain, 'by_hand')
 
@@ -112,9 +112,10 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
     assert not left, f'Ctrl-C left processes running: {left}'
     design = json.loads((tmp_path / 'design.json').read_text())
     assert design['feasible'] and len(design['B']) == scenario.n_slaves
-    assert links[-1].name == [f'{i + 1}-{j + 1}' for i, j in scenario.tree.edges]
-    assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
-    assert all(states[i][-1].name[0] == 'K' and states[i][-1].position[0] > 0 for i in states)
+    assert [(i - 1, j - 1) for i, j in zip(links[-1].slave_i, links[-1].slave_j)] == \
+        list(scenario.tree.edges)
+    assert all(min(m.margin) > 0.0 for m in links), 'a link reached r'
+    assert all(states[i][-1].slave_id == i and states[i][-1].gain > 0 for i in states)
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]  # a clean shutdown
 
@@ -124,7 +125,7 @@ def test_the_readmes_driving_block_follows_twist_commands_and_ctrl_c_ends_it(
     domain = fresh_domain_id()
     probe = Probe(domain)
     forces = probe.subscribe(topics.OPERATOR_FORCE, WrenchStamped)
-    links = probe.subscribe(topics.WORLD_LINKS, JointState)
+    links = probe.subscribe(topics.WORLD_LINKS, TreeLinks)
     odom = probe.subscribe(topics.odom(1), Odometry)
     command = probe.publisher(topics.OPERATOR_COMMAND, Twist)
     push = Twist()

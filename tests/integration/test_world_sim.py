@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 from swarm_ros_common import codec, LATCHED_QOS, stamp_ns
 from swarm_teleop_core import topics
+from swarm_teleop_interfaces.msg import TreeLinks, WorldStatus
 
 from .harness import odom_state, TWO_SLAVES, wrench, write_scenario
 
@@ -38,11 +37,11 @@ def test_range_gating_stops_and_resumes_relays(system, tmp_path) -> None:
     odom2 = probe.subscribe(topics.odom(2), Odometry, drive_slave2)
     to_1 = probe.subscribe(topics.relay(1, 2), PoseStamped)
     to_2 = probe.subscribe(topics.relay(2, 1), PoseStamped)
-    links = probe.subscribe(topics.WORLD_LINKS, JointState)
+    links = probe.subscribe(topics.WORLD_LINKS, TreeLinks)
     _start_world(system, scenario, expect_operator=False)
 
     def link(k: int = -1) -> tuple[int, float, bool]:
-        return len(links), links[k].position[0], links[k].effort[0] > 0.0
+        return len(links), links[k].length[0], links[k].margin[0] > 0.0
 
     probe.spin_until(lambda: len(links) > 0 and not link()[2], 30, 'the link to go out of range',
                      system.group)
@@ -154,8 +153,8 @@ def test_realtime_monitoring_goes_out_once_per_step_after_the_answers_or_the_nex
 
     for i in (1, 2):
         probe.subscribe(topics.odom(i), Odometry, answer(i) if i in answering else None)
-    links = probe.subscribe(topics.WORLD_LINKS, JointState)
-    status = probe.subscribe(topics.WORLD_STATUS, DiagnosticArray)
+    links = probe.subscribe(topics.WORLD_LINKS, TreeLinks)
+    status = probe.subscribe(topics.WORLD_STATUS, WorldStatus)
     # a slow pace (0.25 real-time): a busy machine must not make the steps overload
     system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
                  clock_mode='realtime', physics='point_mass', real_time_factor=0.25,

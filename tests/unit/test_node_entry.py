@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from swarm_ros_common import _StopSignal, TEARDOWN_LIMIT
+from swarm_ros_common.entry import _StopSignal, TEARDOWN_LIMIT
 
 
 def test_a_second_signal_interrupts_but_not_during_the_teardown():

@@ -63,9 +63,9 @@ def test_arm_ports_carry_joint_states_with_the_model_s_joint_names() -> None:
     command = port.command_template().fill(9, u)
     assert list(deserialize_message(command, JointState).effort) == list(u)
     assert port.read_command(command)[:2] == (9, 'slave_3')
-    dropped = port.relay_template(topics.DROPPED_FRAME).fill(4, np.full(3, np.nan))
-    t, frame, position = port.read_relay(dropped)
-    assert frame == topics.DROPPED_FRAME and np.all(np.isnan(position))
+    relay = port.relay_template(topics.WORLD_FRAME).fill(4, x)
+    t, frame, position = port.read_relay(relay)
+    assert (t, frame) == (4, topics.WORLD_FRAME) and np.array_equal(position, x)
     # a short message reads as non-finite, which every caller rejects
     short = JointState(name=['a'], position=[1.0])
     assert np.isnan(port.read_relay(serialize_message(short))[2][1:]).all()

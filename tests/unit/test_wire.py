@@ -1,9 +1,10 @@
-"""The CDR bytes of the control loop are exactly rclpy's: templates against
-``deserialize_message``, reads against ``serialize_message``, for any frame ids and values."""
+"""The CDR bytes of the control loop and the monitoring messages are exactly rclpy's: templates
+against ``deserialize_message``, reads against ``serialize_message``, for any frame ids and
+values; the codec's encoders and decoders, for this version's messages and earlier bags'."""
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from hypothesis import given, settings, strategies as st
 from nav_msgs.msg import Odometry
@@ -14,6 +15,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from swarm_teleop_core.graph import Tree
+from swarm_teleop_interfaces.msg import ControllerState as ControllerStateMsg, RelayDropped, \
+    TreeLinks, WorldStatus
 
 from swarm_ros_common import codec, wire
 
@@ -116,17 +119,19 @@ def trees_with_states(draw):
 @settings(max_examples=60, deadline=None)
 @given(trees_with_states(), frames, stamps, st.floats(min_value=0.1, max_value=10.0))
 def test_the_links_template_serializes_what_the_codec_would(tree_x_v, frame, t, radius):
-    """/world/links as patched bytes decode to the JointState codec.encode_links builds (fields
+    """/world/links as patched bytes decode to the TreeLinks codec.encode_links builds (fields
     compared: Fast CDR leaves alignment padding uninitialised, so bytes may differ there);
     decoding gives length, margin r - length, and in range exactly when below r."""
     tree, x, v = tree_x_v
     lengths, rates = tree.link_lengths(x), tree.link_rates(x, v)
-    template = wire.links_template(codec.link_names(tree.edges), frame)
+    template = wire.links_template(list(tree.edges), radius, frame)
     data = template.fill(t, lengths, rates, radius - lengths)
-    msg = deserialize_message(data, JointState)
+    msg = deserialize_message(data, TreeLinks)
     assert msg == codec.encode_links(tree.edges, lengths, rates, radius, t, frame)
     assert len(data) == len(serialize_message(msg))
     assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == t
+    assert [(i - 1, j - 1) for i, j in zip(msg.slave_i, msg.slave_j)] == list(tree.edges)
+    assert msg.radius == radius
     rows = codec.decode_links(msg)
     np.testing.assert_array_equal(rows[:, 0], lengths)
     np.testing.assert_array_equal(rows[:, 2] == 1.0, lengths < radius)
@@ -143,20 +148,43 @@ def test_a_link_rate_is_the_derivative_of_its_length():
     assert tree.link_rates(x, v)[1] == 0.0  # coincident ends: no direction, rate 0
 
 
-def test_the_world_status_is_a_diagnostic_that_warns_on_trouble():
+def test_the_world_status_warns_on_trouble_and_reads_as_a_diagnostic_too():
     values = {name: 0.0 for name in codec.WORLD_STATUS_FIELDS}
     values.update(step=12, sim_time=0.24, latency_median_ms=float('nan'))
     ok = deserialize_message(serialize_message(codec.encode_world_status(values, 240_000_000)),
-                             DiagnosticArray)
+                             WorldStatus)
     assert ok.header.stamp.nanosec == 240_000_000 and ok.header.frame_id == 'world'
-    assert ok.status[0].level == DiagnosticStatus.OK and ok.status[0].name == 'world_sim'
+    assert ok.level == WorldStatus.OK and ok.message == 'stepping' and ok.step == 12
     decoded = codec.decode_world_status(ok)
     assert decoded['step'] == 12 and decoded['sim_time'] == 0.24
     assert np.isnan(decoded['latency_median_ms'])
+    assert set(decoded) == set(codec.WORLD_STATUS_FIELDS)
+    # /diagnostics: the same fields as DiagnosticStatus key / values, the same level
+    diagnostics = deserialize_message(serialize_message(codec.world_diagnostics(ok)),
+                                      DiagnosticArray)
+    assert diagnostics.header == ok.header
+    assert diagnostics.status[0].name == 'world_sim'
+    assert diagnostics.status[0].level == DiagnosticStatus.OK
+    again = codec.decode_world_status(diagnostics)
+    assert set(again) == set(decoded) and again['step'] == 12
+    assert np.isnan(again['latency_median_ms'])
     values.update(late_steps=3, absent_slaves=1)
-    warn = codec.encode_world_status(values, 0).status[0]
-    assert warn.level == DiagnosticStatus.WARN
+    warn = codec.encode_world_status(values, 0)
+    assert warn.level == WorldStatus.WARN
     assert warn.message == '3 late steps, 1 absent slaves'
+    assert codec.world_diagnostics(warn).status[0].level == DiagnosticStatus.WARN
+
+
+def test_a_status_of_an_earlier_bag_still_decodes():
+    """/world/status as a DiagnosticArray of key / values, as bags of earlier versions hold."""
+    status = DiagnosticStatus(name='world_sim', level=DiagnosticStatus.WARN,
+                              values=[KeyValue(key='step', value='7'),
+                                      KeyValue(key='sim_time', value='0.14'),
+                                      KeyValue(key='latency_p99_ms', value='nan'),
+                                      KeyValue(key='missed_steps', value='not a number')])
+    got = codec.decode_world_status(DiagnosticArray(status=[status]))
+    assert (got['step'], got['sim_time']) == (7.0, 0.14)
+    assert np.isnan(got['latency_p99_ms']) and np.isnan(got['missed_steps'])
 
 
 def test_bags_recorded_before_the_headers_still_decode():
@@ -170,32 +198,73 @@ def test_bags_recorded_before_the_headers_still_decode():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.integers(1, 99), max_size=6, unique=True), st.sampled_from([2, 3]),
-       st.integers(0, 10**15), st.floats(0.0, 1e6), st.floats(0.0, 1e3), st.floats(0.0, 1e3),
+@given(st.integers(1, 99), st.lists(st.integers(1, 99), max_size=6, unique=True),
+       st.sampled_from([2, 3]), st.integers(0, 10**15), st.floats(0.0, 1e6),
+       st.floats(0.0, 1e3), st.floats(0.0, 1e3),
        st.lists(st.tuples(st.floats(0.0, 10.0), st.sampled_from([0, 1, 2])), min_size=6,
                 max_size=6), frames)
 def test_a_controller_state_template_decodes_to_the_step_it_was_filled_with(
-        neighbours, dim, t, K, s_norm, theta_norm, links, frame):
+        slave_id, neighbours, dim, t, K, s_norm, theta_norm, links, frame):
     """t up to 10^15 ns (11.6 days): ControllerState.t in float seconds is exact to the ns
     below 2^53 ns (104 days)."""
     links = [(float('nan'), 2) if status == 2 else (length, status)
              for length, status in links[:len(neighbours)]]
     state = codec.ControllerState(t=t / 1e9, K=K, s_norm=s_norm, theta_norm=theta_norm,
                                   force=np.arange(1.0, dim + 1.0), neighbours=neighbours,
-                                  links=links)
-    template = wire.JointStateTemplate(codec.controller_state_names(neighbours, dim), frame)
-    msg = deserialize_message(template.fill(t, codec.controller_state_values(state)),
-                              JointState)
-    assert msg.header.frame_id == frame and msg.name[0] == 'K' and msg.position[0] == K
+                                  links=links, slave_id=slave_id)
+    template = wire.controller_state_template(slave_id, neighbours, dim, frame)
+    data = template.fill(t, K, s_norm, theta_norm, state.force,
+                         [length for length, _ in links], [status for _, status in links])
+    msg = deserialize_message(data, ControllerStateMsg)
+    assert msg.header.frame_id == frame and msg.slave_id == slave_id and msg.gain == K
     got = codec.decode_controller_state(msg)
     assert (got.t, got.K, got.s_norm, got.theta_norm) == (t / 1e9, K, s_norm, theta_norm)
     assert got.neighbours == neighbours and list(got.force) == list(state.force)
+    assert got.slave_id == slave_id
     assert [status for _, status in got.links] == [status for _, status in links]
     np.testing.assert_array_equal([length for length, _ in got.links],
                                   [length for length, _ in links])
     reference = codec.encode_controller_state(state, frame)
-    assert reference.name == msg.name and reference.header == msg.header
-    np.testing.assert_array_equal(reference.position, msg.position)
+    assert reference.header == msg.header and len(serialize_message(reference)) == len(data)
+    assert list(reference.neighbours) == list(msg.neighbours)
+    assert list(reference.neighbour_status) == list(msg.neighbour_status)
+    np.testing.assert_array_equal(reference.neighbour_distance, msg.neighbour_distance)
+
+
+def test_a_template_refuses_values_that_do_not_fit_its_fields():
+    template = wire.controller_state_template(1, [2, 3], 2, 'slave_1')
+    with pytest.raises(wire.WireError, match='does not fit'):
+        template.fill(0, 1.0, 0.0, 0.0, np.zeros(3), [0.0, 0.0], [0, 0])
+    with pytest.raises(wire.WireError, match='does not fit'):
+        template.fill(0, 1.0, 0.0, 0.0, [0.0, 0.0], [0.0, 0.0], [0, 300])
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 2**32 - 1), st.integers(1, 2**32 - 1), stamps, frames)
+def test_a_relay_drop_notice_reads_as_rclpy_writes_it(receiver, sender, t, frame):
+    data = wire.relay_dropped_template(receiver, sender, frame).fill(t)
+    msg = deserialize_message(data, RelayDropped)
+    assert msg == codec.encode_relay_dropped(receiver, sender, t, frame)
+    assert wire.read_relay_dropped(data) == (t, sender, receiver)
+    assert wire.read_relay_dropped(serialize_message(msg)) == (t, sender, receiver)
+    with pytest.raises(wire.WireError):
+        wire.read_relay_dropped(data[:len(data) - 4])
+
+
+def test_a_controller_state_of_a_joint_state_bag_still_decodes():
+    """/slave_K/controller_state as named floats in a JointState, as bags of earlier versions
+    hold it."""
+    old = JointState(name=['K', 's_norm', 'theta_norm', 'u_x', 'u_y', 'length_2', 'status_2',
+                           'length_4', 'status_4'],
+                     position=[12.0, 0.1, 0.2, 1.0, -1.0, 0.3, 0.0, float('nan'), 2.0])
+    old.header.frame_id = 'slave_3'
+    old.header.stamp.sec, old.header.stamp.nanosec = 1, 500_000_000
+    got = codec.decode_controller_state(old)
+    assert (got.t, got.K, got.s_norm, got.theta_norm) == (1.5, 12.0, 0.1, 0.2)
+    assert got.slave_id == 3 and got.neighbours == [2, 4] and list(got.force) == [1.0, -1.0]
+    assert got.links[0] == (0.3, 0) and np.isnan(got.links[1][0]) and got.links[1][1] == 2
+    links = JointState(name=['1-2', '2-3'], position=[0.5, 1.3], effort=[0.7, -0.1])
+    np.testing.assert_array_equal(codec.decode_links(links), [[0.5, 0.7, 1.0], [1.3, -0.1, 0.0]])
 
 
 def test_a_controller_state_of_an_earlier_bag_still_decodes():

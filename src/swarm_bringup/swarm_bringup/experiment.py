@@ -61,6 +61,7 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
              topics.OPERATOR_FEEDBACK: 'geometry_msgs/msg/WrenchStamped',
              topics.WORLD_LINKS: codec.LINKS_TYPE,
              topics.WORLD_STATUS: codec.STATUS_TYPE,
+             topics.DIAGNOSTICS: codec.DIAGNOSTICS_TYPE,
              topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
              '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
     ports = slave_ports(scenario)  # the topics and types of each slave's model

@@ -17,10 +17,10 @@ def layout_json(scenario: Scenario) -> str:
     """The layout as Foxglove's JSON (built with the Foxglove SDK's layout types)."""
     import foxglove.layouts as fl
     edges = scenario.tree.edges
-    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.effort[{k}]',
+    margins = [fl.PlotSeries(value=f'{topics.WORLD_LINKS}.margin[{k}]',
                              label=f'r - |x_{i + 1} - x_{j + 1}|')
                for k, (i, j) in enumerate(edges)]
-    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.position[0]',
+    gains = [fl.PlotSeries(value=f'{topics.controller_state(i + 1)}.gain',
                            label=f'K_{i + 1}')
              for i in range(scenario.n_slaves)]
     plots = fl.SplitContainer(direction='column', items=[

@@ -7,8 +7,9 @@ a live run and a recorded bag alike:
 
 - ``/world/markers``: the 3-D scene (slaves with ids, the radius r around each, links coloured
   by margin, the operator force on slave 1);
-- ``/world/links`` (length, margin, in range per link), ``/world/status``,
-  ``/slave_K/controller_state`` (K_i, |s_i|, |theta_i|, u_i), ``/operator/force``, ``/rosout``.
+- ``/world/links`` (length, rate, margin per link), ``/world/status``, ``/diagnostics`` (for
+  Foxglove's Diagnostics panel), ``/slave_K/controller_state`` (K_i, |s_i|, |theta_i|, u_i),
+  ``/operator/force``, ``/rosout``.
 
 ``/live/energy`` (JSON, computed here from ``/world/links``): V_p(t) of (3) from the link lengths,
 against its bound V_p(0) + Delta of Theorem 1 and psi_max (the design from ``design_file``, else
@@ -37,13 +38,13 @@ from geometry_msgs.msg import Twist
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
 from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.law import psi, psi_max
 from swarm_teleop_core.scenario import Scenario
+from swarm_teleop_interfaces.msg import TreeLinks
 
 from .bag import message_class, message_definition
 
@@ -53,6 +54,7 @@ def live_topics(scenario: Scenario) -> dict[str, str]:
     relayed = {topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
                topics.WORLD_LINKS: codec.LINKS_TYPE,
                topics.WORLD_STATUS: codec.STATUS_TYPE,
+               topics.DIAGNOSTICS: codec.DIAGNOSTICS_TYPE,
                topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
                '/rosout': 'rcl_interfaces/msg/Log'}
     for i in range(1, scenario.n_slaves + 1):
@@ -114,7 +116,7 @@ class LiveView(Node):
         now = time.time_ns()
         self.channels[topic].log(data, log_time=now)
         if topic == topics.WORLD_LINKS:
-            links = deserialize_message(data, JointState)
+            links = deserialize_message(data, TreeLinks)
             self.energy.log(energy_sample(links, self.design, self.radius), log_time=now)
 
     def destroy_node(self) -> None:
@@ -152,9 +154,9 @@ ENERGY_SCHEMA = {'type': 'object', 'properties': {
     'bound_held': {'type': 'boolean'}}}
 
 
-def energy_sample(links: JointState, design: Any, radius: float) -> dict[str, Any]:
+def energy_sample(links: TreeLinks, design: Any, radius: float) -> dict[str, Any]:
     """V_p of (3) from a /world/links message's lengths, with the design's bound."""
-    lengths = np.asarray(links.position, dtype=float)
+    lengths = codec.decode_links(links)[:, 0]
     in_range = bool(np.all(lengths < radius))
     vp = float(np.sum(psi(lengths[:, None], design.P, design.Q, radius))) if in_range \
         else None

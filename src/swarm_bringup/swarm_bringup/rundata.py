@@ -114,8 +114,8 @@ class RunData:
         msg = self.newest_links
         if isinstance(msg, bytes):
             from rclpy.serialization import deserialize_message
-            from sensor_msgs.msg import JointState
-            msg = deserialize_message(msg, JointState)
+            from swarm_teleop_interfaces.msg import TreeLinks
+            msg = deserialize_message(msg, TreeLinks)
         return None if msg is None else codec.decode_links(msg)
 
     def add_force_stamp(self, topic: str, t_ns: int) -> None:

@@ -5,7 +5,7 @@
   ``/slave_K/cmd_force`` (as before, byte for byte);
 - joint-space models (``planar_arm``): sensor_msgs/JointState everywhere, with the model's
   joint names: own state (position = joint angles, velocity = rates; frame ``slave_K``) on
-  ``/slave_K/joint_states``, relays (position; frame ``world``, or ``dropped`` with NaN) on
+  ``/slave_K/joint_states``, relays (position; frame ``world``) on
   ``/slave_K/neighbours/slave_J/joint_states``, and the command as efforts [N m] on
   ``/slave_K/joint_command`` (frame ``slave_K``, stamp = the state it was computed from, which
   the lockstep world matches to the step).

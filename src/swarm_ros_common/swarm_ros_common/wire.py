@@ -1,5 +1,6 @@
 """The control-loop messages as CDR bytes: pre-serialized templates patched in place, and
-direct reads of the few fields a node needs.
+direct reads of the few fields a node needs (the standard types of the control loop and this
+project's own monitoring messages, ``swarm_teleop_interfaces``).
 
 rclpy converts every Python message to C and back, which costs more than the DDS write itself
 on the hot path (Odometry: about 30 us per publish against 8 us for its bytes, see
@@ -25,6 +26,7 @@ import numpy as np
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from swarm_teleop_interfaces.msg import ControllerState, RelayDropped, TreeLinks
 
 _ORIGIN = 4  # CDR alignment counts from the end of the encapsulation header
 _STAMP = struct.Struct('<iI')
@@ -121,6 +123,16 @@ def read_joint_state(buf: bytes) -> tuple[int, str, np.ndarray, np.ndarray, np.n
     return stamp, frame, position, velocity, effort
 
 
+def read_relay_dropped(buf: bytes) -> tuple[int, int, int]:
+    """swarm_teleop_interfaces/RelayDropped: (stamp ns of the step, sender id, receiver id)."""
+    stamp, _frame, offset = _header(buf)
+    offset = _align(offset, 4)
+    if offset + 8 > len(buf):
+        raise WireError('truncated relay-drop notice')
+    sender, receiver = struct.unpack_from('<II', buf, offset)
+    return stamp, sender, receiver
+
+
 def read_stamp(buf: bytes) -> int:
     """The time [ns] a message starts with: rosgraph_msgs/Clock, or the header stamp of any
     message that begins with std_msgs/Header."""
@@ -211,8 +223,8 @@ def clock_template() -> Template:
 
 class JointStateTemplate:
     """A sensor_msgs/JointState with fixed names whose float64 arrays (``arrays``, each one
-    value per name) are rewritten in place: ``fill(t, *values)``. The monitoring topics
-    ``/world/links`` and ``controller_state`` (see ``codec``)."""
+    value per name) are rewritten in place: ``fill(t, *values)``. An arm's state, relays and
+    command (``ports``)."""
 
     def __init__(self, names: list[str], frame_id: str,
                  arrays: tuple[str, ...] = ('position',)) -> None:
@@ -240,6 +252,91 @@ class JointStateTemplate:
         return self.template.fill(stamp_ns)
 
 
-def links_template(names: list[str], frame_id: str) -> JointStateTemplate:
-    """``/world/links``: ``fill(t, lengths, rates, margins)``."""
-    return JointStateTemplate(names, frame_id, ('position', 'velocity', 'effort'))
+_PATTERNS = (0x11, 0x22, 0x44, 0x88)  # a byte value each, in every byte of the field
+_KINDS = {'f8': np.dtype('<f8'), 'u4': np.dtype('<u4'), 'u1': np.dtype('u1')}
+
+
+class FieldTemplate:
+    """A serialized message whose stamp and named fields (float64 / uint32 / uint8 scalars, or
+    arrays of them whose lengths the prototype fixes) are rewritten in place:
+    ``fill(t, *values)``, one value (scalar or array) per field, in the order given.
+
+    Each field's bytes are found by serializing the prototype with the field set to each of
+    ``_PATTERNS`` and keeping the bytes that followed the pattern every time: no layout is
+    written by hand. (Fast CDR leaves alignment padding uninitialised, so bytes that merely
+    differ between two serializations are not enough.)
+    """
+
+    def __init__(self, prototype: Any, fields: tuple[tuple[str, str], ...]) -> None:
+        self.fields: list[tuple[int, bool, struct.Struct]] = []
+        for path, kind in fields:
+            dtype = _KINDS[kind]
+            owner, _, name = path.rpartition('.')
+            target = _field(prototype, owner) if owner else prototype
+            original = getattr(target, name)
+            scalar = isinstance(original, (int, float))
+            count = 1 if scalar else len(original)
+            found = None
+            for pattern in _PATTERNS:
+                values = np.frombuffer(bytes([pattern]) * dtype.itemsize * count, dtype=dtype)
+                setattr(target, name, values[0].item() if scalar else values.tolist())
+                image = np.frombuffer(serialize_message(prototype), dtype=np.uint8) == pattern
+                found = image if found is None else found & image
+            setattr(target, name, original)
+            changed = np.flatnonzero(found)
+            size = dtype.itemsize * count
+            if len(changed) != size or (size and changed[-1] - changed[0] + 1 != size):
+                raise WireError(f'template field {path} not found')
+            self.fields.append((int(changed[0]) if size else 0, scalar,
+                                struct.Struct('<' + dtype.char * count)))
+        self.template = Template(prototype)
+
+    def fill(self, stamp_ns: int, *values: Any) -> bytes:
+        buf = self.template.buffer
+        try:  # numpy arrays as their bytes, anything else (scalars, short lists) by struct
+            for (at, scalar, packer), value in zip(self.fields, values):
+                if scalar:
+                    packer.pack_into(buf, at, value)
+                elif isinstance(value, np.ndarray):
+                    data = value.astype(packer.format[1], copy=False).tobytes()
+                    if len(data) != packer.size:
+                        raise struct.error(f'{len(value)} values for '
+                                           f'{len(packer.format) - 1}')
+                    buf[at:at + packer.size] = data
+                else:
+                    packer.pack_into(buf, at, *value)
+        except struct.error as exc:
+            raise WireError(f'a value does not fit its template field ({exc})') from None
+        return self.template.fill(stamp_ns)
+
+
+def links_template(edges: list[tuple[int, int]], radius: float,
+                   frame_id: str) -> FieldTemplate:
+    """``/world/links`` (TreeLinks, edges 0-based): ``fill(t, lengths, rates, margins)``."""
+    zeros = [0.0] * len(edges)
+    msg = TreeLinks(radius=float(radius), slave_i=[int(i) + 1 for i, _ in edges],
+                    slave_j=[int(j) + 1 for _, j in edges], length=zeros, rate=zeros,
+                    margin=zeros)
+    msg.header.frame_id = frame_id
+    return FieldTemplate(msg, (('length', 'f8'), ('rate', 'f8'), ('margin', 'f8')))
+
+
+def controller_state_template(slave_id: int, neighbours: list[int], dim: int,
+                              frame_id: str) -> FieldTemplate:
+    """``/slave_K/controller_state`` (neighbours 1-based): ``fill(t, K, s_norm, theta_norm,
+    force, distances, statuses)``."""
+    count = len(neighbours)
+    msg = ControllerState(slave_id=int(slave_id), force=[0.0] * dim,
+                          neighbours=[int(j) for j in neighbours],
+                          neighbour_distance=[0.0] * count, neighbour_status=[0] * count)
+    msg.header.frame_id = frame_id
+    return FieldTemplate(msg, (('gain', 'f8'), ('s_norm', 'f8'), ('theta_norm', 'f8'),
+                               ('force', 'f8'), ('neighbour_distance', 'f8'),
+                               ('neighbour_status', 'u1')))
+
+
+def relay_dropped_template(receiver_id: int, sender_id: int, frame_id: str) -> Template:
+    """``/slave_K/relay_drops`` for one directed link (1-based ids): ``fill(t)``."""
+    msg = RelayDropped(sender=int(sender_id), receiver=int(receiver_id))
+    msg.header.frame_id = frame_id
+    return Template(msg)

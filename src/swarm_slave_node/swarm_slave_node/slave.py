@@ -19,14 +19,14 @@ from typing import Any
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from swarm_ros_common import codec, CONTROL_QOS, declare, load_design_param, \
+from swarm_ros_common import CONTROL_QOS, declare, load_design_param, \
     load_scenario_param, MONITOR_QOS, run_node, to_ns, wire
 from swarm_ros_common.ports import slave_port
 from swarm_teleop_core import smallvec, topics
 from swarm_teleop_core.controllers import CONTROLLERS, slave_controller
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.neighbours import HELD, HISTORY, LOST, NeighbourTracker
+from swarm_teleop_interfaces.msg import ControllerState, RelayDropped
 
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -174,15 +174,15 @@ class SwarmSlave(Node):
         self.neighbour_ports = {j: slave_port(s, j + 1) for j in s.tree.neighbours[i]}
         self.force_pub = self.create_publisher(self.port.command_type, self.port.command_topic,
                                                CONTROL_QOS)
-        self.state_pub = self.create_publisher(JointState,
+        self.state_pub = self.create_publisher(ControllerState,
                                                topics.controller_state(self.slave_id),
                                                MONITOR_QOS)
         # the control loop reads and writes CDR bytes (swarm_ros_common.wire)
         self.frame = topics.slave_name(self.slave_id)
         self.force_wire = self.port.command_template()
         self.neighbour_ids = [j + 1 for j in self.neighbours.neighbours]
-        self.state_wire = wire.JointStateTemplate(
-            codec.controller_state_names(self.neighbour_ids, self.scenario.dim), self.frame)
+        self.state_wire = wire.controller_state_template(self.slave_id, self.neighbour_ids,
+                                                         self.scenario.dim, self.frame)
         self.create_subscription(self.port.state_type, self.port.state_topic, self._on_own_state,
                                  CONTROL_QOS, raw=True)
         for j in self.neighbours.neighbours:
@@ -190,6 +190,9 @@ class SwarmSlave(Node):
             self.create_subscription(port.relay_type, port.relay_topic(self.slave_id),
                                      lambda data, j=j: self._on_relay(j, data), CONTROL_QOS,
                                      raw=True)
+        if mode == 'lockstep':  # the world's notices of relays its fault injection dropped
+            self.create_subscription(RelayDropped, topics.relay_drops(self.slave_id),
+                                     self._on_relay_dropped, CONTROL_QOS, raw=True)
         self.schedule = SCHEDULES[mode](self)
         self.gated = max(self.min_subscribers) > 0
         if self.gated:
@@ -229,14 +232,21 @@ class SwarmSlave(Node):
 
     def _on_relay(self, j: int, data: bytes) -> None:
         try:
-            t, frame, position = self.neighbour_ports[j].read_relay(data)
+            t, _frame, position = self.neighbour_ports[j].read_relay(data)
         except wire.WireError:
             return
-        if frame == topics.DROPPED_FRAME:  # lockstep: this step's relay is lost
-            self.neighbours.on_dropped(j, t)
-            self.schedule.on_input()
-            return
         if self.neighbours.on_relay(j, t, position[:self.dim]):
+            self.schedule.on_input()
+
+    def _on_relay_dropped(self, data: bytes) -> None:
+        """Lockstep: the step's relay from a neighbour was dropped; do not wait for it."""
+        try:
+            t, sender, receiver = wire.read_relay_dropped(data)
+        except wire.WireError:
+            return
+        j = sender - 1
+        if receiver == self.slave_id and j in self.neighbour_ports:
+            self.neighbours.on_dropped(j, t)
             self.schedule.on_input()
 
     # --- computing --------------------------------------------------------------------------
@@ -281,11 +291,10 @@ class SwarmSlave(Node):
         self.computed += 1
         if (self.computed - 1) % self.monitor_every:
             return
-        self.state_pub.publish(self.state_wire.fill(t, codec.controller_state_values(
-            codec.ControllerState(
-                t=t / 1e9, K=command.K, s_norm=smallvec.norm(command.s),
-                theta_norm=smallvec.norm(command.theta), force=command.force,
-                neighbours=self.neighbour_ids, links=self.neighbours.report(x)))))
+        links = self.neighbours.report(x)
+        self.state_pub.publish(self.state_wire.fill(
+            t, command.K, smallvec.norm(command.s), smallvec.norm(command.theta),
+            command.force, [length for length, _ in links], [status for _, status in links]))
 
     def _log_transition(self, j: int, status: int, t: int) -> None:
         name = topics.slave_name(j + 1)

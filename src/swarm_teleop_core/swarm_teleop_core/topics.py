@@ -13,6 +13,7 @@ MASTER_HANDLE_POSE = '/master/handle_pose'
 WORLD_LINKS = '/world/links'
 WORLD_MARKERS = '/world/markers'
 WORLD_STATUS = '/world/status'
+DIAGNOSTICS = '/diagnostics'  # diagnostic_msgs/DiagnosticArray: the world's status, for ROS tools
 WORLD_START = '/world/start'  # std_msgs/Empty: a recorder is listening to every topic
 # std_msgs/UInt32MultiArray, latched: the 1-based ids of slaves whose process the runner saw end
 WORLD_DEAD_SLAVES = '/world/dead_slaves'
@@ -21,9 +22,6 @@ OPERATOR_JOY = '/joy'  # sensor_msgs/Joy: joy-mode input
 WORLD_FRAME = 'world'
 # how world_sim advances time, and how slaves and the bridge follow it
 CLOCK_MODES = ('lockstep', 'realtime')
-# frame_id of a lockstep "dropped" notice: world_sim sends it, stamped with the step, in place of
-# a relay its fault injection dropped (delay 0), so the receiver need not wait for it
-DROPPED_FRAME = 'dropped'
 # neighbour status codes in /slave_K/controller_state (written by slaves, read by the runner)
 NEIGHBOUR_FRESH, NEIGHBOUR_HELD, NEIGHBOUR_LOST = 0, 1, 2
 
@@ -41,6 +39,12 @@ def odom(slave_id: int) -> str:
 def relay(receiver_id: int, sender_id: int) -> str:
     """Position of ``sender`` relayed to ``receiver`` while they are within range."""
     return f'/{slave_name(receiver_id)}/neighbours/{slave_name(sender_id)}/pose'
+
+
+def relay_drops(receiver_id: int) -> str:
+    """Lockstep fault injection: notices (swarm_teleop_interfaces/RelayDropped), stamped with
+    the step, of the relays to ``receiver`` the network dropped, so it need not wait for them."""
+    return f'/{slave_name(receiver_id)}/relay_drops'
 
 
 def cmd_force(slave_id: int) -> str:

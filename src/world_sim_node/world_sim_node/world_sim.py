@@ -26,7 +26,6 @@ import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, UInt32MultiArray
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
@@ -38,6 +37,7 @@ from swarm_teleop_core.world.barrier import StepBarrier
 from swarm_teleop_core.world.inbox import ForceInbox
 from swarm_teleop_core.world.latency import LatencyMeter
 from swarm_teleop_core.world.relays import RelayNetwork
+from swarm_teleop_interfaces.msg import RelayDropped, TreeLinks, WorldStatus
 from visualization_msgs.msg import MarkerArray
 
 from . import messages
@@ -107,17 +107,28 @@ class WorldSim(Node):
                 port = self.ports[sender]
                 self.relay_pubs[(receiver, sender)] = self.create_publisher(
                     port.relay_type, port.relay_topic(receiver + 1), CONTROL_QOS)
-        self.links_pub = self.create_publisher(JointState, topics.WORLD_LINKS, MONITOR_QOS)
-        self.status_pub = self.create_publisher(DiagnosticArray, topics.WORLD_STATUS,
-                                                MONITOR_QOS)
+        # lockstep fault injection: a notice per dropped relay, to the receivers whose links
+        # may drop one without delay (the only ones that could wait for it)
+        self.drop_pubs = {}
+        if CLOCKS[c.mode].announce_drops:
+            for receiver in sorted({r for (r, _), (drop, delay) in c.link_faults.items()
+                                    if drop > 0.0 and delay == 0}):
+                self.drop_pubs[receiver] = self.create_publisher(
+                    RelayDropped, topics.relay_drops(receiver + 1), CONTROL_QOS)
+        self.links_pub = self.create_publisher(TreeLinks, topics.WORLD_LINKS, MONITOR_QOS)
+        self.status_pub = self.create_publisher(WorldStatus, topics.WORLD_STATUS, MONITOR_QOS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                     MONITOR_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
         self.marker_wire = messages.MarkerTemplate(s)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
         self.odom_wire = [p.state_template() for p in self.ports]
         self.relay_wire = [p.relay_template(topics.WORLD_FRAME) for p in self.ports]
-        self.dropped_wire = [p.relay_template(topics.DROPPED_FRAME) for p in self.ports]
+        self.dropped_wire = {
+            (r, j): wire.relay_dropped_template(r + 1, j + 1, topics.WORLD_FRAME)
+            for r, j in c.link_faults if r in self.drop_pubs}
         self.clock_wire = wire.clock_template()
-        self.links_wire = wire.links_template(codec.link_names(s.tree.edges), topics.WORLD_FRAME)
+        self.links_wire = wire.links_template(list(s.tree.edges), s.radius, topics.WORLD_FRAME)
         for i in range(self.n):
             self.create_subscription(self.ports[i].command_type, self.ports[i].command_topic,
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
@@ -297,7 +308,7 @@ class WorldSim(Node):
         would otherwise lose the last steps), waiting at most ``ack_timeout``."""
         deadline = time.monotonic() + self.config.ack_timeout
         publishers = [self.clock_pub, self.links_pub, self.status_pub, *self.odom_pubs,
-                      *self.relay_pubs.values()]
+                      *self.relay_pubs.values(), *self.drop_pubs.values()]
         for pub in publishers:
             left = deadline - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
@@ -315,13 +326,16 @@ class WorldSim(Node):
         deliveries = self.relays.step(self.k, x, lengths, s.radius,
                                       self.barrier.gone(self.inbox.stamps),
                                       self.clock.announce_drops)
-        nowhere = np.full(s.dim, np.nan)
         self.delivered = [[] for _ in range(s.n_slaves)]
         for d in deliveries:
-            self.delivered[d.receiver].append((
-                self.relay_pubs[(d.receiver, d.sender)],
-                self.dropped_wire[d.sender].fill(now, nowhere) if d.position is None else
-                self.relay_wire[d.sender].fill(d.step * self.h_ns, d.position)))
+            if d.position is None:  # a notice that this step's relay was dropped
+                self.delivered[d.receiver].append((
+                    self.drop_pubs[d.receiver],
+                    self.dropped_wire[(d.receiver, d.sender)].fill(d.step * self.h_ns)))
+            else:
+                self.delivered[d.receiver].append((
+                    self.relay_pubs[(d.receiver, d.sender)],
+                    self.relay_wire[d.sender].fill(d.step * self.h_ns, d.position)))
 
     def publish_step(self, new_step: bool = True,
                      earlier: StepSnapshot | None = None) -> None:
@@ -381,7 +395,7 @@ class WorldSim(Node):
         """/world/status of step k (default: the current one) with today's counters."""
         k = self.k if k is None else k
         pacer = getattr(self.clock, 'pacer', None)
-        self.status_pub.publish(codec.encode_world_status({
+        status = codec.encode_world_status({
             'step': k, 'sim_time': k * self.h_ns / 1e9,
             'missed_steps': self.barrier.missed_steps, 'step_wall_time': self.step_wall_time,
             'absent_slaves': int(self.barrier.absent[:self.n].sum()),
@@ -394,7 +408,9 @@ class WorldSim(Node):
             'late_steps': pacer.late_steps if pacer else 0,
             'worst_lateness': pacer.worst_lateness if pacer else 0,
             'smallest_margin': self.smallest_margin},
-            k * self.h_ns, topics.WORLD_FRAME))
+            k * self.h_ns, topics.WORLD_FRAME)
+        self.status_pub.publish(status)
+        self.diagnostics_pub.publish(codec.world_diagnostics(status))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,53 @@
+"""Node parameters: typed declarations, and the scenario and design every node loads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.design import Design, load_design_file
+from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
+from swarm_teleop_core.scenario import installed_config, load_scenario, Scenario
+
+
+def declare(node: Node, name: str, default: Any, description: str) -> Any:
+    """Declare a typed parameter (type from the default) with a description; return its value."""
+    return node.declare_parameter(
+        name, default, ParameterDescriptor(description=description)).value
+
+
+def load_scenario_param(node: Node) -> Scenario:
+    """The scenario named by the ``scenario_file`` parameter (declared here)."""
+    path = declare(node, 'scenario_file', '',
+                   'Scenario YAML file: the one source of truth of the swarm')
+    if not path:
+        raise ScenarioError('scenario_file', '', 'parameter is empty: pass '
+                            '-p scenario_file:=PATH')
+    return load_scenario(installed_config(path))
+
+
+_DESIGNS: dict[tuple[str, bytes], Design] = {}
+
+
+def load_design_param(node: Node, scenario: Scenario) -> Design:
+    """The design from ``design_file`` (``design --json`` output), else from the scenario."""
+    path = declare(node, 'design_file', '',
+                   'Design JSON written by `design --json`; empty: design from the scenario')
+    if path:
+        design = load_design_file(path)
+        if len(design.B) != scenario.n_slaves:
+            raise ScenarioError(path, 'B', f'design is for {len(design.B)} slaves, the '
+                                f'scenario has {scenario.n_slaves}')
+    else:  # slaves composed in one process share the (slow) automatic design
+        key = (str(scenario.source), Path(scenario.source).read_bytes()
+               if Path(str(scenario.source)).is_file() else b'')
+        if key not in _DESIGNS:
+            _DESIGNS[key] = make_design(scenario)
+        design = _DESIGNS[key]
+    if not design.runnable:
+        raise SwarmTeleopError(f'{Path(path).name if path else scenario.source}: '
+                               f'infeasible design: {design.failure}')
+    return design
