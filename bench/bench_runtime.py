@@ -14,7 +14,7 @@ system in lockstep and in realtime, under these configurations:
 - ``default, monitoring unstamped`` (N = 6 and 48 lockstep, N = 24 realtime): the default of
   commit ``PREVIOUS`` (its own worktree), whose ``/world/links`` and ``controller_state`` were
   headerless Float64MultiArray messages converted by rclpy; today they are stamped
-  JointState CDR templates patched in place.
+  CDR templates patched in place (swarm_teleop_interfaces messages since the interface package).
 
 Every process's CPU time and peak memory are sampled from /proc while it runs; the CPU per
 control step of each role (world, slaves, master bridge, runner with its recorder) is the

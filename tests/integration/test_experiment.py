@@ -101,6 +101,14 @@ def test_the_bag_holds_every_topic_with_ros2msg_schemas(short_run) -> None:
     odom_schema = schemas[channels[topics.odom(1)].schema_id]
     assert odom_schema.name == 'nav_msgs/msg/Odometry'
     assert b'MSG: geometry_msgs/PoseWithCovariance' in odom_schema.data
+    # the monitoring topics in this project's interface types, with their definitions
+    for topic, name in ((topics.WORLD_LINKS, 'TreeLinks'), (topics.WORLD_STATUS, 'WorldStatus'),
+                        (topics.controller_state(6), 'ControllerState')):
+        schema = schemas[channels[topic].schema_id]
+        assert schema.name == f'swarm_teleop_interfaces/msg/{name}'
+        assert b'MSG: std_msgs/Header' in schema.data
+    diagnostics = schemas[channels[topics.DIAGNOSTICS].schema_id]
+    assert diagnostics.name == 'diagnostic_msgs/msg/DiagnosticArray'
     counts = summary.statistics.channel_message_counts
     assert counts[channels[topics.odom(1)].id] >= 101
     assert counts[channels['/rosout'].id] > 0  # the nodes' log lines reach a viewer
