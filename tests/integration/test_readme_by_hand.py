@@ -153,6 +153,6 @@ def test_the_readmes_driving_block_follows_twist_commands_and_ctrl_c_ends_it(
     assert all(abs(f.wrench.force.x) <= 5.0 + 1e-9 for f in forces)  # 5 N per m/s, f_bar 5
     moved = odom[-1].pose.pose.position.x - start.pose.pose.position.x
     assert moved > 0.02, moved  # slave 1 went where it was pushed
-    assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
+    assert all(min(m.margin) > 0.0 for m in links), 'a link reached r'
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]

@@ -23,7 +23,8 @@ INFRASTRUCTURE = {'/parameter_events'}
 def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, tmp_path,
                                                                        composed):
     """Also when composed: slaves 1-4 in one slave_group process, 5-6 in another, each
-    still its own node with its own name and neighbour-only subscriptions."""
+    still its own node with its own name and neighbour-only subscriptions (and, in lockstep,
+    its own topic of relay-drop notices: one per slave, not per link)."""
     scenario = load_scenario(DEFAULT_SCENARIO)
     design = tmp_path / 'design.json'
     out = subprocess.run([str(executable('swarm_teleop_core', 'design')), str(DEFAULT_SCENARIO),
@@ -41,8 +42,8 @@ def test_each_slave_subscribes_to_exactly_its_own_state_and_neighbours(system, t
     node = system.probe.node
     expected = {}
     for i in range(scenario.n_slaves):
-        wanted = {topics.odom(i + 1)} | {topics.relay(i + 1, j + 1)
-                                         for j in scenario.tree.neighbours[i]}
+        wanted = {topics.odom(i + 1), topics.relay_drops(i + 1)} | {
+            topics.relay(i + 1, j + 1) for j in scenario.tree.neighbours[i]}
         expected[topics.slave_name(i + 1)] = wanted
     seen: dict[str, set[str]] = {}
 

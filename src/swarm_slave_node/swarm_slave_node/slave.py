@@ -1,6 +1,7 @@
 """One slave of the swarm: its own K_i(t) update and law (13), from local data only.
 
-Subscribes to exactly its own state and its initial-tree neighbours' relayed poses.
+Subscribes to exactly its own state, its initial-tree neighbours' relayed poses and, in
+lockstep, the world's notices of relays to it that the fault injection dropped.
 
 Neighbour data: a neighbour is *fresh* while its relay is current (lockstep: stamped with this
 step; realtime: at most ``stale_after`` sim seconds old). Once it stops arriving (out of range
