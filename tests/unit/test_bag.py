@@ -16,7 +16,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from swarm_bringup.bag import BagWriter, message_definition, read_messages
 from swarm_bringup.rundata import load_bag
-from swarm_ros_common import codec
+from swarm_ros_common import codec, stamp
 from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import load_scenario
 
@@ -50,8 +50,7 @@ def _steps(scenario):
 
 def _odometry(t: int, i: int, x: np.ndarray) -> Odometry:
     msg = Odometry(child_frame_id=topics.slave_name(i + 1))
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
-    msg.header.frame_id = topics.WORLD_FRAME
+    msg.header.stamp, msg.header.frame_id = stamp(t), topics.WORLD_FRAME
     msg.pose.pose.position.x, msg.pose.pose.position.y = (float(v) for v in x[:2])
     return msg
 
@@ -64,14 +63,15 @@ def _old_controller_state(state: codec.ControllerState) -> JointState:
         names += [f'length_{j}', f'status_{j}']
         values += [length, float(status)]
     msg = JointState(name=names, position=[float(v) for v in values])
-    codec._stamp(msg, round(state.t * 1e9), topics.slave_name(state.slave_id))
+    msg.header.stamp = stamp(round(state.t * 1e9))
+    msg.header.frame_id = topics.slave_name(state.slave_id)
     return msg
 
 
 def _old_links(edges, lengths, radius, t) -> JointState:
     msg = JointState(name=codec.link_names(edges), position=lengths.tolist(),
                      velocity=[0.0] * len(edges), effort=(radius - lengths).tolist())
-    codec._stamp(msg, t, topics.WORLD_FRAME)
+    msg.header.stamp, msg.header.frame_id = stamp(t), topics.WORLD_FRAME
     return msg
 
 
@@ -82,7 +82,7 @@ def _old_status(values, t) -> DiagnosticArray:
                              values=[KeyValue(key=name, value=repr(float(values[name])))
                                      for name in codec.WORLD_STATUS_FIELDS])
     msg = DiagnosticArray(status=[entry])
-    codec._stamp(msg, t, topics.WORLD_FRAME)
+    msg.header.stamp, msg.header.frame_id = stamp(t), topics.WORLD_FRAME
     return msg
 
 

@@ -307,8 +307,8 @@ class WorldSim(Node):
         """Exit once every subscriber has acknowledged what was published (a lagging recorder
         would otherwise lose the last steps), waiting at most ``ack_timeout``."""
         deadline = time.monotonic() + self.config.ack_timeout
-        publishers = [self.clock_pub, self.links_pub, self.status_pub, *self.odom_pubs,
-                      *self.relay_pubs.values(), *self.drop_pubs.values()]
+        publishers = [self.clock_pub, self.links_pub, self.status_pub, self.diagnostics_pub,
+                      *self.odom_pubs, *self.relay_pubs.values(), *self.drop_pubs.values()]
         for pub in publishers:
             left = deadline - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
