@@ -23,10 +23,10 @@ def layout_json(scenario: Scenario, namespace: str = topics.ROOT) -> str:
     def name(topic: str) -> str:
         return topics.resolve(namespace, topic)
     edges = scenario.tree.edges
-    margins = [fl.PlotSeries(value=f'{name(topics.WORLD_LINKS)}.effort[{k}]',
+    margins = [fl.PlotSeries(value=f'{name(topics.WORLD_LINKS)}.margin[{k}]',
                              label=f'r - |x_{i + 1} - x_{j + 1}|')
                for k, (i, j) in enumerate(edges)]
-    gains = [fl.PlotSeries(value=f'{name(topics.controller_state(i + 1))}.position[0]',
+    gains = [fl.PlotSeries(value=f'{name(topics.controller_state(i + 1))}.gain',
                            label=f'K_{i + 1}')
              for i in range(scenario.n_slaves)]
     plots = fl.SplitContainer(direction='column', items=[
