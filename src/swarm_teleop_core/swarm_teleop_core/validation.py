@@ -89,6 +89,28 @@ def validation_profiles(scenario: Scenario, design: Design) -> list[Profile]:
     return profiles
 
 
+def _run_cases(scenario: Scenario, design: Design, period: float, duration: float,
+               margin: float, cases: list[tuple[dict[str, Any], dict[str, Any]]]
+               ) -> tuple[list[dict[str, Any]], bool]:
+    """Sampled runs of ``cases`` (what to report, ``simulate`` keywords) in order until one
+    loses a link or comes within ``margin`` r of losing it: (the runs' reports, all kept)."""
+    controller = swarm_controller('tree_connectivity', design, scenario.tree,
+                                  scenario.positions)
+    runs: list[dict[str, Any]] = []
+    for label, keywords in cases:
+        run = simulate(scenario, controller, period=period, duration=duration,
+                       stop_distance=scenario.radius, **keywords)
+        report = link_report(run.x, scenario.tree, scenario.radius)
+        complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
+        kept = complete and report['connectivity_preserved'] and \
+            report['min_margin'] > margin * scenario.radius
+        runs.append({**label, 'links_kept': bool(kept),
+                     'max_link_distance': report['max_link_distance']})
+        if not kept:
+            return runs, False
+    return runs, True
+
+
 def validation_delays(relay_delay: int) -> list[int]:
     """D, D + 2 and 2 D (just 0 for a design without relay delay)."""
     if relay_delay <= 0:
@@ -101,27 +123,11 @@ def validate_profiles(scenario: Scenario, design: Design, period: float, relay_d
                       duration: float = FOLLOW_PUSH_TIME) -> dict[str, Any]:
     """Every profile at every delay of ``validation_delays``; ``links_kept`` when every run
     kept every link with margin ``margin`` r. Stops at the first failure."""
-    controller = swarm_controller('tree_connectivity', design, scenario.tree,
-                                  scenario.positions)
-    runs = []
-    kept_all = True
-    for delay in validation_delays(relay_delay):
-        for profile in validation_profiles(scenario, design):
-            run = simulate(scenario, controller, period=period, duration=duration,
-                           stop_distance=scenario.radius, relay_delay=delay,
-                           compute_delay=compute_delay, feedback=profile.force)
-            report = link_report(run.x, scenario.tree, scenario.radius)
-            complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
-            kept = complete and report['connectivity_preserved'] and \
-                report['min_margin'] > margin * scenario.radius
-            runs.append({'profile': profile.name, 'relay_delay_steps': delay,
-                         'links_kept': bool(kept),
-                         'max_link_distance': report['max_link_distance']})
-            if not kept:
-                kept_all = False
-                break
-        if not kept_all:
-            break
+    cases = [({'profile': profile.name, 'relay_delay_steps': delay},
+              {'relay_delay': delay, 'compute_delay': compute_delay, 'feedback': profile.force})
+             for delay in validation_delays(relay_delay)
+             for profile in validation_profiles(scenario, design)]
+    runs, kept_all = _run_cases(scenario, design, period, duration, margin, cases)
     worst = max(runs, key=lambda item: item['max_link_distance'])
     return {'links_kept': kept_all, 'runs': len(runs), 'delays': validation_delays(relay_delay),
             'profiles': [p.name for p in validation_profiles(scenario, design)],
@@ -163,28 +169,13 @@ def validate_lateness(scenario: Scenario, design: Design, period: float, relay_d
     """Every profile of ``validation_profiles`` under every pattern of ``Lateness.masks``, at
     the design's relay delay; ``links_kept`` when every run kept every link with margin
     ``margin`` r. Stops at the first failure."""
-    controller = swarm_controller('tree_connectivity', design, scenario.tree,
-                                  scenario.positions)
     steps = int(round(duration / period))
     masks = lateness.masks(steps, scenario.n_slaves, period)
-    runs: list[dict[str, Any]] = []
-    kept_all = True
-    for pattern, mask in masks.items():
-        for profile in validation_profiles(scenario, design):
-            run = simulate(scenario, controller, period=period, duration=duration,
-                           stop_distance=scenario.radius, relay_delay=relay_delay,
-                           feedback=profile.force, late=mask)
-            report = link_report(run.x, scenario.tree, scenario.radius)
-            complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
-            kept = complete and report['connectivity_preserved'] and \
-                report['min_margin'] > margin * scenario.radius
-            runs.append({'profile': profile.name, 'lateness': pattern, 'links_kept': bool(kept),
-                         'max_link_distance': report['max_link_distance']})
-            if not kept:
-                kept_all = False
-                break
-        if not kept_all:
-            break
+    cases = [({'profile': profile.name, 'lateness': pattern},
+              {'relay_delay': relay_delay, 'feedback': profile.force, 'late': mask})
+             for pattern, mask in masks.items()
+             for profile in validation_profiles(scenario, design)]
+    runs, kept_all = _run_cases(scenario, design, period, duration, margin, cases)
     worst = max(runs, key=lambda item: item['max_link_distance'])
     return {'links_kept': kept_all, 'runs': len(runs), 'patterns': list(masks),
             'fraction': lateness.fraction, 'burst': lateness.burst, 'worst': worst,
