@@ -105,6 +105,14 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
     killed_at = max(states)
     probe.spin_until(lambda: max(states) > killed_at + 1_000_000_000, 60,
                      'the world to go on without slave 2', system.group)
+    # the probe's relay stream may lag its odometry stream on a loaded machine: wait until no
+    # relay of slave 2 has come for another half second of the world's time
+    for _ in range(10):
+        heard, mark = len(relayed_to_1), max(states)
+        probe.spin_until(lambda: max(states) > mark + 500_000_000, 60,
+                         'the world to go on', system.group)
+        if len(relayed_to_1) == heard:
+            break
     # the world stopped relaying the dead slave's pose; its neighbour saw it held, then lost
     # (measured from its last force: the probe's view of the world may lag the world itself)
     last_force = max(stamp_ns(f.header.stamp) for f in forces)

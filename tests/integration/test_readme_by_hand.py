@@ -209,6 +209,6 @@ def test_the_namespaced_block_places_the_whole_swarm_under_its_namespace(
     mine = {n for n in graph if n.startswith(ns + '/')}
     assert topics.resolve(ns, topics.odom(6)) in mine and topics.resolve(ns, topics.CLOCK) in mine
     assert not rooted, f'published under root names: {rooted}'
-    assert all(min(m.effort) > 0.0 for m in links), 'a link reached r'
+    assert all(min(m.margin) > 0.0 for m in links), 'a link reached r'
     log = log_path.read_text()
     assert 'Traceback' not in log and 'FATAL' not in log, log[-3000:]
