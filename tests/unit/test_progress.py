@@ -47,4 +47,6 @@ def test_an_open_ended_session_shows_its_command_and_a_slowed_world():
     progress.show(data, 3.0, force=True)
     line = out.getvalue()
     assert 't =    3.00 / open |' in line and 'smallest margin - m' in line
+    # no link table yet: starting, not "0 links in range"
+    assert 'starting: waiting for the world' in line and 'links in range' not in line
     assert 'real-time factor 0.49' in line and line.rstrip().endswith('m/s')

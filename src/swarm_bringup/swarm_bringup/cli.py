@@ -52,7 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--force', action='store_true',
                         help='run a design that failed its sampled-stability check')
     parser.add_argument('--duration', type=float, default=None,
-                        help='override the scenario\'s sim.duration [s]')
+                        help='override the scenario\'s sim.duration [s]; the design is made '
+                        'for it (design: auto wants the swarm settled within the time left '
+                        'after the last push, so a shorter run can get a slower design)')
     parser.add_argument('--namespace', default=topics.ROOT, metavar='NS',
                         help='the swarm namespace: every node, topic and the clock under NS '
                         '(e.g. /fleet_a, so that two swarms share a domain; default: /)')
@@ -87,14 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
                         'down until they are in time (default), stop the run, or only warn')
     parser.add_argument('--live', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='serve the run live to Foxglove on '
-                        'ws://localhost:PORT (default 8765; see README, "Viewing a run")')
+                        'ws://localhost:PORT (default 8765; see docs/runs.md, "Viewing a run")')
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
     parser.add_argument('--hosts', type=int, default=None, metavar='K',
                         help='run across K emulated hosts (network namespaces on a private '
                         'bridge; needs root): the world, bridge and recorder on host 0, the '
-                        'slaves on hosts 1..K-1 (see README, "Deploying on robots")')
+                        'slaves on hosts 1..K-1 (see docs/deploying.md)')
     parser.add_argument('--host-map', default=None, metavar='FILE',
                         help='with --hosts: YAML "hosts: {1: [1, 2], 2: \'3-6\'}" saying '
                         'which slaves run on which host (default: contiguous blocks)')

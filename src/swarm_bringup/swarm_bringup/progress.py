@@ -68,11 +68,13 @@ class Progress:
         sim = data.last_status.get('sim_time', 0.0)
         links = data.last_links  # decoded here only: the loop must not slow the recorder
         self.watch(data, links)
-        in_range = int(links[:, 2].sum()) if links is not None and len(links) else 0
         margin = f'{self.smallest_margin:.3f}' if self.smallest_margin < float('inf') else '-'
         until = f'{self.duration:.2f} s' if self.duration > 0 else 'open'
-        line = (f't = {sim:7.2f} / {until} | links in range '
-                f'{in_range}/{len(self.scenario.tree.edges)} | smallest margin {margin} m | '
+        if links is not None and len(links):
+            in_range = f'links in range {int(links[:, 2].sum())}/{len(self.scenario.tree.edges)}'
+        else:  # no link table yet: the nodes are starting, nothing is out of range
+            in_range = 'starting: waiting for the world'
+        line = (f't = {sim:7.2f} / {until} | {in_range} | smallest margin {margin} m | '
                 f'missed steps {int(data.last_status.get("missed_steps", 0))} | '
                 f'wall {wall:6.1f} s')
         absent = int(data.last_status.get('absent_slaves', 0))

@@ -28,7 +28,7 @@ class UsageError(ValueError):
 
 def default_slaves_per_process(n_slaves: int, cores: int | None = None) -> int:
     """Slaves per process when not given: one process per core for the slaves (fewer
-    processes, participants and wake-ups than one per slave; see README, "Large swarms")."""
+    processes, participants and wake-ups than one per slave; see docs/large_swarms.md)."""
     cores = cores or os.cpu_count() or 1
     return max(1, -(-n_slaves // cores))
 
