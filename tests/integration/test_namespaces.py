@@ -117,7 +117,10 @@ def test_two_swarms_share_a_domain_without_cross_talk(tmp_path: Path) -> None:
                 logs.append(msg.name)
         assert {n for n in names if not n.startswith(f'/{ns}/')} <= {topics.ROSOUT}, names
         assert f'/{ns}/slave_6/odom' in names and f'/{ns}/world/links' in names
-        assert clock == [k * 20_000_000 for k in range(steps)]  # one world, each step once
+        # one world: its steps in order, each of them (a step the world re-sends while it waits
+        # for its slaves repeats its clock); another world's clock would make it go back
+        assert clock == sorted(clock), 'the clock went back: another swarm\'s clock'
+        assert sorted(set(clock)) == [k * 20_000_000 for k in range(steps)]
         assert logs and all(name.startswith(f'{ns}.') for name in logs)
         world_log = (out / 'logs' / 'world_sim.log').read_text()
         assert 'publishers' not in world_log and f'[{ns}.world_sim]' in world_log

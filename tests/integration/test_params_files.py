@@ -48,10 +48,19 @@ def _declared(system, node: str, timeout: float = 60.0) -> dict:
     return {n: parameter_value_to_python(v) for n, v in zip(names, answer.values)}
 
 
-def _call(probe, system, client, request):
-    future = client.call_async(request)
-    probe.spin_until(future.done, 30, f'{client.srv_name}', system.group)
-    return future.result()
+def _call(probe, system, client, request, attempts: int = 4):
+    """The service's answer; the request is sent again when no answer came within 15 s (on
+    a loaded machine a request sent just after discovery can be lost before the server's
+    reply writer has matched this client)."""
+    for attempt in range(attempts):
+        future = client.call_async(request)
+        try:
+            probe.spin_until(future.done, 15, f'{client.srv_name}', system.group)
+            return future.result()
+        except AssertionError as exc:
+            if 'timed out' not in str(exc) or attempt == attempts - 1:
+                raise
+            client.remove_pending_request(future)
 
 
 @pytest.mark.parametrize('params_file', sorted(NODES))
