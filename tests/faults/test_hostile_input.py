@@ -16,9 +16,9 @@ from tests.integration.harness import DEFAULT_SCENARIO, odom_state, TWO_SLAVES, 
 
 
 def _world(system, scenario, **params) -> None:
-    system.start('world_sim', 'world_sim_node', 'world_sim', scenario_file=str(scenario),
-                 clock_mode='lockstep', step_timeout=0.05, startup_timeout=0.05,
-                 absent_after_missed=1, physics='point_mass', **params)
+    settings = dict(scenario_file=str(scenario), clock_mode='lockstep', step_timeout=0.05,
+                    startup_timeout=0.05, absent_after_missed=1, physics='point_mass')
+    system.start('world_sim', 'world_sim_node', 'world_sim', **{**settings, **params})
 
 
 def test_future_stamps_and_absurd_magnitudes_cannot_take_over_a_slave(system, tmp_path):
@@ -26,23 +26,45 @@ def test_future_stamps_and_absurd_magnitudes_cannot_take_over_a_slave(system, tm
     probe = system.probe
     legit = probe.publisher(topics.cmd_force(2), WrenchStamped)
     hostile = probe.publisher(topics.cmd_force(2), WrenchStamped)
+    quiet = probe.publisher(topics.cmd_force(1), WrenchStamped)
 
     def act(msg: Odometry) -> None:
         t, x, v = odom_state(msg)
         # claims slave 2's id and a stamp 10 s ahead, with an absurd magnitude
         hostile.publish(wrench(t + 10_000_000_000, topics.slave_name(2), [1e9, 1e9]))
         legit.publish(wrench(t, topics.slave_name(2), [1e9, 0.0]))  # clipped to 3 N
+        quiet.publish(wrench(t, topics.slave_name(1), [0.0, 0.0]))
 
     odom2 = probe.subscribe(topics.odom(2), Odometry, act)
-    _world(system, scenario, expect_operator=False, max_control_force=3.0)
-    probe.spin_until(lambda: odom2 and odom_state(odom2[-1])[0] >= 2_000_000_000, 60,
+    # Both slaves answer every step, and the world waits up to 5 s for each answer: a busy
+    # machine does not make it step without the legitimate force (the claim below counts
+    # every step's force exactly).
+    _world(system, scenario, expect_operator=False, max_control_force=3.0, step_timeout=5.0,
+           startup_timeout=5.0, absent_after_missed=5)
+    probe.spin_until(lambda: odom2 and odom_state(odom2[-1])[0] >= 2_000_000_000, 120,
                      '2 s of sim time', system.group)
-    ta, _, va = next(odom_state(m) for m in odom2 if odom_state(m)[0] >= 500_000_000)
-    tb, _, vb = odom_state(odom2[-1])
-    # m_2 = 2 kg, |u| clipped to 3 N along x; the future-stamped force never applied
-    np.testing.assert_allclose(vb - va, [1.5 * (tb - ta) / 1e9, 0.0], rtol=1e-9, atol=1e-12)
+    steps = _distinct_steps(odom2)
+    assert len(steps) >= 100
+    # m_2 = 2 kg, |u| clipped to 3 N along x: every 20 ms step adds exactly 0.03 m/s along x;
+    # the future-stamped force (which would add y, and would hold back the legitimate one as
+    # older) is never applied
+    for (t0, v0), (t1, v1) in zip(steps, steps[1:]):
+        assert t1 - t0 == 20_000_000, f'a step is missing between t = {t0} and {t1} ns'
+        if t0 >= 500_000_000:
+            np.testing.assert_allclose(v1 - v0, [1.5 * 0.02, 0.0], rtol=1e-9, atol=1e-12,
+                                       err_msg=f'the step from t = {t0} ns')
     log = system.group.tail('world_sim', 200)
     assert 'after the current step' in log and 'clipped to 3' in log
+    assert 'stepping without it' not in log
+
+
+def _distinct_steps(odometry: list[Odometry]) -> list[tuple[int, np.ndarray]]:
+    """(t, v) of each step once, in order (a step the world re-sends arrives twice)."""
+    seen: dict[int, np.ndarray] = {}
+    for msg in odometry:
+        t, _, v = odom_state(msg)
+        seen.setdefault(t, v)
+    return sorted(seen.items())
 
 
 def test_a_second_operator_publisher_cannot_exceed_f_bar(system, tmp_path):
