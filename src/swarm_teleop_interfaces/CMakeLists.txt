@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TreeLinks.msg"
   "msg/WorldStatus.msg"
   "msg/RelayDropped.msg"
+  "msg/SafetyStatus.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>swarm_teleop_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages of the swarm teleoperation: a slave's controller state, the tree's link table, the world's status and the lockstep relay-drop notice.</description>
+  <description>Messages of the swarm teleoperation: a slave's controller state, the tree's link table, the world's status, the lockstep relay-drop notice and the safety layer's e-stop status.</description>
   <maintainer email="swarm-teleop@example.org">Swarm teleoperation maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -18,7 +18,8 @@ from .harness import DEFAULT_SCENARIO, ROOT
 BUILT_IN = {'use_sim_time', 'start_type_description_service'}
 NODES = {'world_sim.yaml': ('world_sim_node', 'world_sim', 'world_sim', {}),
          'slave.yaml': ('swarm_slave_node', 'slave', 'slave_1', {'slave_id': 1}),
-         'master_bridge.yaml': ('master_bridge_node', 'master_bridge', 'master_bridge', {})}
+         'master_bridge.yaml': ('master_bridge_node', 'master_bridge', 'master_bridge', {}),
+         'safety_watchdog.yaml': ('swarm_safety', 'safety_watchdog', 'safety_watchdog', {})}
 
 
 def _flatten(values: dict, prefix: str = '') -> dict:

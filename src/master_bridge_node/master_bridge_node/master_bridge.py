@@ -17,7 +17,9 @@ Modes:
 |f| <= f_bar always (saturated, direction kept); non-finite input is ignored with a warning;
 input older than ``input_timeout`` wall seconds gives f = 0, and so does releasing the joy
 deadman. The force is published once per tick of /clock (so it is stamped with the step it
-belongs to) and fed back as -f.
+belongs to) and fed back as -f. While the safety layer's e-stop (``safety/estop``) is raised
+the force is zero, and below its warning margin it is scaled down (``safety/operator_scale``;
+any scale in [0, 1] keeps |f| <= f_bar).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Joy
 from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, \
     run_node, vector, wire
+from swarm_ros_common.safety import EstopListener
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.operator_input import joy_velocity, JoyMapping
@@ -100,6 +103,7 @@ class MasterBridge(Node):
         self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
         self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
                                                   MONITOR_QOS)
+        self.safety = EstopListener(self)
         self.twist_sub = None
         if self.mode == 'topic':
             self.create_subscription(WrenchStamped, self.wrench_topic, self._on_wrench,
@@ -242,7 +246,7 @@ class MasterBridge(Node):
 
     def _publish(self, t_ns: int) -> None:
         requested = self.operator_force(t_ns / 1e9)
-        force = clip_force(requested, self.scenario.f_bar)
+        force = clip_force(requested, self.scenario.f_bar) * self.safety.factor()
         if np.linalg.norm(requested) > self.scenario.f_bar:
             self.get_logger().warning(
                 f'|f| = {np.linalg.norm(requested):.4g} saturated at f_bar = '

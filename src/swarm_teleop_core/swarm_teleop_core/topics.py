@@ -23,6 +23,13 @@ DIAGNOSTICS = 'diagnostics'
 WORLD_START = 'world/start'  # std_msgs/Empty: a recorder is listening to every topic
 # std_msgs/UInt32MultiArray, latched: the 1-based ids of slaves whose process the runner saw end
 WORLD_DEAD_SLAVES = 'world/dead_slaves'
+# the safety layer (safety_watchdog): std_msgs/Bool latched e-stop, its SafetyStatus, the
+# operator-force scale (std_msgs/Float64, latched) and the std_srvs/Trigger services
+SAFETY_ESTOP = 'safety/estop'
+SAFETY_STATUS = 'safety/status'
+SAFETY_OPERATOR_SCALE = 'safety/operator_scale'
+SAFETY_STOP = 'safety/stop'
+SAFETY_RESUME = 'safety/resume'
 OPERATOR_COMMAND = 'cmd_vel'  # geometry_msgs/Twist (or TwistStamped): twist-mode input
 OPERATOR_JOY = 'joy'  # sensor_msgs/Joy: joy-mode input
 WORLD_FRAME = 'world'
@@ -71,6 +78,12 @@ def relay_joints(receiver_id: int, sender_id: int) -> str:
 def joint_command(slave_id: int) -> str:
     """Joint efforts commanded by a joint-space slave (slave -> world)."""
     return f'{slave_name(slave_id)}/joint_command'
+
+
+def tracking_error(slave_id: int) -> str:
+    """A robot's distance to its reference model [m] (std_msgs/Float64, robot bridge -> the
+    safety watchdog)."""
+    return f'{slave_name(slave_id)}/tracking_error'
 
 
 def controller_state(slave_id: int) -> str:

@@ -1,0 +1,268 @@
+"""safety_watchdog: the swarm's one e-stop, raised by watchdog rules, cleared only on request.
+
+Reads every slave's state and command topic (raw: only stamps and finiteness), the tree's
+link table (``world/links``), the runner's dead-slave notices (``world/dead_slaves``) and,
+from robot bridges, each robot's tracking error; the rules are ``swarm_teleop_core.safety``.
+
+- ``safety/estop`` (std_msgs/Bool, reliable, transient local: a late subscriber gets the
+  current state at once, as twist_mux's locks): true from the first trip until a resume;
+- ``safety/status`` (swarm_teleop_interfaces/SafetyStatus): why, since when, which slaves,
+  and the operator-force scale from the link margins; the same on ``diagnostics``;
+- services ``safety/stop`` and ``safety/resume`` (std_srvs/Trigger): resume is granted only
+  when every pose is fresh and every rule holds again.
+
+A ``false`` that another node publishes on ``safety/estop`` clears nothing: the watchdog's
+state changes only by its services, and it publishes ``true`` again at once; consumers
+(``swarm_ros_common.safety.EstopListener``) end a stop only on a resume the watchdog reports
+in ``safety/status``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import Bool, Float64, UInt32MultiArray
+from std_srvs.srv import Trigger
+from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
+    MONITOR_QOS, run_node, stamp, wire
+from swarm_ros_common.ports import slave_ports
+from swarm_teleop_core import topics
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.safety import SafetyLimits, SafetyMonitor, Trip
+from swarm_teleop_interfaces.msg import SafetyStatus, TreeLinks
+
+TIME_BASES = ('stamp', 'wall')
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class SafetyWatchdog(Node):
+    """Feeds the safety monitor from the swarm's topics and publishes its e-stop."""
+
+    def __init__(self) -> None:
+        super().__init__('safety_watchdog')
+        s = self.scenario = load_scenario_param(self)
+        defaults = SafetyLimits()
+        self.time_base = declare(self, 'time_base', 'stamp',
+                                 'stamp: the rules count the states\' own stamps (a simulated '
+                                 'plant: sim time) | wall: receipt on the wall clock (robots)')
+        limits = SafetyLimits(
+            pose_timeout=declare(self, 'pose_timeout', defaults.pose_timeout,
+                                 'Seconds without a fresh state of a slave before e-stop'),
+            margin_warn=declare(self, 'margin_warn', defaults.margin_warn,
+                                'Fraction of r: a link margin below it scales the operator '
+                                'force down (to 0 at margin_stop)'),
+            margin_stop=declare(self, 'margin_stop', defaults.margin_stop,
+                                'Fraction of r: a link margin below it raises the e-stop'),
+            command_timeout=declare(self, 'command_timeout', defaults.command_timeout,
+                                    'Seconds without a command from a slave before e-stop'),
+            plant_timeout=declare(self, 'plant_timeout', defaults.plant_timeout,
+                                  'Wall seconds without any state or link table before '
+                                  'e-stop (a dead world or network)'),
+            tracking_error=declare(self, 'tracking_error', 1.0e9,
+                                   'Metres a robot may be from its reference (robot bridges '
+                                   'report it; the design\'s e_max)'))
+        self.end_time = declare(self, 'duration', float(s.duration),
+                                'Sim time at which the plant stops stepping (<= 0: never); '
+                                'its silence after it is the end of the run, not a fault '
+                                '(time_base stamp only)')
+        self.check_period = declare(self, 'check_period', 0.01,
+                                    'Wall seconds between rule checks')
+        self.status_period = declare(self, 'status_period', 1.0,
+                                     'Wall seconds between status reports besides changes')
+        if self.time_base not in TIME_BASES:
+            raise SwarmTeleopError(f'parameter time_base: must be one of '
+                                   f'{", ".join(TIME_BASES)}, got {self.time_base!r}')
+        problems = limits.check()
+        if problems:
+            raise SwarmTeleopError('parameter ' + '; '.join(problems))
+        if not self.check_period > 0 or not self.status_period > 0:
+            raise SwarmTeleopError('parameters check_period and status_period: must be '
+                                   'positive')
+        self.monitor = SafetyMonitor(s.n_slaves, tuple(s.tree.edges), s.radius, limits)
+        self.now = 0.0  # the rules' time [s]: the newest state stamp, or the wall clock
+        self.trip_wall = math.nan
+        self.resumes = 0
+        self.smallest_margin = math.nan
+
+        self.estop_pub = self.create_publisher(Bool, topics.SAFETY_ESTOP, LATCHED_QOS)
+        self.status_pub = self.create_publisher(SafetyStatus, topics.SAFETY_STATUS, LATCHED_QOS)
+        self.scale_pub = self.create_publisher(Float64, topics.SAFETY_OPERATOR_SCALE,
+                                               LATCHED_QOS)
+        self.scale = math.nan  # the last one published
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                     MONITOR_QOS)
+        self.ports = slave_ports(s)
+        for i, port in enumerate(self.ports):
+            self.create_subscription(port.state_type, port.state_topic, self._state(i),
+                                     CONTROL_QOS, raw=True)
+            self.create_subscription(port.command_type, port.command_topic, self._command(i),
+                                     CONTROL_QOS, raw=True)
+            self.create_subscription(Float64, topics.tracking_error(i + 1), self._tracking(i),
+                                     CONTROL_QOS)
+        self.create_subscription(TreeLinks, topics.WORLD_LINKS, self._on_links, MONITOR_QOS)
+        self.create_subscription(UInt32MultiArray, topics.WORLD_DEAD_SLAVES, self._on_deaths,
+                                 LATCHED_QOS)
+        self.create_subscription(Bool, topics.SAFETY_ESTOP, self._on_estop, LATCHED_QOS)
+        self.create_service(Trigger, topics.SAFETY_STOP, self._on_stop)
+        self.create_service(Trigger, topics.SAFETY_RESUME, self._on_resume)
+        self.create_timer(self.check_period, self._check, clock=STEADY)
+        self.create_timer(self.status_period, self._publish_status, clock=STEADY)
+        self._publish_estop()
+        self._publish_status()
+        self.get_logger().info(
+            f'watching {s.n_slaves} slaves and {len(s.tree.edges)} links on the '
+            f'{self.time_base} time base: pose {limits.pose_timeout:g} s, command '
+            f'{limits.command_timeout:g} s, plant {limits.plant_timeout:g} s, margins '
+            f'warn {limits.margin_warn:g} r / stop {limits.margin_stop:g} r')
+
+    # --- inputs --------------------------------------------------------------------------------
+    def _time(self, stamp_ns: int) -> float:
+        if self.time_base == 'wall':
+            return time.monotonic()
+        t = stamp_ns / 1e9
+        self.now = max(self.now, t)
+        return t
+
+    def _state(self, i: int):
+        port = self.ports[i]
+
+        def on_state(data: bytes) -> None:
+            try:
+                t_ns, _, x, v = port.read_state(data)
+            except (ValueError, IndexError):
+                x, v, t_ns = np.array([math.nan]), np.array([math.nan]), wire.read_stamp(data)
+            self.monitor.pose(i, self._time(t_ns), np.concatenate([x, v]))
+            self.monitor.plant_alive(time.monotonic())
+        return on_state
+
+    def _command(self, i: int):
+        def on_command(data: bytes) -> None:
+            self.monitor.command(i, self._time(wire.read_stamp(data)))
+        return on_command
+
+    def _tracking(self, i: int):
+        def on_tracking(msg: Float64) -> None:
+            self.monitor.tracking_error(i, float(msg.data))
+        return on_tracking
+
+    def _on_links(self, msg: TreeLinks) -> None:
+        margins = np.asarray(msg.margin, dtype=float)
+        if len(margins) == len(self.monitor.edges):
+            self.monitor.links(margins, self.now)
+            self.smallest_margin = float(margins.min()) if margins.size else math.nan
+        self.monitor.plant_alive(time.monotonic())
+
+    def _on_deaths(self, msg: UInt32MultiArray) -> None:
+        for slave_id in msg.data:
+            if 1 <= slave_id <= self.scenario.n_slaves:
+                self.monitor.process_ended(int(slave_id) - 1)
+
+    def _on_estop(self, msg: Bool) -> None:
+        if self.monitor.stopped and not msg.data:
+            self.get_logger().error(f'a false on {topics.SAFETY_ESTOP} while stopped was not '
+                                    f'sent by this watchdog: ignored; only '
+                                    f'{topics.SAFETY_RESUME} resumes', throttle_duration_sec=5.0)
+            self._publish_estop()
+
+    # --- rules and outputs --------------------------------------------------------------------
+    def _rule_time(self) -> float:
+        return time.monotonic() if self.time_base == 'wall' else self.now
+
+    def _finished(self) -> bool:
+        """The simulated plant reached its end (its last step's states are in)."""
+        h = self.scenario.period
+        return self.time_base == 'stamp' and self.end_time > 0 and \
+            self.now >= self.end_time - h / 2
+
+    def _check(self) -> None:
+        if self._finished():
+            return
+        trip = self.monitor.check(self._rule_time(), wall=time.monotonic())
+        if trip is not None:
+            self._tripped(trip)
+        scale = self.monitor.margin_scale()  # the stop itself goes on safety/estop
+        if scale != self.scale:  # published on change (latched)
+            self.scale = scale
+            self.scale_pub.publish(Float64(data=scale))
+
+    def _tripped(self, trip: Trip) -> None:
+        self.trip_wall = time.time()
+        self.get_logger().error(f'E-STOP ({trip.rule}) at t = {trip.t:.3f} s: {trip.reason}')
+        self._publish_estop()
+        self._publish_status()
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response
+                 ) -> Trigger.Response:
+        trip = self.monitor.stop(self._rule_time(), 'stopped by request (safety/stop)')
+        if trip is not None:
+            self._tripped(trip)
+            response.success, response.message = True, 'stopped'
+        else:
+            response.success = True
+            response.message = f'already stopped: {self.monitor.trip.reason}'
+        return response
+
+    def _on_resume(self, request: Trigger.Request, response: Trigger.Response
+                   ) -> Trigger.Response:
+        was_stopped = self.monitor.stopped
+        done, message = self.monitor.resume(self._rule_time(), wall=time.monotonic())
+        response.success, response.message = done, message
+        if done and was_stopped:
+            self.resumes += 1
+            self.trip_wall = math.nan
+            self.get_logger().warning(f'e-stop cleared: {message}')
+            self._publish_estop()
+            self._publish_status()
+        elif not done:
+            self.get_logger().warning(f'resume {message}')
+        return response
+
+    def _publish_estop(self) -> None:
+        msg = Bool()
+        msg.data = self.monitor.stopped
+        self.estop_pub.publish(msg)
+
+    def _publish_status(self) -> None:
+        m, trip = self.monitor, self.monitor.trip
+        msg = SafetyStatus()
+        t = self._rule_time() if self.time_base == 'stamp' else time.time()
+        msg.header.stamp = stamp(int(round(t * 1e9)))
+        msg.header.frame_id = topics.WORLD_FRAME
+        msg.stopped = trip is not None
+        msg.rule = trip.rule if trip else ''
+        msg.reason = trip.reason if trip else 'running'
+        msg.slaves = list(trip.slaves) if trip else []
+        msg.stopped_at = trip.t if trip else math.nan
+        msg.stopped_at_wall = self.trip_wall
+        msg.operator_scale = m.scale()
+        msg.smallest_margin = self.smallest_margin
+        msg.trips = len(m.history)
+        msg.resumes = self.resumes
+        self.status_pub.publish(msg)
+        self.diagnostics_pub.publish(self._diagnostics(msg))
+
+    def _diagnostics(self, status: SafetyStatus) -> DiagnosticArray:
+        entry = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR if status.stopped else DiagnosticStatus.OK,
+            name='safety_watchdog: e-stop', hardware_id='swarm',
+            message=f'E-STOP: {status.reason}' if status.stopped else 'running',
+            values=[KeyValue(key=k, value=str(v)) for k, v in (
+                ('rule', status.rule), ('slaves', list(status.slaves)),
+                ('stopped_at', status.stopped_at), ('operator_scale', status.operator_scale),
+                ('smallest_margin', status.smallest_margin), ('trips', status.trips),
+                ('resumes', status.resumes))])
+        return DiagnosticArray(header=status.header, status=[entry])
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SafetyWatchdog, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,248 @@
+"""The swarm's safety layer: one latched e-stop, raised by watchdog rules over what the swarm
+already knows (its tree, the radius r, every link's margin, every slave's pose and command).
+
+Theorem 1 guarantees the tree for the *continuous-time law on the paper's model*; a robot lab
+also has lost poses, dead processes and robots that do not obey. The rules here turn each of
+those into a reason to stop, and nothing but an explicit resume clears a stop:
+
+- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds) or not finite;
+- a tree link's margin r - |x_i - x_j| falls below ``margin_stop`` (a fraction of r), or the
+  link reaches r; below ``margin_warn`` the operator force is scaled down linearly, to 0 at
+  ``margin_stop`` (any scale in [0, 1] keeps |f| <= f_bar, so Assumption 2 still holds);
+- a slave's commands stop (no force for ``command_timeout`` seconds) or its process ends;
+- a robot's tracking error exceeds its allowance (``tracking_error`` [m], holonomic
+  reference models: the design's e_max);
+- the plant (world or robot bridges) goes silent for ``plant_timeout`` wall seconds.
+
+Times are in seconds. The control rules (poses, commands) run on the time base the caller
+chooses: sim time for a simulated plant (so a loaded machine that slows a lockstep world does
+not look like a fault), the wall clock for robots; the plant's silence is always counted on
+the wall clock (a dead world stops sim time too). The monitor is pure: the
+``safety_watchdog`` node feeds it and publishes its state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SwarmTeleopError
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """The watchdog's thresholds (the defaults suit motion capture at 100 Hz and h = 20 ms)."""
+
+    pose_timeout: float = 0.05  # s without a fresh pose of a slave: 5 frames at 100 Hz
+    margin_warn: float = 0.10  # fraction of r: below it the operator force is scaled down
+    margin_stop: float = 0.03  # fraction of r: below it, e-stop
+    command_timeout: float = 0.25  # s without a force from a slave that has commanded
+    plant_timeout: float = 0.25  # s without any state from the plant once it has started
+    tracking_error: float = float('inf')  # m: a robot's allowed distance to its reference
+
+    def check(self) -> list[str]:
+        """The problems with these limits, as 'field: reason' (empty when they are fine)."""
+        problems = []
+        for name in ('pose_timeout', 'command_timeout', 'plant_timeout', 'tracking_error'):
+            value = getattr(self, name)
+            if not value > 0:
+                problems.append(f'{name}: must be positive, got {value!r}')
+        if not 0.0 <= self.margin_stop < 1.0:
+            problems.append(f'margin_stop: must be in [0, 1) (a fraction of r), got '
+                            f'{self.margin_stop!r}')
+        if not self.margin_stop <= self.margin_warn < 1.0:
+            problems.append(f'margin_warn: must be in [margin_stop, 1) (a fraction of r), got '
+                            f'{self.margin_warn!r}')
+        return problems
+
+    def validated(self) -> 'SafetyLimits':
+        problems = self.check()
+        if problems:
+            raise SwarmTeleopError('; '.join(problems))
+        return self
+
+
+@dataclass(frozen=True)
+class Trip:
+    """Why the swarm was stopped: the rule, the slaves (1-based ids) concerned, in words."""
+
+    rule: str  # 'pose_stale', 'pose_non_finite', 'margin', 'link_at_r', 'command_silent',
+    # 'process_ended', 'tracking', 'plant_silent', 'manual'
+    slaves: tuple[int, ...]
+    reason: str
+    t: float  # on the monitor's time base [s]
+
+
+def operator_scale(margins: np.ndarray, radius: float, limits: SafetyLimits) -> float:
+    """Factor in [0, 1] on the operator force from the smallest link margin: 1 above
+    ``margin_warn`` r, falling linearly to 0 at ``margin_stop`` r."""
+    margins = np.asarray(margins, dtype=float)
+    if margins.size == 0:
+        return 1.0
+    if np.isnan(margins).any():  # a link of unknown length
+        return 0.0
+    low, high = limits.margin_stop * radius, limits.margin_warn * radius
+    smallest = float(margins.min())
+    if smallest >= high:
+        return 1.0
+    if smallest <= low or high <= low:
+        return 0.0
+    return (smallest - low) / (high - low)
+
+
+def stale(last_seen: np.ndarray, now: float, timeout: float) -> np.ndarray:
+    """Indices whose last sighting is older than ``timeout`` at ``now`` (NaN: never seen,
+    not counted: ``SafetyMonitor`` starts every pose's count at the first pose)."""
+    last_seen = np.asarray(last_seen, dtype=float)
+    return np.flatnonzero(np.isfinite(last_seen) & (now - last_seen > timeout))
+
+
+@dataclass
+class SafetyMonitor:
+    """The e-stop state machine of one swarm of ``n`` slaves with tree ``edges`` (0-based
+    pairs), radius r. Feed it observations; ``check(now)`` trips the stop on the first rule
+    that fails; ``resume(now)`` clears it only when every rule holds again."""
+
+    n: int
+    edges: tuple[tuple[int, int], ...]
+    radius: float
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+
+    def __post_init__(self) -> None:
+        self.limits.validated()
+        self.pose_seen = np.full(self.n, np.nan)  # time of the last fresh, finite pose
+        self.pose_bad = np.zeros(self.n, dtype=bool)  # the last pose was not finite
+        self.command_seen = np.full(self.n, np.nan)
+        self.tracking = np.zeros(self.n)  # the last reported tracking error [m]
+        self.ended: set[int] = set()  # 0-based slaves whose process ended
+        self.margins = np.full(len(self.edges), np.inf)
+        self.started = False  # a pose has come: from now on every slave's pose must come
+        self.plant_seen = np.nan  # wall time of the plant's last message
+        self.trip: Trip | None = None
+        self.history: list[Trip] = []
+
+    # --- observations -----------------------------------------------------------------------
+    def pose(self, i: int, t: float, position: np.ndarray) -> None:
+        """A pose of slave i (0-based) at time t."""
+        finite = bool(np.all(np.isfinite(position)))
+        self.pose_bad[i] = not finite
+        if finite:
+            self.pose_seen[i] = t
+        if not self.started:
+            self.started = True
+            self.pose_seen[np.isnan(self.pose_seen)] = t  # counted from the first pose
+
+    def command(self, i: int, t: float) -> None:
+        """Slave i commanded a force at time t (a slave whose process had ended is back)."""
+        self.command_seen[i] = t
+        self.ended.discard(i)
+
+    def links(self, margins: np.ndarray, t: float) -> None:
+        """The tree links' margins r - |x_i - x_j| [m], in ``edges`` order."""
+        self.margins = np.asarray(margins, dtype=float)
+
+    def plant_alive(self, wall: float) -> None:
+        """The plant published something at wall time ``wall``."""
+        self.plant_seen = wall
+
+    def tracking_error(self, i: int, error: float) -> None:
+        self.tracking[i] = error
+
+    def process_ended(self, i: int) -> None:
+        self.ended.add(i)
+
+    # --- rules --------------------------------------------------------------------------------
+    def problems(self, now: float, wall: float | None = None) -> list[Trip]:
+        """Every rule that fails at ``now`` (``wall``: the wall clock, for the plant's
+        silence; None: not checked). Empty: all hold."""
+        lim, found = self.limits, []
+
+        def ids(indices) -> tuple[int, ...]:
+            return tuple(int(i) + 1 for i in indices)
+
+        bad = np.flatnonzero(self.pose_bad)
+        if bad.size:
+            found.append(Trip('pose_non_finite', ids(bad), f'non-finite pose of slaves '
+                              f'{_names(ids(bad))}', now))
+        old = stale(self.pose_seen, now, lim.pose_timeout)
+        if old.size:
+            found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
+                              f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
+        if wall is not None and np.isfinite(self.plant_seen) and \
+                wall - self.plant_seen > lim.plant_timeout:
+            found.append(Trip('plant_silent', (), f'no state from the plant for more than '
+                              f'{lim.plant_timeout:g} s', now))
+        silent = stale(self.command_seen, now, lim.command_timeout)
+        if silent.size:
+            found.append(Trip('command_silent', ids(silent), f'no command from slaves '
+                              f'{_names(ids(silent))} for more than {lim.command_timeout:g} s',
+                              now))
+        if self.ended:
+            gone = tuple(sorted(i + 1 for i in self.ended))
+            found.append(Trip('process_ended', gone, f'the process of slaves {_names(gone)} '
+                              'ended', now))
+        at_r = np.flatnonzero(~(self.margins > 0.0))  # NaN counts as at r
+        low = np.flatnonzero(self.margins < lim.margin_stop * self.radius)
+        for rule, which, what in (('link_at_r', at_r, 'at or beyond r'),
+                                  ('margin', np.setdiff1d(low, at_r),
+                                   f'within {lim.margin_stop:g} r of r')):
+            if which.size:
+                pairs = [self.edges[k] for k in which]
+                slaves = tuple(sorted({int(v) + 1 for pair in pairs for v in pair}))
+                links = ', '.join(f'{a + 1}-{b + 1}' for a, b in pairs)
+                found.append(Trip(rule, slaves, f'tree links {links} {what}', now))
+        off = np.flatnonzero(self.tracking > lim.tracking_error)
+        if off.size:
+            found.append(Trip('tracking', ids(off), f'slaves {_names(ids(off))} more than '
+                              f'{lim.tracking_error:g} m from their reference', now))
+        return found
+
+    def check(self, now: float, wall: float | None = None) -> Trip | None:
+        """Trip the e-stop on the first failing rule; returns the new trip (None when it
+        was already stopped or every rule holds)."""
+        if self.trip is not None:
+            return None
+        found = self.problems(now, wall)
+        if not found:
+            return None
+        self.trip = found[0]
+        self.history.append(self.trip)
+        return self.trip
+
+    def stop(self, now: float, reason: str = 'stopped by request') -> Trip | None:
+        """A manual stop (the ``safety/stop`` service); None when already stopped."""
+        if self.trip is not None:
+            return None
+        self.trip = Trip('manual', (), reason, now)
+        self.history.append(self.trip)
+        return self.trip
+
+    def resume(self, now: float, wall: float | None = None) -> tuple[bool, str]:
+        """Clear the stop if every rule holds now: (done, why not / what was cleared). A
+        slave's process that ended stays a reason until it commands again (``command``)."""
+        if self.trip is None:
+            return True, 'not stopped'
+        if not self.started:
+            return False, 'refused: no pose has come yet'
+        found = self.problems(now, wall)
+        if found:
+            return False, 'refused: ' + '; '.join(t.reason for t in found)
+        cleared, self.trip = self.trip, None
+        return True, f'resumed (was: {cleared.reason})'
+
+    @property
+    def stopped(self) -> bool:
+        return self.trip is not None
+
+    def margin_scale(self) -> float:
+        """The operator-force factor from the link margins alone (the stop is separate)."""
+        return operator_scale(self.margins, self.radius, self.limits)
+
+    def scale(self) -> float:
+        """The operator-force factor now: 0 while stopped, else ``margin_scale``."""
+        return 0.0 if self.trip is not None else self.margin_scale()
+
+
+def _names(ids: tuple[int, ...]) -> str:
+    return ', '.join(str(i) for i in ids)

@@ -1,0 +1,175 @@
+"""The safety layer as real processes: safety_watchdog raises the latched e-stop, the master
+bridge obeys it within a period, a hostile false clears nothing, resume needs fresh poses.
+
+The probe plays the plant (states, link table, /clock) and the slaves (commands) with stamps
+it chooses, so every rule is tripped by sim time, never by how fast this machine is."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from swarm_ros_common import LATCHED_QOS, stamp, stamp_ns
+from swarm_teleop_core import topics
+from swarm_teleop_interfaces.msg import SafetyStatus, TreeLinks
+
+from tests.integration.harness import TWO_SLAVES, wrench, write_scenario
+
+H = 20_000_000  # ns
+
+
+class Plant:
+    """The probe's stand-in for the world and the slaves, one step per ``step()``."""
+
+    def __init__(self, system) -> None:
+        self.probe = probe = system.probe
+        self.system = system
+        self.k = 0
+        self.states = [probe.publisher(topics.odom(i), Odometry) for i in (1, 2)]
+        self.commands = [probe.publisher(topics.cmd_force(i), WrenchStamped) for i in (1, 2)]
+        self.links = probe.publisher(topics.WORLD_LINKS, TreeLinks)
+        self.clock = probe.publisher(topics.CLOCK, Clock)
+        self.silent: set[int] = set()  # slaves (1-based) whose state is not published
+        self.position_of = {1: [0.0, 0.0], 2: [0.5, 0.0]}
+        self.margin = 0.5
+
+    def step(self) -> int:
+        t = self.k * H
+        for i in (1, 2):
+            if i not in self.silent:
+                msg = Odometry()
+                msg.header.stamp = stamp(t)
+                msg.header.frame_id, msg.child_frame_id = 'world', topics.slave_name(i)
+                msg.pose.pose.position.x, msg.pose.pose.position.y = self.position_of[i]
+                self.states[i - 1].publish(msg)
+            self.commands[i - 1].publish(wrench(t, topics.slave_name(i), [0.0, 0.0]))
+        links = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[1.0 - self.margin],
+                          rate=[0.0], margin=[self.margin])
+        links.header.stamp = stamp(t)
+        self.links.publish(links)
+        self.clock.publish(Clock(clock=stamp(t)))
+        self.k += 1
+        self.probe.executor.spin_once(timeout_sec=0.005)
+        return t
+
+    def run_until(self, predicate, what: str, steps: int = 2000) -> None:
+        for _ in range(steps):
+            if predicate():
+                return
+            self.step()
+        raise AssertionError(f'not within {steps} steps: {what}')
+
+    def call(self, service: str) -> Trigger.Response:
+        client = self.probe.node.create_client(Trigger, service)
+        self.probe.spin_until(client.service_is_ready, 60, service, self.system.group)
+        future = client.call_async(Trigger.Request())
+        self.run_until(future.done, f'the answer of {service}')
+        return future.result()
+
+
+def _start(system, tmp_path, with_bridge: bool = False) -> tuple[Plant, list, list]:
+    data = dict(TWO_SLAVES, operator={'f_bar': 2.0,
+                                      'profile': [{'until': 1000.0, 'force': [1.0, 0.0]}]})
+    scenario = write_scenario(tmp_path, data)
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=0.05, command_timeout=0.25,
+                 plant_timeout=60.0)
+    if with_bridge:
+        system.start('master_bridge', 'master_bridge_node', 'master_bridge',
+                     scenario_file=str(scenario), mode='profile')
+    probe = system.probe
+    estop: list[Bool] = []
+    probe.node.create_subscription(Bool, topics.SAFETY_ESTOP, estop.append, LATCHED_QOS)
+    status: list[SafetyStatus] = []
+    probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                   LATCHED_QOS)
+    probe.spin_until(lambda: estop and status, 60, 'the watchdog\'s first e-stop state',
+                     system.group)
+    assert estop[-1].data is False and status[-1].stopped is False
+    return Plant(system), estop, status
+
+
+def test_a_stale_pose_stops_the_swarm_and_resume_waits_for_fresh_poses(system, tmp_path):
+    plant, estop, status = _start(system, tmp_path)
+    plant.run_until(lambda: plant.k > 10, 'ten steps')
+    assert estop[-1].data is False
+    plant.silent.add(2)  # slave 2's motion capture stops
+    t_last = (plant.k - 1) * H  # its last pose
+    plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
+    last = status[-1]
+    assert last.rule == 'pose_stale' and list(last.slaves) == [2]
+    # more than 0.05 s (2.5 periods) without a pose: tripped at the first state after it
+    assert last.stopped_at == pytest.approx(t_last / 1e9 + 0.06)
+    answer = plant.call(topics.SAFETY_RESUME)
+    assert not answer.success and 'no fresh pose of slaves 2' in answer.message
+    assert estop[-1].data is True
+    plant.silent.clear()
+    plant.step()
+    answer = plant.call(topics.SAFETY_RESUME)
+    assert answer.success, answer.message
+    plant.run_until(lambda: not estop[-1].data, 'the e-stop to clear')
+    assert status[-1].resumes == 1 and status[-1].trips == 1
+
+
+@pytest.mark.parametrize('fault, rule', [('nan', 'pose_non_finite'), ('margin', 'margin'),
+                                         ('at_r', 'link_at_r')])
+def test_a_nan_pose_or_a_short_margin_raises_the_estop(system, tmp_path, fault, rule):
+    plant, estop, status = _start(system, tmp_path)
+    plant.run_until(lambda: plant.k > 5, 'five steps')
+    if fault == 'nan':
+        plant.position_of[2] = [float('nan'), 0.0]
+    else:
+        plant.margin = 0.02 if fault == 'margin' else 0.0  # stop below 0.03 r
+    plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
+    assert status[-1].rule == rule and 2 in status[-1].slaves
+
+
+def test_the_bridge_sends_zero_force_on_estop_and_a_hostile_false_clears_nothing(
+        system, tmp_path):
+    plant, estop, status = _start(system, tmp_path, with_bridge=True)
+    probe = system.probe
+    forces: dict[int, np.ndarray] = {}
+    probe.node.create_subscription(
+        WrenchStamped, topics.OPERATOR_FORCE,
+        lambda m: forces.__setitem__(stamp_ns(m.header.stamp), np.array(
+            [m.wrench.force.x, m.wrench.force.y])), 100)
+
+    def stop_and_wait_for_zero_force() -> int:
+        assert plant.call(topics.SAFETY_STOP).success
+        plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
+        assert status[-1].rule == 'manual'
+        plant.run_until(lambda: forces and not forces[max(forces)].any(), 'a zero force')
+        return max(forces)
+
+    def hostile_false_for_20_steps(zero_from: int) -> None:
+        hostile = probe.node.create_publisher(Bool, topics.SAFETY_ESTOP, LATCHED_QOS)
+        probe.spin_until(lambda: hostile.get_subscription_count() >= 2, 30,
+                         'the hostile publisher to match the bridge and the probe')
+        for _ in range(20):
+            hostile.publish(Bool(data=False))
+            plant.step()
+        last_tick = (plant.k - 1) * H
+        plant.run_until(lambda: last_tick in forces, 'the bridge to answer the last tick')
+        later = {t: f for t, f in forces.items() if zero_from <= t <= last_tick}
+        assert len(later) >= 20 and all(not f.any() for f in later.values()), later
+        probe.node.destroy_publisher(hostile)
+
+    plant.run_until(lambda: any(f[0] == 1.0 for f in forces.values()), 'the operator force')
+    # 1. a false from a second publisher while the watchdog runs: it asserts the stop again
+    hostile_false_for_20_steps(stop_and_wait_for_zero_force())
+    plant.run_until(lambda: estop[-1].data, 'the watchdog to assert the e-stop again')
+    assert status[-1].stopped and status[-1].resumes == 0
+    assert 'was not sent by this watchdog' in system.group.tail('safety_watchdog', 20)
+    # 2. only the resume service ends it
+    assert plant.call(topics.SAFETY_RESUME).success
+    plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force back')
+    # 3. with the watchdog gone, a false still clears nothing in the bridge (its own latch)
+    zero_from = stop_and_wait_for_zero_force()
+    watchdog = next(n for n in system.group.nodes if n.name == 'safety_watchdog')
+    watchdog.popen.kill()
+    watchdog.popen.wait(timeout=30)
+    hostile_false_for_20_steps(zero_from)

@@ -1,0 +1,141 @@
+"""The safety layer's rules (swarm_teleop_core.safety), against hand-derived cases."""
+
+from __future__ import annotations
+
+from hypothesis import given, strategies as st
+import numpy as np
+import pytest
+from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.safety import operator_scale, SafetyLimits, SafetyMonitor
+
+EDGES = ((0, 1), (0, 2))  # slaves 1-2 and 1-3
+LIMITS = SafetyLimits(pose_timeout=0.05, margin_warn=0.2, margin_stop=0.05,
+                      command_timeout=0.25, plant_timeout=0.5, tracking_error=0.1)
+
+
+def healthy(t: float = 0.0) -> SafetyMonitor:
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=LIMITS)
+    feed(m, t)
+    return m
+
+
+def feed(m: SafetyMonitor, t: float, margins=(0.5, 0.5), skip=()) -> None:
+    for i in range(3):
+        if i not in skip:
+            m.pose(i, t, np.array([i, 0.0]))
+            m.command(i, t)
+    m.links(np.array(margins), t)
+    m.plant_alive(t)
+
+
+def test_a_healthy_swarm_runs_at_full_operator_force():
+    m = healthy()
+    feed(m, 0.04)
+    assert m.check(0.04, wall=0.04) is None and not m.stopped and m.scale() == 1.0
+
+
+def test_the_operator_scale_falls_linearly_from_the_warning_to_the_stop_margin():
+    # warn at 0.2 r, stop at 0.05 r, r = 2: margins 0.4 -> 1, 0.1 -> 0, 0.25 -> 0.5
+    for margin, expected in ((0.5, 1.0), (0.4, 1.0), (0.25, 0.5), (0.1, 0.0), (-0.1, 0.0)):
+        assert operator_scale(np.array([1.0, margin]), 2.0, LIMITS) == pytest.approx(expected)
+    assert operator_scale(np.array([np.nan]), 2.0, LIMITS) == 0.0
+    assert operator_scale(np.array([]), 2.0, LIMITS) == 1.0
+    assert operator_scale(np.array([np.inf]), 2.0, LIMITS) == 1.0  # no link table yet
+
+
+@given(st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=8))
+def test_the_scale_is_in_0_1_and_never_grows_as_the_smallest_margin_shrinks(margins):
+    a = operator_scale(np.array(margins), 1.0, LIMITS)
+    b = operator_scale(np.array(margins) - 0.01, 1.0, LIMITS)
+    assert 0.0 <= b <= a <= 1.0
+
+
+def test_a_stale_pose_stops_the_swarm_naming_the_slave():
+    m = healthy()
+    feed(m, 0.03)
+    m.pose(0, 0.06, np.zeros(2))
+    m.pose(2, 0.06, np.zeros(2))  # slave 2's last pose is from t = 0.03
+    assert m.check(0.07) is None  # 0.04 s old: not yet
+    trip = m.check(0.09)
+    assert trip.rule == 'pose_stale' and trip.slaves == (2,) and m.stopped and m.scale() == 0
+    assert 'slaves 2' in trip.reason and '0.05 s' in trip.reason
+
+
+def test_a_non_finite_pose_stops_at_once():
+    m = healthy()
+    m.pose(1, 0.01, np.array([np.nan, 0.0]))
+    trip = m.check(0.01)
+    assert trip.rule == 'pose_non_finite' and trip.slaves == (2,)
+
+
+@pytest.mark.parametrize('margins, rule, slaves', [
+    ((0.04, 0.5), 'margin', (1, 2)),  # below 0.05 r
+    ((0.5, 0.0), 'link_at_r', (1, 3)),
+    ((0.5, -0.2), 'link_at_r', (1, 3)),
+    ((np.nan, 0.5), 'link_at_r', (1, 2)),
+])
+def test_a_link_near_or_at_r_stops_the_swarm(margins, rule, slaves):
+    m = healthy()
+    m.links(np.array(margins), 0.0)
+    trip = m.check(0.0)
+    assert (trip.rule, trip.slaves) == (rule, slaves)
+
+
+def test_a_silent_slave_and_an_ended_process_stop_the_swarm():
+    m = healthy()
+    feed(m, 0.3, skip=(2,))
+    m.pose(2, 0.3, np.zeros(2))  # its pose still comes (the world), its commands do not
+    trip = m.check(0.3)
+    assert trip.rule == 'command_silent' and trip.slaves == (3,)
+    other = healthy()
+    other.process_ended(1)
+    assert other.check(0.0).rule == 'process_ended'
+    other.command(1, 0.01)  # it is back
+    assert other.resume(0.01)[0]
+
+
+def test_a_silent_plant_is_counted_on_the_wall_clock():
+    m = healthy()
+    assert m.check(0.0, wall=0.4) is None
+    assert m.check(0.0, wall=0.6).rule == 'plant_silent'
+
+
+def test_tracking_error_above_its_allowance_stops_the_swarm():
+    m = healthy()
+    m.tracking_error(0, 0.09)
+    assert m.check(0.0) is None
+    m.tracking_error(0, 0.11)
+    assert m.check(0.0).rule == 'tracking'
+
+
+def test_resume_is_refused_while_a_rule_fails_and_accepted_after():
+    m = healthy()
+    assert m.stop(0.0).rule == 'manual' and m.stopped
+    assert m.stop(0.0) is None  # already stopped: the first reason is kept
+    feed(m, 0.2, skip=(1,))  # slave 2: no pose since t = 0
+    done, why = m.resume(0.2)
+    assert not done and 'no fresh pose of slaves 2' in why and m.stopped
+    feed(m, 0.21)
+    done, why = m.resume(0.21)
+    assert done and 'stopped by request' in why and not m.stopped
+    assert [t.rule for t in m.history] == ['manual']
+
+
+def test_no_resume_before_any_pose_and_the_first_trip_is_kept():
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=LIMITS)
+    m.stop(0.0)
+    assert m.resume(0.0) == (False, 'refused: no pose has come yet')
+    feed(m, 0.0)
+    m.links(np.array([0.0, 0.5]), 0.0)
+    assert m.check(0.0) is None  # already stopped: nothing new
+    assert m.trip.rule == 'manual'
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('pose_timeout', 0.0, 'pose_timeout: must be positive'),
+    ('margin_stop', 1.0, r'margin_stop: must be in \[0, 1\)'),
+    ('margin_warn', 0.01, r'margin_warn: must be in \[margin_stop, 1\)'),
+])
+def test_bad_limits_are_refused_naming_the_field(field, value, message):
+    with pytest.raises(SwarmTeleopError, match=message):
+        SafetyMonitor(3, EDGES, 1.0, SafetyLimits(**{field: value}))
