@@ -27,7 +27,7 @@ def slave_ids(plan: LaunchPlan) -> list[int]:
 def test_one_process_per_slave(tmp_path):
     config, plan = plan_of(tmp_path, '--slaves-per-process', '1')
     assert plan.names == ('world_sim', 'slave_1', 'slave_2', 'slave_3', 'slave_4', 'slave_5',
-                          'slave_6', 'master_bridge')
+                          'slave_6', 'master_bridge', 'safety_watchdog')
     for i, spec in enumerate(plan.slave_processes, start=1):
         assert (spec.package, spec.executable) == ('swarm_slave_node', 'slave')
         assert spec.slaves == (i,)
@@ -91,14 +91,28 @@ def test_no_slave_is_subscribed_to_the_clock(tmp_path, per_process):
 
 @pytest.mark.parametrize('priority', [0, 50])
 def test_rt_priority_puts_the_control_loop_under_sched_fifo(tmp_path, priority):
-    """World, slaves and bridge under ``chrt --fifo P``; nothing else (the recorder runs in
-    the runner itself), and no prefix at all without the option."""
+    """World, slaves, bridge and safety watchdog under ``chrt --fifo P``; nothing else (the
+    recorder runs in the runner itself), and no prefix at all without the option."""
     _, plan = plan_of(tmp_path, '--mode', 'realtime', '--rt-priority', str(priority),
                       '--slaves-per-process', '3', '--live', '0')
     expected = ('chrt', '--fifo', '50') if priority else ()
     assert {s.name: s.prefix for s in plan.processes} == {
         'world_sim': expected, 'slaves_1-3': expected, 'slaves_4-6': expected,
-        'master_bridge': expected, 'live_view': ()}
+        'master_bridge': expected, 'safety_watchdog': expected, 'live_view': ()}
+
+
+def test_the_safety_watchdog_runs_on_sim_time_unless_left_out(tmp_path):
+    _, plan = plan_of(tmp_path, '--duration', '7')
+    watchdog = plan['safety_watchdog']
+    assert (watchdog.package, watchdog.executable, watchdog.host) == \
+        ('swarm_safety', 'safety_watchdog', 0)
+    assert {k: watchdog.parameters[k] for k in ('time_base', 'duration',
+                                                'stop_on_slave_death')} == \
+        {'time_base': 'stamp', 'duration': 7.0, 'stop_on_slave_death': True}
+    _, tolerant = plan_of(tmp_path, '--tolerate-slave-death')
+    assert tolerant['safety_watchdog'].parameters['stop_on_slave_death'] is False
+    _, without = plan_of(tmp_path, '--no-safety')
+    assert 'safety_watchdog' not in without.names
 
 
 def test_the_live_view_is_one_more_process_and_one_more_state_reader(tmp_path):
@@ -119,7 +133,8 @@ def test_on_this_host_every_process_stays_on_localhost_in_the_runs_domain(tmp_pa
         assert dict(spec.env) == {'ROS_DOMAIN_ID': '42',
                                   'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     assert plan.names_by_host() == {0: ['world_sim', 'master_bridge', RECORDER,
-                                        *[s.name for s in plan.slave_processes]]}
+                                        *[s.name for s in plan.slave_processes],
+                                        'safety_watchdog']}
 
 
 def test_hosts_run_the_slaves_and_discover_over_the_subnet(tmp_path):
@@ -131,7 +146,8 @@ def test_hosts_run_the_slaves_and_discover_over_the_subnet(tmp_path):
         assert spec.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
         assert ('FASTDDS_BUILTIN_TRANSPORTS' in spec.env) == (spec.host != 0)
     assert plan['world_sim'].host == plan['master_bridge'].host == 0
-    assert plan.names_by_host() == {0: ['world_sim', 'master_bridge', RECORDER],
+    assert plan.names_by_host() == {0: ['world_sim', 'master_bridge', RECORDER,
+                                        'safety_watchdog'],
                                     1: ['slaves_1-2', 'slave_3'],
                                     2: ['slaves_4-5', 'slave_6']}
 

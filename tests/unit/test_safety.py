@@ -94,6 +94,21 @@ def test_a_silent_slave_and_an_ended_process_stop_the_swarm():
     assert other.resume(0.01)[0]
 
 
+def test_a_tolerated_death_is_no_reason_to_stop_but_other_silences_are():
+    m = SafetyMonitor(3, EDGES, 1.0, SafetyLimits(stop_on_slave_death=False))
+    feed(m, 0.0)
+    m.process_ended(1)
+    feed(m, 0.3, skip=(1,))
+    for i in (1,):
+        m.pose(i, 0.3, np.zeros(2))
+    assert m.check(0.3) is None
+    feed(m, 0.6, skip=(1, 2))
+    m.pose(1, 0.6, np.zeros(2))
+    m.pose(2, 0.6, np.zeros(2))
+    trip = m.check(0.6)
+    assert trip.rule == 'command_silent' and trip.slaves == (3,)
+
+
 def test_a_silent_plant_is_counted_on_the_wall_clock():
     m = healthy()
     assert m.check(0.0, wall=0.4) is None

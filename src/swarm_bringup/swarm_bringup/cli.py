@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
+    parser.add_argument('--no-safety', action='store_true',
+                        help='run without the safety watchdog (its e-stop on stale poses, '
+                        'short margins, silent or dead slaves: docs/safety.md)')
     parser.add_argument('--hosts', type=int, default=None, metavar='K',
                         help='run across K emulated hosts (network namespaces on a private '
                         'bridge; needs root): the world, bridge and recorder on host 0, the '

@@ -14,6 +14,10 @@ from .processes import realtime_prefix, slave_process_name, split_evenly
 from .runconfig import RunConfig
 
 RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no started process
+# The watchdog over a simulated plant: its rules count sim time (the states' stamps), so a
+# loaded machine that slows the world is no fault; a world silent for 5 wall seconds is (a
+# lockstep world re-sends its step every 0.2 s while it waits).
+SIM_SAFETY = {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0}
 
 
 @dataclass(frozen=True)
@@ -79,8 +83,8 @@ def ros_variables(config: RunConfig, host: int) -> dict[str, str]:
 
 def launch_plan(config: RunConfig) -> LaunchPlan:
     """The world, the N slaves (one ``slave`` process each, or composed K per
-    ``slave_group`` process) and the master bridge, as separate processes (and the live view
-    with --live); the world and the bridge on host 0, the slaves as ``config.placement``
+    ``slave_group`` process), the master bridge and the safety watchdog, as separate processes
+    (and the live view with --live); the world and the bridge on host 0, the slaves as ``config.placement``
     says."""
     common = {'scenario_file': str(config.node_scenario_file)}
     executor = ('--executor', config.executor)
@@ -124,6 +128,12 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
         'master_bridge', 'master_bridge_node', 'master_bridge',
         {**common, 'mode': config.input_mode, 'use_sim_time': True}, executor, prefix=rt,
         env=ros_variables(config, 0)))
+    if config.safety:
+        specs.append(ProcessSpec(
+            'safety_watchdog', 'swarm_safety', 'safety_watchdog',
+            {**common, **SIM_SAFETY, 'duration': config.world_duration,
+             'stop_on_slave_death': not config.tolerate_slave_death}, executor, prefix=rt,
+            env=ros_variables(config, 0)))
     if config.live is not None:
         specs.append(ProcessSpec(
             'live_view', 'swarm_bringup', 'live_view',

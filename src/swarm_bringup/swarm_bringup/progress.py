@@ -83,6 +83,11 @@ class Progress:
         factor = data.last_status.get('real_time_factor')
         if factor is not None and factor == factor and factor < 0.99:  # not NaN: realtime
             line += f' | real-time factor {factor:.2f}'
+        safety = data.safety_status
+        if safety is not None and safety.stopped:
+            line += f' | E-STOP: {safety.reason}'
+        elif safety is not None and safety.operator_scale < 1.0:
+            line += f' | operator force x{safety.operator_scale:.2f} (margin)'
         if self.command:
             line += f' | {self.command}'
         if self.tty:

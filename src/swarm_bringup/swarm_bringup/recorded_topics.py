@@ -18,6 +18,9 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
              topics.WORLD_STATUS: codec.STATUS_TYPE,
              topics.DIAGNOSTICS: codec.DIAGNOSTICS_TYPE,
              topics.WORLD_MARKERS: 'visualization_msgs/msg/MarkerArray',
+             topics.SAFETY_ESTOP: 'std_msgs/msg/Bool',
+             topics.SAFETY_STATUS: codec.SAFETY_STATUS_TYPE,
+             topics.SAFETY_OPERATOR_SCALE: 'std_msgs/msg/Float64',
              '/rosout': 'rcl_interfaces/msg/Log'}  # node warnings, for viewers
     ports = slave_ports(scenario)  # the topics and types of each slave's model
     for i, port in enumerate(ports, start=1):
@@ -31,9 +34,10 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
 
 
 def decoded_topics(scenario: Scenario) -> set[str]:
-    """Topics the runner decodes live, for the progress line and the supervisor; the metrics
-    are computed from the bag once it is closed, so recording costs no decoding."""
-    return {topics.WORLD_STATUS}
+    """Topics the runner decodes live, for the progress line and the supervisor (the world's
+    status, the safety watchdog's); the metrics are computed from the bag once it is closed,
+    so recording costs no decoding."""
+    return {topics.WORLD_STATUS, topics.SAFETY_STATUS}
 
 
 def raw_topics(scenario: Scenario) -> set[str]:
@@ -50,6 +54,7 @@ def stamped_topics(scenario: Scenario) -> set[str]:
 
 def sim_stamped_topics(scenario: Scenario) -> set[str]:
     """Topics whose messages start with a sim-time stamp (a header, or /clock's time): their
-    MCAP log time is that stamp. The others (/rosout, the markers, /world/start) are logged at
-    the last /clock time."""
-    return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS}
+    MCAP log time is that stamp. The others (/rosout, the markers, /world/start, the e-stop
+    and the operator scale) are logged at the last /clock time."""
+    return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS, topics.SAFETY_ESTOP,
+                                          topics.SAFETY_OPERATOR_SCALE}

@@ -96,6 +96,7 @@ class RunConfig:
     on_overload: str = 'slow'
     live: int | None = None
     tolerate_slave_death: bool = False
+    safety: bool = True  # the safety watchdog runs (``--no-safety``: not)
     hosts: int | None = None
     host_map: str | None = None
     namespace: str = '/'  # the swarm namespace every node and topic is placed under
@@ -139,7 +140,8 @@ class RunConfig:
                    fault_seed=args.fault_seed, executor=args.executor,
                    rt_priority=args.rt_priority, monitor_every=args.monitor_every,
                    on_overload=args.on_overload, live=args.live,
-                   tolerate_slave_death=args.tolerate_slave_death, hosts=hosts,
+                   tolerate_slave_death=args.tolerate_slave_death,
+                   safety=not args.no_safety, hosts=hosts,
                    host_map=args.host_map, namespace=topics.namespace(args.namespace),
                    command=tuple(sys.argv))
 

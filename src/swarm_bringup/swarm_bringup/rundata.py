@@ -48,6 +48,9 @@ class RunData:
     force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
     # the swarm's namespace: absolute topic names are read relative to it (others ignored)
     namespace: str = topics.ROOT
+    # the safety watchdog's e-stops and resumes, from its status (SafetyStatus)
+    safety_events: list[dict[str, Any]] = field(default_factory=list)
+    safety_status: Any = None  # its newest status
 
     def __post_init__(self) -> None:
         ports = slave_ports(self.scenario)  # arms: JointState states and commands
@@ -95,6 +98,8 @@ class RunData:
             self.operator[stamp_ns(msg.header.stamp)] = vector(msg.wrench.force, s.dim)
         elif topic == topics.WORLD_LINKS:
             self.newest_links = msg
+        elif topic == topics.SAFETY_STATUS:
+            self._note_safety(msg)
         elif topic == topics.WORLD_STATUS:
             status = codec.decode_world_status(msg)
             factor = status.get('real_time_factor', float('nan'))
@@ -105,6 +110,28 @@ class RunData:
                     'step': int(status['step']), 'from': before, 'to': factor,
                     'action': 'slow' if factor < before else 'recover'})
             self.last_status = status
+
+    def _note_safety(self, msg: Any) -> None:
+        """An e-stop or a resume each time the watchdog's counts go up."""
+        before = self.safety_status
+        trips, resumes = (0, 0) if before is None else (before.trips, before.resumes)
+        if msg.trips > trips:
+            self.safety_events.append({
+                'event': 'estop', 'rule': msg.rule, 'reason': msg.reason,
+                'slaves': list(msg.slaves), 'sim_time': float(msg.stopped_at),
+                'wall_time': float(msg.stopped_at_wall)})
+        if msg.resumes > resumes:
+            self.safety_events.append({'event': 'resume',
+                                       'sim_time': stamp_ns(msg.header.stamp) / 1e9})
+        self.safety_status = msg
+
+    def safety(self) -> dict[str, Any]:
+        """metrics.json's ``safety``: whether a watchdog reported, its e-stops and resumes,
+        and whether the run ended stopped."""
+        last = self.safety_status
+        return {'watchdog': last is not None, 'events': self.safety_events,
+                'estops': sum(e['event'] == 'estop' for e in self.safety_events),
+                'stopped_at_end': bool(last.stopped) if last is not None else False}
 
     def add_raw(self, topic: str, data: bytes) -> None:
         """Keep the newest message of a topic read only now and then (``/world/links``, for
@@ -197,7 +224,8 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
     incomplete = len(data.positions) - len(x)
     if len(x) == 0:
         return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
-                'neighbour_reports': data.neighbour_reports, **data.rates()}
+                'neighbour_reports': data.neighbour_reports, 'safety': data.safety(),
+                **data.rates()}
     report = link_report(x, s.tree, s.radius)
     vp = potential_series(x, s.tree, design.P, design.Q, design.r)
     direction = push_direction(series['f'])
@@ -228,6 +256,7 @@ def metrics(data: RunData, design: Design) -> dict[str, Any]:
         'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.neighbour_reports,
+        'safety': data.safety(),
         **data.rates(),
     }
 

@@ -39,6 +39,7 @@ STATUS_TYPE = 'swarm_teleop_interfaces/msg/WorldStatus'
 CONTROLLER_STATE_TYPE = 'swarm_teleop_interfaces/msg/ControllerState'
 RELAY_DROPPED_TYPE = 'swarm_teleop_interfaces/msg/RelayDropped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+SAFETY_STATUS_TYPE = 'swarm_teleop_interfaces/msg/SafetyStatus'
 
 WORLD_STATUS_FIELDS = ('step', 'sim_time', 'missed_steps', 'step_wall_time', 'absent_slaves',
                        'latency_median_ms', 'latency_p99_ms', 'relays_dropped',

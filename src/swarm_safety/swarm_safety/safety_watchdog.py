@@ -66,7 +66,10 @@ class SafetyWatchdog(Node):
                                   'e-stop (a dead world or network)'),
             tracking_error=declare(self, 'tracking_error', 1.0e9,
                                    'Metres a robot may be from its reference (robot bridges '
-                                   'report it; the design\'s e_max)'))
+                                   'report it; the design\'s e_max)'),
+            stop_on_slave_death=declare(self, 'stop_on_slave_death', True,
+                                        'A slave whose process ended raises the e-stop '
+                                        '(false: the swarm goes on without it)'))
         self.end_time = declare(self, 'duration', float(s.duration),
                                 'Sim time at which the plant stops stepping (<= 0: never); '
                                 'its silence after it is the end of the run, not a fault '

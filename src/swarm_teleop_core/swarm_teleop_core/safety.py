@@ -40,6 +40,9 @@ class SafetyLimits:
     command_timeout: float = 0.25  # s without a force from a slave that has commanded
     plant_timeout: float = 0.25  # s without any state from the plant once it has started
     tracking_error: float = float('inf')  # m: a robot's allowed distance to its reference
+    # a slave whose process ended stops the swarm; False (``--tolerate-slave-death``): the
+    # swarm goes on without it, and its silence is no reason to stop
+    stop_on_slave_death: bool = True
 
     def check(self) -> list[str]:
         """The problems with these limits, as 'field: reason' (empty when they are fine)."""
@@ -174,11 +177,13 @@ class SafetyMonitor:
             found.append(Trip('plant_silent', (), f'no state from the plant for more than '
                               f'{lim.plant_timeout:g} s', now))
         silent = stale(self.command_seen, now, lim.command_timeout)
+        if not lim.stop_on_slave_death:
+            silent = np.setdiff1d(silent, sorted(self.ended))
         if silent.size:
             found.append(Trip('command_silent', ids(silent), f'no command from slaves '
                               f'{_names(ids(silent))} for more than {lim.command_timeout:g} s',
                               now))
-        if self.ended:
+        if self.ended and lim.stop_on_slave_death:
             gone = tuple(sorted(i + 1 for i in self.ended))
             found.append(Trip('process_ended', gone, f'the process of slaves {_names(gone)} '
                               'ended', now))
