@@ -84,8 +84,8 @@ def ros_variables(config: RunConfig, host: int) -> dict[str, str]:
 def launch_plan(config: RunConfig) -> LaunchPlan:
     """The world, the N slaves (one ``slave`` process each, or composed K per
     ``slave_group`` process), the master bridge and the safety watchdog, as separate processes
-    (and the live view with --live); the world and the bridge on host 0, the slaves as ``config.placement``
-    says."""
+    (and the live view with --live); the world, the bridge and the watchdog on host 0, the
+    slaves as ``config.placement`` says."""
     common = {'scenario_file': str(config.node_scenario_file)}
     executor = ('--executor', config.executor)
     # the control loop's processes (not the recorder, not the live view)
