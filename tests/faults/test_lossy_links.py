@@ -47,15 +47,24 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
     # a relay stamped t leaves with step t + 3h, after the state of t + 2h: it lags >= 2 steps
     late = [lag for lag in lags if lag is not None and lag >= 2 * 20_000_000]
     assert len(late) >= 0.9 * len(lags), lags[:20]
-    n_clean = len(clean)
     assert all(m.header.frame_id == topics.WORLD_FRAME for m in lossy)
-    assert 0.3 * n_clean < len(lossy) < 0.7 * n_clean  # about half of link 2-4's relays
     from_2 = [m for m in notices_to_4 if m.sender == 2]
     assert len(from_2) == len(notices_to_4)  # slave 4's only lossy link
-    # the others announced as dropped: a relay or a notice for every step
-    assert abs(len(lossy) + len(from_2) - n_clean) <= 5
-    relayed = {stamp_ns(m.header.stamp) for m in lossy}
-    assert not relayed & {stamp_ns(m.header.stamp) for m in from_2}
+
+    # Slave 2's pose to slave 5 (clean), to slave 4 (lossy) and the notices of the lossy
+    # ones dropped: each stream arrives in order, but they lag one another on a busy
+    # machine, so they are compared by stamp up to where all three have arrived
+    def stamps(messages) -> set[int]:
+        return {stamp_ns(m.header.stamp) for m in messages}
+
+    horizon = min(max(stamps(clean)), max(stamps(lossy)), max(stamps(from_2)))
+    sent = {t for t in stamps(clean) if t <= horizon}
+    relayed = {t for t in stamps(lossy) if t <= horizon}
+    noticed = {t for t in stamps(from_2) if t <= horizon}
+    assert len(sent) >= 80
+    assert 0.3 * len(sent) < len(relayed) < 0.7 * len(sent)  # about half of link 2-4's
+    # the others announced as dropped: a relay or a notice for every step, never both
+    assert relayed | noticed == sent and not relayed & noticed
 
 
 def test_closed_loop_through_lossy_links_completes_and_counts_drops(tmp_path) -> None:

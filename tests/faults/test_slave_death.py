@@ -128,11 +128,18 @@ def test_a_restarted_slave_rejoins_with_the_laws_force(system) -> None:
                  scenario_file=str(DEFAULT_SCENARIO), use_sim_time=True)
     probe.spin_until(lambda: len(forces) > before + 3, 120, 'the restarted slave to command',
                      system.group)
-    first = forces[before]
+
+    # Its first answer may be to a step whose relays went out before it subscribed (it then
+    # answers with what it holds): check the first force whose state and every relay the
+    # world sent (the force can also reach the probe before the state and relays behind it)
+    def complete(msg: WrenchStamped) -> bool:
+        t = stamp_ns(msg.header.stamp)
+        return t in states and len(relays.get(t, {})) == 3
+
+    probe.spin_until(lambda: any(complete(f) for f in forces[before:]), 60,
+                     'a force of the restarted slave with its state and relays', system.group)
+    first = next(f for f in forces[before:] if complete(f))
     t = stamp_ns(first.header.stamp)
-    # the force can reach the probe before the state and relays it was computed from
-    probe.spin_until(lambda: t in states and len(relays.get(t, {})) == 3, 30,
-                     'the state and relays behind the first force', system.group)
     x, v = states[t]
     neighbours = np.array([relays[t][j] for j in (1, 4, 5)])
     expected = slave_law(x, v, neighbours, design.gains().slave(1)).force
