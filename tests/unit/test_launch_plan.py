@@ -117,7 +117,9 @@ def test_on_this_host_every_process_stays_on_localhost_in_the_runs_domain(tmp_pa
     for spec in plan.processes:
         assert spec.host == 0
         assert dict(spec.env) == {'ROS_DOMAIN_ID': '42',
-                                  'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+                                  'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                                  'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+                                  'FASTRTPS_DEFAULT_PROFILES_FILE': processes.dds_profiles()}
     assert plan.names_by_host() == {0: ['world_sim', 'master_bridge', RECORDER,
                                         *[s.name for s in plan.slave_processes]]}
 

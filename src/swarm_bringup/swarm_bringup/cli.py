@@ -10,6 +10,7 @@ from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .drive import DRIVES
+from .middleware import DISCOVERY_MODES, FASTDDS, RMWS
 from .runconfig import RunConfig, UsageError
 
 DESCRIPTION = """\
@@ -100,6 +101,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--host-map', default=None, metavar='FILE',
                         help='with --hosts: YAML "hosts: {1: [1, 2], 2: \'3-6\'}" saying '
                         'which slaves run on which host (default: contiguous blocks)')
+    parser.add_argument('--rmw', choices=tuple(RMWS), default=FASTDDS, metavar='NAME',
+                        help='the middleware, as RMW_IMPLEMENTATION names it: '
+                        f'{", ".join(RMWS)} (default {FASTDDS}; refused, naming the package '
+                        'to install, when not installed; see docs/deploying.md)')
+    parser.add_argument('--discovery', choices=DISCOVERY_MODES, default='simple',
+                        help='Fast DDS discovery: simple (every participant announces itself '
+                        'to every other, by multicast; the default) or server (the run starts '
+                        'one Fast DDS discovery server, on host 0 with --hosts, and every '
+                        'process is its client)')
+    parser.add_argument('--discovery-server', default=None, metavar='ADDRESS[:PORT]',
+                        help='with --discovery server: where the server listens (default: '
+                        "127.0.0.1, or host 0's address with --hosts; port 11811 + the "
+                        'domain id)')
+    parser.add_argument('--no-multicast', action='store_true',
+                        help='with --hosts: the emulated network forwards no multicast (as '
+                        'many Wi-Fi access points), so simple discovery cannot cross hosts')
+    parser.add_argument('--startup-timeout', type=float, default=60.0, metavar='S',
+                        help='wall seconds for every process to be discovered and matched '
+                        'before the run is given up, naming what was not seen (default 60)')
     return parser
 
 

@@ -45,6 +45,11 @@ class Host:
                 'interface': INTERFACE}
 
 
+def host_address(domain_id: int, host: int) -> str:
+    """The address of emulated host ``host`` of a run in domain ``domain_id``."""
+    return f'{SUBNET_PREFIX}.{domain_id}.{host + 1}'
+
+
 def host_environment(env: dict[str, str]) -> dict[str, str]:
     """The ROS environment of a process inside a host namespace: discovery over the host's
     subnet, Fast DDS over UDP only (see the module docstring)."""
@@ -57,7 +62,7 @@ def host_environment(env: dict[str, str]) -> dict[str, str]:
 class HostNetwork:
     """The namespaces, veth pairs and bridge of one run (create, use, remove)."""
 
-    def __init__(self, domain_id: int, n_hosts: int) -> None:
+    def __init__(self, domain_id: int, n_hosts: int, multicast: bool = True) -> None:
         if not 2 <= n_hosts <= 250:
             raise SwarmTeleopError(f'--hosts must be in 2..250, got {n_hosts}')
         if not 0 <= domain_id <= 255:
@@ -65,8 +70,9 @@ class HostNetwork:
         self.prefix = f'swarm{domain_id}-'
         self.switch = f'{self.prefix}net'
         self.subnet = f'{SUBNET_PREFIX}.{domain_id}.0/24'
-        self.hosts = [Host(k, f'{self.prefix}h{k}', f'{SUBNET_PREFIX}.{domain_id}.{k + 1}',
-                           f'h{k}') for k in range(n_hosts)]
+        self.hosts = [Host(k, f'{self.prefix}h{k}', host_address(domain_id, k), f'h{k}')
+                      for k in range(n_hosts)]
+        self.multicast = multicast
         self.created = False
 
     # --- life cycle -------------------------------------------------------------------------
@@ -98,8 +104,10 @@ class HostNetwork:
                 _ip('-n', self.switch, 'link', 'set', host.port, 'master', 'br0', 'up')
                 _ip('-n', host.namespace, 'addr', 'add', f'{host.address}/24', 'dev', INTERFACE)
                 _ip('-n', host.namespace, 'link', 'set', INTERFACE, 'up')
-                # DDS discovery is multicast: route it to the bridge (there is no default route)
-                _ip('-n', host.namespace, 'route', 'add', '224.0.0.0/4', 'dev', INTERFACE)
+                # DDS discovery is multicast: route it to the bridge (there is no default
+                # route); without that route no multicast leaves a host (--no-multicast)
+                if self.multicast:
+                    _ip('-n', host.namespace, 'route', 'add', '224.0.0.0/4', 'dev', INTERFACE)
         except SwarmTeleopError:
             self.remove()
             raise

@@ -9,11 +9,12 @@ from typing import Any, Mapping
 
 from swarm_teleop_core import topics
 
-from .hosts import host_environment
-from .processes import realtime_prefix, slave_process_name, split_evenly
+from .middleware import config_file, CYCLONE_CONFIG, ZENOH
+from .processes import dds_profiles, realtime_prefix, slave_process_name, split_evenly
 from .runconfig import RunConfig
 
 RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no started process
+DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,7 @@ class ProcessSpec:
     env: Mapping[str, str] = field(default_factory=dict)  # set over the runner's environment
     slaves: tuple[int, ...] = ()  # the 1-based ids of the slaves it runs
     ros_arguments: tuple[str, ...] = ()  # after the parameters: the swarm namespace's remaps
+    command: tuple[str, ...] = ()  # a program that is no ROS package's executable (run as is)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'parameters', MappingProxyType(dict(self.parameters)))
@@ -63,6 +65,8 @@ class LaunchPlan:
     def names_by_host(self) -> dict[int, list[str]]:
         """Host -> the names of what runs there (host 0 also runs the recorder)."""
         names: dict[int, list[str]] = {0: ['world_sim', 'master_bridge', RECORDER]}
+        if DISCOVERY_SERVER in self.names:
+            names[0].append(DISCOVERY_SERVER)
         for spec in self.processes:
             if spec.name not in names[0]:
                 names.setdefault(spec.host, []).append(spec.name)
@@ -70,11 +74,31 @@ class LaunchPlan:
 
 
 def ros_variables(config: RunConfig, host: int) -> dict[str, str]:
-    """The ROS variables a process of this run gets on ``host``: its domain, and discovery on
-    this machine (or over the emulated hosts' subnet with --hosts)."""
-    env = {'ROS_DOMAIN_ID': str(config.domain_id),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET' if config.hosts else 'LOCALHOST'}
-    return host_environment(env) if host != 0 else env
+    """The ROS variables a process of this run gets on ``host``: its domain, its middleware
+    and discovery (``middleware.Middleware.variables``: on this machine, or over the
+    emulated hosts' subnet with --hosts), with the configuration files the project ships."""
+    return config.middleware.variables(host, profiles=dds_profiles(),
+                                       cyclone_config=config_file(CYCLONE_CONFIG))
+
+
+def middleware_processes(config: RunConfig) -> list[ProcessSpec]:
+    """What the middleware needs running before the nodes: the Fast DDS discovery server
+    (``--discovery server``, on host 0) or a Zenoh router on every host (``rmw_zenohd``)."""
+    mw = config.middleware
+    specs = []
+    if config.discovery_server is not None and config.server_tool is not None:
+        tool = config.server_tool
+        specs.append(ProcessSpec(DISCOVERY_SERVER, 'fastrtps', 'fast-discovery-server', {},
+                                 env={'ROS_DOMAIN_ID': str(config.domain_id),
+                                      **tool.environment({})},
+                                 command=tool.command(config.discovery_server)))
+    if config.rmw == ZENOH:
+        for host in range(config.hosts or 1):
+            specs.append(ProcessSpec(f'zenoh_router_h{host}' if config.hosts else
+                                     'zenoh_router', 'rmw_zenoh_cpp', 'rmw_zenohd', {},
+                                     host=host, env={**ros_variables(config, host),
+                                                     **mw.zenoh_router_variables(host)}))
+    return specs
 
 
 def launch_plan(config: RunConfig) -> LaunchPlan:
@@ -89,10 +113,13 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
     faults = {'relay_drop_probability': config.relay_drop,
               'relay_delay_steps': config.relay_delay_steps,
               'fault_seed': config.fault_seed}
-    specs = [ProcessSpec(
+    specs = middleware_processes(config)
+    specs += [ProcessSpec(
         'world_sim', 'world_sim_node', 'world_sim',
         {**common, 'clock_mode': config.mode, 'duration': config.world_duration,
          'exit_at_end': True, 'min_subscribers': 2, 'wait_for_start_signal': True,
+         # the runner gives up first, naming what was not discovered (--startup-timeout)
+         'startup_timeout': config.startup_timeout + 10.0,
          'linger': 2.0, 'monitor_every': config.monitor_every,
          'on_overload': config.on_overload,
          'design_compute_delay_steps': config.covered_lateness_steps, **faults},
@@ -129,5 +156,6 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
             'live_view', 'swarm_bringup', 'live_view',
             {**common, 'port': config.live, 'design_file': str(config.design_file)}, executor,
             env=ros_variables(config, 0)))
-    placed = config.ros_arguments  # every process in the swarm namespace (none in the root)
-    return LaunchPlan(tuple(replace(spec, ros_arguments=placed) for spec in specs))
+    placed = config.ros_arguments  # every node in the swarm namespace (none in the root)
+    return LaunchPlan(tuple(spec if spec.command or spec.package == 'rmw_zenoh_cpp' else
+                            replace(spec, ros_arguments=placed) for spec in specs))

@@ -194,17 +194,20 @@ class ProcessGroup:
     def start(self, name: str, package: str, exe: str, params: Mapping[str, Any],
               arguments: tuple[str, ...] = (), host: int = 0,
               prefix: tuple[str, ...] = (), env: Mapping[str, str] | None = None,
-              ros_arguments: tuple[str, ...] = ()) -> NodeProcess:
+              ros_arguments: tuple[str, ...] = (), command: tuple[str, ...] = ()
+              ) -> NodeProcess:
         """Start an executable (on emulated host ``host`` when the group has hosts), after
         ``prefix`` (e.g. ``realtime_prefix``), with ``env`` set over the group's (or the
         host's) environment and ``ros_arguments`` after the parameters (e.g. the swarm
-        namespace's remaps)."""
+        namespace's remaps). A ``command`` is started as it is instead (a program that is
+        no ROS package's executable, e.g. the discovery server)."""
         host_prefix, base = self.hosts(host) if self.hosts is not None else ([], self.env)
         env = {**base, **(env or {})}
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'wb')
-        popen = subprocess.Popen([*host_prefix, *prefix, str(executable(package, exe)),
-                                  *arguments, *param_args(params), *ros_arguments],
+        program = list(command) or [str(executable(package, exe)), *arguments,
+                                    *param_args(params), *ros_arguments]
+        popen = subprocess.Popen([*host_prefix, *prefix, *program],
                                  env=env, stdout=log, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True,
                                  preexec_fn=_die_with_parent)

@@ -90,6 +90,7 @@ class Recorder(Node):
                      for topic in known]
         self.start_pub = self.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
         self.gate_timer = self.create_timer(0.1, self._open_gate)
+        self.gate_opened: float | None = None  # monotonic time the start signal was sent
         self.create_timer(0.5, self._discover)
         self.create_timer(1.0, self.bag.flush)
 
@@ -110,6 +111,12 @@ class Recorder(Node):
         if all(sub.get_publisher_count() > 0 for sub in self.gate):
             self.start_pub.publish(Empty())
             self.destroy_timer(self.gate_timer)
+            self.gate_opened = time.monotonic()
+
+    def unmatched(self) -> list[str]:
+        """The known topics (relative names) no publisher of which has been discovered."""
+        return [self.names[sub.topic_name] for sub in self.gate
+                if sub.get_publisher_count() == 0]
 
     def _discover(self) -> None:
         ns = self.get_namespace()

@@ -50,7 +50,8 @@ def provenance() -> dict[str, Any]:
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            events: list[dict[str, Any]], config: RunConfig, code: int, reason: str,
            wall: float, usage: dict[str, dict[str, float]] | None = None,
-           hosts: dict[str, Any] | None = None) -> int:
+           hosts: dict[str, Any] | None = None,
+           startup: dict[str, Any] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
     result = metrics(data, design)
     result.update({'controller': config.controller, 'mode': config.mode,
@@ -75,6 +76,8 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     if hosts is not None:
         result['hosts'] = hosts
+    if startup is not None:  # the middleware, and how long discovery took
+        result['startup'] = startup
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not config.no_plots:

@@ -19,7 +19,9 @@ from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.validation import Lateness, realtime_timing
 
 from .drive import BRIDGE_MODES, INPUT_TOPICS
-from .hosts import default_host_map, load_host_map
+from .hosts import default_host_map, host_address, load_host_map
+from .middleware import check_rmw, FASTDDS, find_server_tool, Middleware, server_address, \
+    ServerAddress, ServerTool
 
 
 class UsageError(ValueError):
@@ -59,6 +61,15 @@ def usage_problem(args: argparse.Namespace) -> str | None:
         topics.namespace(args.namespace)
     except ValueError as exc:
         return f'--namespace: not a ROS namespace: {exc}'
+    if args.discovery == 'server' and args.rmw != FASTDDS:
+        return (f'--discovery server is a Fast DDS discovery server: it needs --rmw {FASTDDS} '
+                f'({args.rmw} discovers by its own means)')
+    if args.discovery_server and args.discovery != 'server':
+        return '--discovery-server needs --discovery server'
+    if args.no_multicast and not args.hosts:
+        return '--no-multicast needs --hosts K (it is a property of the emulated network)'
+    if not args.startup_timeout > 0:
+        return '--startup-timeout must be positive'
     return None
 
 
@@ -99,6 +110,12 @@ class RunConfig:
     hosts: int | None = None
     host_map: str | None = None
     namespace: str = '/'  # the swarm namespace every node and topic is placed under
+    rmw: str = FASTDDS  # RMW_IMPLEMENTATION of every process
+    discovery: str = 'simple'  # Fast DDS discovery: simple, or server
+    discovery_server: ServerAddress | None = None  # where the run's server listens
+    server_tool: ServerTool | None = None  # the server executable, found when needed
+    multicast: bool = True  # --hosts: whether the emulated network forwards multicast
+    startup_timeout: float = 60.0  # wall seconds until everything must be matched
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -127,6 +144,15 @@ class RunConfig:
             placement = default_host_map(scenario.n_slaves, hosts)
         domain_id = args.domain_id if args.domain_id is not None else \
             int(environ.get('ROS_DOMAIN_ID', str(1 + os.getpid() % 100)))
+        check_rmw(args.rmw)
+        server, tool = None, None
+        if args.discovery == 'server':
+            try:
+                server = server_address(args.discovery_server, domain_id,
+                                        host_address(domain_id, 0) if hosts else None)
+            except ValueError as exc:
+                raise UsageError(f'--discovery-server: {exc}') from None
+            tool = find_server_tool()
         return cls(scenario_file=scenario_file, scenario=scenario, out=Path(args.out),
                    mode=mode, domain_id=domain_id,
                    slaves_per_process=args.slaves_per_process or
@@ -141,7 +167,16 @@ class RunConfig:
                    on_overload=args.on_overload, live=args.live,
                    tolerate_slave_death=args.tolerate_slave_death, hosts=hosts,
                    host_map=args.host_map, namespace=topics.namespace(args.namespace),
-                   command=tuple(sys.argv))
+                   rmw=args.rmw, discovery=args.discovery, discovery_server=server,
+                   server_tool=tool, multicast=not args.no_multicast,
+                   startup_timeout=args.startup_timeout, command=tuple(sys.argv))
+
+    @property
+    def middleware(self) -> Middleware:
+        """The middleware settings every process's environment is made from."""
+        addresses = tuple(host_address(self.domain_id, k) for k in range(self.hosts or 0))
+        return Middleware(self.rmw, self.discovery, self.domain_id, self.hosts,
+                          self.discovery_server, addresses)
 
     @property
     def compute_delay_steps(self) -> int:

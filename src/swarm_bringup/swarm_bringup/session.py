@@ -23,10 +23,10 @@ from swarm_teleop_core.scenario import Scenario
 
 from .bag import BagWriter
 from .drive import device_help, TerminalKeyboard
-from .hosts import host_environment, HostNetwork
-from .launch_plan import launch_plan, LaunchPlan, RECORDER
-from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
-    ProcessGroup, ros_environment
+from .hosts import HostNetwork
+from .launch_plan import launch_plan, LaunchPlan, RECORDER, ros_variables
+from .middleware import base_environment
+from .processes import check_realtime_priority, process_usage, ProcessGroup, ros_environment
 from .progress import drain, Progress
 from .recorded_topics import decoded_topics, known_topics, raw_topics, sim_stamped_topics, \
     stamped_topics
@@ -78,18 +78,24 @@ def run(config: RunConfig) -> int:
     write_inputs(out, config.scenario_file, design, scenario, config.namespace)
     plan = launch_plan(config)
     domain_id = config.domain_id
-    env = ros_environment(domain_id)
+    # every process starts from this, with its launch plan's variables over it (the
+    # middleware's: ros_variables); this process (the recorder) is on host 0
+    env = base_environment(ros_environment(domain_id), config.rmw)
+    own = ros_variables(config, 0)
+    if config.discovery_server is not None:
+        own['ROS_SUPER_CLIENT'] = 'TRUE'  # the recorder subscribes to topics as they appear
+    for key in set(os.environ) - set(env):
+        del os.environ[key]
+    os.environ.update(own)
     network = None
     if config.hosts:  # host 0 is where this process (the recorder), the world and bridge run
-        network = HostNetwork(domain_id, config.hosts)
-        env = {**env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
-    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
-                                           DDS_PROFILES_VARIABLE) if k in env})
+        network = HostNetwork(domain_id, config.hosts, multicast=config.multicast)
     try:
         if network is not None:
             network.create()
             print(f'network: {config.hosts} hosts in namespaces {network.prefix}h0..'
-                  f'h{config.hosts - 1} on {network.subnet}', flush=True)
+                  f'h{config.hosts - 1} on {network.subnet}'
+                  f'{"" if config.multicast else ", no multicast"}', flush=True)
             network.enter(0)
         return _record_run(config, plan, scenario, design, env, network)
     finally:
@@ -115,7 +121,7 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(config.executor, context)
     group = ProcessGroup(env, config.log_dir, None if network is None else (
-        lambda host: (network.command(host), env if host == 0 else host_environment(env))))
+        lambda host: (network.command(host), env)))
     progress = Progress(scenario, duration=config.world_duration)
     supervisor = Supervisor(group, live, config.time_limit,
                             config.tolerate_slave_death, say=lambda text: _say(progress, text),
@@ -131,6 +137,9 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     nodes: dict[int, list[str]] = {}
     started = time.monotonic()
     sampled = 0.0
+    startup: dict[str, Any] = {'rmw': config.rmw, 'discovery': config.discovery,
+                               'server': str(config.discovery_server or '') or None}
+    traffic_before = network.counters() if network is not None else {}
     own_cpu = time.process_time()
     try:
         recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
@@ -146,7 +155,8 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
         for spec in plan.processes:
             group.start(spec.name, spec.package, spec.executable, spec.parameters,
                         spec.arguments, host=spec.host, prefix=spec.prefix, env=spec.env,
-                        ros_arguments=spec.ros_arguments)
+                        ros_arguments=spec.ros_arguments, command=spec.command)
+        startup['processes_started_s'] = time.monotonic() - started
         nodes = plan.names_by_host()
         if config.drive:
             _say(progress, 'experiment: driving session: '
@@ -169,6 +179,10 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                 group.sample_usage()
                 sampled = wall
             progress.show(live, wall)
+            if 'first_step_s' not in startup and not _starting(
+                    config, recorder, live, supervisor, startup, wall, network,
+                    traffic_before):
+                break
             if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
                 break
     except KeyboardInterrupt:
@@ -188,6 +202,7 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
             keyboard.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        startup['stopped_s'] = time.monotonic() - started
         group.stop()
         traffic = network.counters() if network is not None else {}
         supervisor.date_deaths()
@@ -209,7 +224,36 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     host_report = None if network is None else \
         hosts_report(network, nodes, config.placement, traffic, data.answer_latencies())
     return report(out, scenario, design, data, supervisor.events, config, supervisor.code,
-                  supervisor.reason, time.monotonic() - started, usage, host_report)
+                  supervisor.reason, time.monotonic() - started, usage, host_report, startup)
+
+
+def _starting(config: RunConfig, recorder: Recorder, live: RunData, supervisor: Supervisor,
+              startup: dict[str, Any], wall: float, network: HostNetwork | None,
+              traffic_before: dict[int, dict[str, int]]) -> bool:
+    """While the run starts: note when every known topic's publisher was discovered and
+    when the first step came (with the hosts' traffic until then: discovery, nearly all of
+    it); False, the run ended, when that has not happened within --startup-timeout."""
+    if recorder.gate_opened is not None and 'publishers_seen_s' not in startup:
+        startup['publishers_seen_s'] = recorder.gate_opened - (time.monotonic() - wall)
+    if live.last_status:
+        startup['first_step_s'] = wall
+        if network is not None:
+            now = network.counters()
+            startup['traffic'] = {str(h): {k: v - traffic_before.get(h, {}).get(k, 0)
+                                           for k, v in c.items()} for h, c in now.items()}
+        return True
+    if wall <= config.startup_timeout:
+        return True
+    hint = ''
+    if config.hosts and config.discovery == 'simple':
+        hint = ('simple discovery across hosts needs multicast between them'
+                + (', which this network does not forward (--no-multicast)'
+                   if not config.multicast else '') + '; --discovery server carries it by '
+                'unicast')
+    elif config.discovery == 'server':
+        hint = f'every process is a client of the discovery server at {config.discovery_server}'
+    supervisor.startup_timed_out(wall, recorder.unmatched(), config.startup_timeout, hint)
+    return False
 
 
 def _end_by_operator(supervisor: Supervisor, started: float, how: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import re
 import sys
 from typing import Any, Callable, Mapping
 
@@ -123,6 +124,32 @@ class Supervisor:
                          'without them)')
                 return False
         return True
+
+    def startup_timed_out(self, wall: float, unmatched: list[str], limit: float,
+                          hint: str = '') -> None:
+        """End the run: after ``limit`` wall seconds the recorder had still not discovered a
+        publisher of each ``unmatched`` topic (named, with the slaves and hosts they belong
+        to, and ``hint``: what to check)."""
+        slaves = sorted({int(m.group(1)) for m in (re.match(r'slave_(\d+)/', t)
+                                                   for t in unmatched) if m})
+        where = ''
+        if slaves:
+            hosts = sorted({h for h, ids in self.placement.items() if set(ids) & set(slaves)
+                            and (self.network is not None)})
+            where = f'slaves {format_slave_ids(slaves)}' + \
+                (f' (on host{"s" if len(hosts) > 1 else ""} {", ".join(map(str, hosts))})'
+                 if hosts else '')
+        others = [t for t in unmatched if not re.match(r'slave_\d+/', t)]
+        seen = '; '.join(part for part in (
+            f'nothing from {where}' if where else '',
+            f'no publisher of {", ".join(others[:6])}' + (' ...' if len(others) > 6 else '')
+            if others else '') if part)
+        self.code = EXIT_NODE_DIED
+        self.reason = (f'discovery incomplete after {limit:g} s: {seen}; the run did not '
+                       'start')
+        self.events.append({'event': 'startup_timeout', 'unmatched': unmatched,
+                            'slaves': slaves, 'wall_time': wall})
+        self.say(f'experiment: error: {self.reason}' + (f' ({hint})' if hint else ''))
 
     def date_deaths(self) -> None:
         """A dead slave's time is the last step it answered; the runner's live view of the sim
