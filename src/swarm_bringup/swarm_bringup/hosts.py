@@ -95,6 +95,10 @@ class HostNetwork:
         try:
             _ip('netns', 'add', self.switch)
             _ip('-n', self.switch, 'link', 'add', 'br0', 'type', 'bridge')
+            if not self.multicast:  # forward no multicast: snooping on, no group registered,
+                # so nothing is flooded to a port whose flooding is off (below)
+                _ip('-n', self.switch, 'link', 'set', 'br0', 'type', 'bridge',
+                    'mcast_snooping', '1')
             _ip('-n', self.switch, 'link', 'set', 'br0', 'up')
             for host in self.hosts:
                 _ip('netns', 'add', host.namespace)
@@ -102,12 +106,17 @@ class HostNetwork:
                 _ip('-n', self.switch, 'link', 'add', host.port, 'type', 'veth', 'peer', 'name',
                     INTERFACE, 'netns', host.namespace)
                 _ip('-n', self.switch, 'link', 'set', host.port, 'master', 'br0', 'up')
+                if not self.multicast:
+                    _bridge('-n', self.switch, 'link', 'set', 'dev', host.port, 'mcast_flood',
+                            'off')
                 _ip('-n', host.namespace, 'addr', 'add', f'{host.address}/24', 'dev', INTERFACE)
                 _ip('-n', host.namespace, 'link', 'set', INTERFACE, 'up')
                 # DDS discovery is multicast: route it to the bridge (there is no default
                 # route); without that route no multicast leaves a host (--no-multicast)
                 if self.multicast:
                     _ip('-n', host.namespace, 'route', 'add', '224.0.0.0/4', 'dev', INTERFACE)
+                else:  # nor does any host send it (Fast DDS names the interface itself)
+                    _ip('-n', host.namespace, 'link', 'set', INTERFACE, 'multicast', 'off')
         except SwarmTeleopError:
             self.remove()
             raise
@@ -175,6 +184,13 @@ def _ip(*args: str) -> str:
     done = subprocess.run(['ip', *args], capture_output=True, text=True)
     if done.returncode != 0:
         raise SwarmTeleopError(f'`ip {" ".join(args)}` failed: {done.stderr.strip()}')
+    return done.stdout
+
+
+def _bridge(*args: str) -> str:
+    done = subprocess.run(['bridge', *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SwarmTeleopError(f'`bridge {" ".join(args)}` failed: {done.stderr.strip()}')
     return done.stdout
 
 
