@@ -46,7 +46,7 @@ DURATION = {'lockstep': 3.0, 'realtime': 4.0}
 
 
 def domain_of(k: int) -> int:
-    return 80 + k % 20
+    return 76 + k % 4  # this bench's own domains (and network namespaces)
 
 
 def run_case(scenario: Path, n: int, mode: str, discovery: str, k: int) -> dict:
