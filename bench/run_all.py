@@ -10,8 +10,8 @@ import sys
 HERE = Path(__file__).resolve().parent
 for script in ('bench_core.py', 'bench_suite.py', 'bench_period.py', 'bench_latency.py',
                'bench_faults.py', 'bench_delay.py', 'bench_runtime.py', 'bench_profile.py',
-               'bench_hosts.py', 'bench_stalls.py'):
-    if script == 'bench_hosts.py' and os.geteuid() != 0:
+               'bench_hosts.py', 'bench_fleet.py', 'bench_stalls.py'):
+    if script in ('bench_hosts.py', 'bench_fleet.py') and os.geteuid() != 0:
         print(f'== {script}: skipped, it needs root (network namespaces)', flush=True)
         continue
     print(f'== {script}', flush=True)
