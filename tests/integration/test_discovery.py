@@ -54,7 +54,8 @@ def test_without_multicast_only_the_server_carries_discovery_and_the_run_equals_
     stdout, stderr = finish(proc)
     assert proc.returncode == 1, stdout[-2000:] + stderr[-3000:]
     assert 'discovery incomplete after 30 s: nothing from slaves 1-8 (on hosts 1, 2)' in stderr
-    assert '--discovery server carries it' in stderr and 'Traceback' not in stderr
+    assert 'this network forwards none (--no-multicast); --discovery server carries it' \
+        in stderr and 'Traceback' not in stderr
     failed = json.loads((simple / 'metrics.json').read_text())
     assert not failed['complete'] and failed.get('samples', 0) == 0
     assert [e['event'] for e in failed['events']] == ['startup_timeout']

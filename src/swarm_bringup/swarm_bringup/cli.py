@@ -117,9 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--no-multicast', action='store_true',
                         help='with --hosts: the emulated network forwards no multicast (as '
                         'many Wi-Fi access points), so simple discovery cannot cross hosts')
-    parser.add_argument('--startup-timeout', type=float, default=60.0, metavar='S',
+    parser.add_argument('--startup-timeout', type=float, default=120.0, metavar='S',
                         help='wall seconds for every process to be discovered and matched '
-                        'before the run is given up, naming what was not seen (default 60)')
+                        'before the run is given up, naming what was not seen (default 120)')
     return parser
 
 

@@ -115,7 +115,7 @@ class RunConfig:
     discovery_server: ServerAddress | None = None  # where the run's server listens
     server_tool: ServerTool | None = None  # the server executable, found when needed
     multicast: bool = True  # --hosts: whether the emulated network forwards multicast
-    startup_timeout: float = 60.0  # wall seconds until everything must be matched
+    startup_timeout: float = 120.0  # wall seconds until everything must be matched
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:

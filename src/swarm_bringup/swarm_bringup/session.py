@@ -246,12 +246,13 @@ def _starting(config: RunConfig, recorder: Recorder, live: RunData, supervisor: 
         return True
     hint = ''
     if config.hosts and config.discovery == 'simple':
-        hint = ('simple discovery across hosts needs multicast between them'
-                + (', which this network does not forward (--no-multicast)'
+        hint = ('Simple discovery across hosts needs multicast between them'
+                + (', and this network forwards none (--no-multicast)'
                    if not config.multicast else '') + '; --discovery server carries it by '
-                'unicast')
+                'unicast.')
     elif config.discovery == 'server':
-        hint = f'every process is a client of the discovery server at {config.discovery_server}'
+        hint = (f'Every process is a client of the discovery server at '
+                f'{config.discovery_server}: can each host reach it?')
     supervisor.startup_timed_out(wall, recorder.unmatched(), config.startup_timeout, hint)
     return False
 

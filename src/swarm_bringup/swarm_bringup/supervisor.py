@@ -149,7 +149,7 @@ class Supervisor:
                        'start')
         self.events.append({'event': 'startup_timeout', 'unmatched': unmatched,
                             'slaves': slaves, 'wall_time': wall})
-        self.say(f'experiment: error: {self.reason}' + (f' ({hint})' if hint else ''))
+        self.say(f'experiment: error: {self.reason}.' + (f' {hint}' if hint else ''))
 
     def date_deaths(self) -> None:
         """A dead slave's time is the last step it answered; the runner's live view of the sim
