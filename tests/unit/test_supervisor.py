@@ -170,3 +170,22 @@ def test_which_slaves_a_process_runs_is_the_plans_data_not_its_name():
     group.ended.append(('slave_1', 1))
     assert not sup.poll(2.0, lambda: None) and sup.code == EXIT_NODE_DIED
     assert sup.reason.startswith('node slave_1 died')
+
+
+def test_a_run_that_discovers_nothing_ends_naming_what_it_did_not_see():
+    _group, said, sup = _supervisor()
+    sup.placement = {1: (1, 2, 3), 2: (4, 5, 6)}
+    sup.network = object()  # --hosts: the slaves' hosts are named
+    sup.startup_timed_out(61.0, ['slave_1/odom', 'slave_5/cmd_force', 'operator/force'], 60.0,
+                          'Check the network.')
+    assert sup.code == EXIT_NODE_DIED
+    assert sup.reason == ('discovery incomplete after 60 s: nothing from slaves 1,5 (on hosts '
+                          '1, 2); no publisher of operator/force; the run did not start')
+    assert said == [f'experiment: error: {sup.reason}. Check the network.']
+    assert sup.events == [{'event': 'startup_timeout', 'wall_time': 61.0, 'slaves': [1, 5],
+                           'unmatched': ['slave_1/odom', 'slave_5/cmd_force',
+                                         'operator/force']}]
+    _group, said, one_host = _supervisor()
+    one_host.startup_timed_out(61.0, ['slave_4/odom'], 60.0)
+    assert said == ['experiment: error: discovery incomplete after 60 s: nothing from slave '
+                    '4; the run did not start.']

@@ -134,9 +134,9 @@ class Supervisor:
                                                    for t in unmatched) if m})
         where = ''
         if slaves:
-            hosts = sorted({h for h, ids in self.placement.items() if set(ids) & set(slaves)
-                            and (self.network is not None)})
-            where = f'slaves {format_slave_ids(slaves)}' + \
+            hosts = sorted(h for h, ids in self.placement.items() if set(ids) & set(slaves)) \
+                if self.network is not None else []
+            where = f'slave{"s" if len(slaves) > 1 else ""} {format_slave_ids(slaves)}' + \
                 (f' (on host{"s" if len(hosts) > 1 else ""} {", ".join(map(str, hosts))})'
                  if hosts else '')
         others = [t for t in unmatched if not re.match(r'slave_\d+/', t)]
