@@ -86,14 +86,53 @@ def test_without_multicast_only_the_server_carries_discovery_and_the_run_equals_
     assert leftovers(domain) == []
 
 
+PROBE = """
+import sys, time, rclpy
+rclpy.init()
+node = rclpy.create_node('by_hand_probe')
+deadline = time.monotonic() + float(sys.argv[1])
+names = set()
+while time.monotonic() < deadline and '/world/status' not in names:
+    rclpy.spin_once(node, timeout_sec=0.1)
+    names |= {name for name, _types in node.get_topic_names_and_types()}
+print(len(names), '/world/status' in names, round(time.monotonic() - deadline, 1))
+"""
+
+
+def by_hand_probe(domain: int, port: int, seconds: float, super_client: bool
+                  ) -> tuple[int, bool, float]:
+    """A node started by hand as docs/deploying.md says: (topics it saw, whether it saw
+    /world/status, seconds before its deadline it did)."""
+    import sys
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE':
+           'LOCALHOST', 'ROS_DISCOVERY_SERVER': f'127.0.0.1:{port}'}
+    env.pop('ROS_SUPER_CLIENT', None)
+    if super_client:
+        env['ROS_SUPER_CLIENT'] = 'TRUE'
+    done = subprocess.run([sys.executable, '-c', PROBE, str(seconds)], capture_output=True,
+                          text=True, env=env, timeout=seconds + 60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    count, seen, left = done.stdout.split()[-3:]
+    return int(count), seen == 'True', -float(left)
+
+
 def test_the_servers_death_is_reported_and_ends_the_run(tmp_path: Path):
-    """On this machine alone (no root needed): the server listens on loopback, and when it
-    dies the run ends with exit 1 naming it; nothing is left running."""
+    """On this machine alone (no root needed): the server listens on loopback; a node started
+    by hand with ROS_DISCOVERY_SERVER joins the run, and sees the run's topics only as a
+    super client; when the server dies the run ends with exit 1 naming it, nothing is left
+    running."""
     domain = fresh_domain_id()
     port = 11811 + domain
-    proc = runner(tmp_path, domain, '--duration', '30', '--discovery', 'server')
+    proc = runner(tmp_path, domain, '--duration', '60', '--discovery', 'server')
     with killed_on_failure(proc):
         wait_for_progress(tmp_path, 0.5, proc)  # discovered, matched and stepping
+        count, seen, left = by_hand_probe(domain, port, 60.0, super_client=True)
+        assert seen and count > 30  # every slave's topics
+        # a plain client hears only of its own topics, however long it waits (its deadline
+        # is what the super client needed, twice, and at least 5 s)
+        count, seen, _left = by_hand_probe(domain, port, max(5.0, 2 * (60.0 - left)),
+                                           super_client=False)
+        assert not seen and count < 5
         pids = server_processes(port)
         assert len(pids) == 1
         cmdline = Path(f'/proc/{pids[0]}/cmdline').read_bytes().split(b'\0')
