@@ -114,9 +114,11 @@ def test_zenoh_gets_a_router_per_host_connected_to_host_0s(tmp_path):
         ('zenoh_router_h0', 'rmw_zenohd', 0), ('zenoh_router_h1', 'rmw_zenohd', 1),
         ('zenoh_router_h2', 'rmw_zenohd', 2)]
     port = 7447 + 42
-    assert routers[0].env['ZENOH_CONFIG_OVERRIDE'] == f'listen/endpoints=["tcp/0.0.0.0:{port}"]'
+    quiet = 'scouting/multicast/enabled=false'  # no other run's router is found by chance
+    assert routers[0].env['ZENOH_CONFIG_OVERRIDE'] == \
+        f'listen/endpoints=["tcp/0.0.0.0:{port}"];{quiet}'
     assert routers[2].env['ZENOH_CONFIG_OVERRIDE'] == (
-        f'listen/endpoints=["tcp/0.0.0.0:{port}"];'
+        f'listen/endpoints=["tcp/0.0.0.0:{port}"];{quiet};'
         f'connect/endpoints=["tcp/10.231.42.1:{port}"]')
     for spec in plan.processes:
         if spec not in routers:  # every session connects to its own host's router
@@ -128,7 +130,7 @@ def test_zenoh_gets_a_router_per_host_connected_to_host_0s(tmp_path):
     assert [s.name for s in single.processes if s.package == 'rmw_zenoh_cpp'] == \
         ['zenoh_router']
     assert single['zenoh_router'].env['ZENOH_CONFIG_OVERRIDE'] == \
-        f'listen/endpoints=["tcp/127.0.0.1:{port}"]'
+        f'listen/endpoints=["tcp/127.0.0.1:{port}"];{quiet}'
 
 
 def test_an_rmw_that_is_not_installed_is_refused_naming_its_package(tmp_path):

@@ -234,7 +234,7 @@ class Middleware:
         to host 0's router (across the hosts' network)."""
         listen = f'listen/endpoints=["tcp/0.0.0.0:{self.zenoh_port}"]' if self.hosts else \
             f'listen/endpoints=["tcp/127.0.0.1:{self.zenoh_port}"]'
-        override = [listen]
+        override = [listen, 'scouting/multicast/enabled=false']  # only the run's endpoints
         if self.hosts and host != 0:
             override.append(f'connect/endpoints=["tcp/{self.host_addresses[0]}:'
                             f'{self.zenoh_port}"]')
