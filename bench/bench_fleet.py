@@ -93,15 +93,20 @@ def run_case(scenario: Path, n: int, mode: str, discovery: str, k: int) -> dict:
             'world_latency_p99_ms': m.get('latency_p99_ms')}
 
 
+UNPLUG_AT, DOWN_UP_DURATION = 12.0, 20.0  # sim seconds: unplugged once nearly at rest
+
+
 def host_down_and_up(scenario: Path, k: int) -> dict:
-    """With the server, lockstep: unplug slave host 3 at t = 2 s, plug it back once the
-    world has given up on its slaves, and measure how long until they are back."""
+    """With the server, lockstep: unplug slave host 3 at t = 12 s (the swarm nearly at rest:
+    cut-off slaves drift at their last velocity), plug it back 3 s after the world has given
+    up on its slaves, and measure how long until they are back."""
     from swarm_bringup.processes import executable, ros_environment
     domain = domain_of(k)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'out'
         args = [str(executable('swarm_bringup', 'experiment')), str(scenario), '--out',
-                str(out), '--no-plots', '--domain-id', str(domain), '--duration', '12',
+                str(out), '--no-plots', '--domain-id', str(domain),
+                '--duration', str(DOWN_UP_DURATION),
                 '--hosts', str(HOSTS), '--slaves-per-process', str(PER_PROCESS),
                 '--discovery', 'server', '--tolerate-slave-death', '--startup-timeout', '150']
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -125,7 +130,7 @@ def host_down_and_up(scenario: Path, k: int) -> dict:
         def sim(line: str) -> float:
             return float(re.match(r'^t = +([0-9.]+) /', line).group(1))
 
-        wait_for(lambda line: sim(line) > 2.0, 't > 2 s')
+        wait_for(lambda line: sim(line) > UNPLUG_AT, f't > {UNPLUG_AT:g} s')
         subprocess.run(['ip', '-n', f'swarm{domain}-net', 'link', 'set', 'h3', 'down'],
                        check=True)
         unplugged = time.monotonic()
@@ -152,7 +157,18 @@ def main() -> int:
     if os.geteuid() != 0:
         print('bench_fleet: needs root (network namespaces)', file=sys.stderr)
         return 2
-    only = sys.argv[1:]  # e.g. "24" to run only N = 24
+    only = sys.argv[1:]  # e.g. "24" to run only N = 24; "down-up": that case again alone
+    if only == ['down-up']:
+        from _common import RESULTS
+        saved = json.loads((RESULTS / 'fleet.json').read_text())
+        rows = [r for r in saved['rows'] if 'host_down_and_up' not in r]
+        with tempfile.TemporaryDirectory() as tmp:
+            down_up = host_down_and_up(write_random_scenario(
+                Path(tmp), 24, seed=5, push_time=1.0, duration=4.0), 0)
+        print(json.dumps(down_up), flush=True)
+        save('fleet', rows + [{'host_down_and_up': down_up}],
+             tables({'rows': rows, 'down_up': down_up}), saved['command'])
+        return 0
     rows = []
     k = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -179,19 +195,27 @@ def tables(saved: dict) -> str:
         ['N', 'mode', 'discovery', 'processes', 'links kept',
          'publishers seen / first step [s]', 'start-up traffic [kB, packets]',
          'after: kB/s, packets/s', 'after: kB per step', 'real-time factor',
-         'latency median / p99 [ms]'],
+         'realtime latency p99 at the recorder / the world [ms]'],
         [[r['n'], r['mode'], r['discovery'], r['processes'], r['links_kept'],
           f"{r['publishers_seen_s']:.1f} / {r['first_step_s']:.1f}",
           f"{r['startup_kB']:.0f}, {r['startup_packets']}",
           f"{r['after_kB_per_s']:.0f}, {r['after_packets_per_s']:.0f}",
-          f"{r['after_kB_per_step']:.1f}", r['real_time_factor'],
-          f"{r['latency_median_ms']:.2f} / {r['latency_p99_ms']:.2f}"] for r in rows])
+          f"{r['after_kB_per_step']:.1f}", r['real_time_factor'], *latency_cells(r)]
+         for r in rows])
     d = saved['down_up']
     return (table + f"\n\nHost 3 down and up with the server (N = {d['n']}, lockstep, "
+            f"{DOWN_UP_DURATION:g} s, unplugged at t = {UNPLUG_AT:g} s, "
             f"--tolerate-slave-death): unplugged {d['unplugged_wall_s']} s, slaves back "
             f"{d['back_after_plug_wall_s']} s (wall) after the cable; events {d['events']}; "
             f"neighbour reports: {d['neighbours_lost']} lost, {d['neighbours_back']} back; "
             f"exit code {d['exit_code']}, links kept {d['links_kept']}")
+
+
+def latency_cells(r: dict) -> list[str]:
+    """Realtime only: the pose -> force latency p99 at the recorder and at the world."""
+    if r['mode'] != 'realtime':
+        return ['-']
+    return [f"{r['latency_p99_ms']:.1f} / {r['world_latency_p99_ms']:.1f}"]
 
 
 if __name__ == '__main__':
