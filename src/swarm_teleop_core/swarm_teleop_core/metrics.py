@@ -136,9 +136,10 @@ DEFINITIONS = {
              '(kernel counters); latency_median_ms / latency_p99_ms (wall ms) from the '
              "recorder's arrival of a slave's state to its arrival of the force for it",
     'startup': 'the middleware (rmw, discovery simple/server, the server\'s address) and the '
-               'wall seconds from the runner\'s start until the processes were started '
-               '(processes_started_s), the recorder had discovered a publisher of every topic '
-               '(publishers_seen_s), the first step came (first_step_s) and the processes '
+               'wall seconds from just before the processes were started until they were '
+               'started (processes_started_s), the recorder had discovered a publisher of '
+               'every topic (publishers_seen_s), the first step came (first_step_s) and the '
+               'processes '
                'were stopped (stopped_s); with --hosts the rx/tx bytes and packets through '
                'each host\'s interface until the first step (traffic: discovery, nearly all)',
 }
