@@ -27,7 +27,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 from swarm_teleop_core import topics
-from swarm_teleop_core.models import PointMass
 
 from . import wire
 
@@ -143,7 +142,7 @@ class SlavePort:
 def slave_port(scenario: Any, slave_id: int) -> SlavePort:
     """The port of slave ``slave_id`` (1-based) of a scenario."""
     model = scenario.slave_models[slave_id - 1]
-    names = () if isinstance(model, PointMass) else tuple(model.joint_names(slave_id))
+    names = tuple(model.joint_names(slave_id)) if model.joint_space else ()
     return SlavePort(slave_id, scenario.dim, names)
 
 

@@ -63,6 +63,19 @@ class Scenario:
     source: str = '<memory>'
     raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
     models: tuple[Any, ...] = ()  # one slave model per slave (models/); () = point masses
+    # the communication radius between bodies [m]; ``radius`` is the law's, r - 2 d_max for
+    # unicycles (their look-ahead points), else the same (0: the same)
+    body_radius: float = 0.0
+
+    @property
+    def comm_radius(self) -> float:
+        """r between the bodies (the scenario's ``radius``)."""
+        return self.body_radius or self.radius
+
+    @property
+    def radius_allowance(self) -> float:
+        """r - the law's radius: 2 d_max for unicycles, else 0."""
+        return self.comm_radius - self.radius
 
     @property
     def n_slaves(self) -> int:
@@ -181,6 +194,17 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
         found.add('name', f'must be a string, got {_type(name)}')
 
     masses, positions, velocities, n_slaves, models = _slaves(found, top.get('slaves'), dim)
+    body_radius = radius
+    allowance = max((m.radius_allowance for m in models), default=0.0)
+    if radius is not None and allowance > 0.0:  # unicycles: the law's radius is r - 2 d_max
+        radius = radius - allowance
+        if not radius > 0.0:
+            found.add('radius', f'{body_radius:g} leaves no room for the look-ahead allowance '
+                      f'2d = {allowance:g} (the design uses r - 2d)')
+            radius = None
+        elif epsilon is not None and epsilon >= radius:
+            found.add('epsilon', f'must be smaller than r - 2d = {radius:g} (r = '
+                      f'{body_radius:g}, 2d = {allowance:g}), got {epsilon:g}')
     edges = found.take(lambda: _tree_edges(source, top['tree'], n_slaves)) \
         if 'tree' in top and n_slaves else None
     tree = None
@@ -195,8 +219,10 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
         for i, j in dict.fromkeys(e for e in edges if e[0] != e[1]):
             length = float(np.linalg.norm(positions[i] - positions[j]))
             if not length < max_link:
+                what = 'radius - epsilon' if body_radius == radius else \
+                    f'r - 2d - epsilon (look-ahead points; r = {body_radius:g})'
                 found.add('tree', f'initial link {i + 1}-{j + 1} has length {length:.6g}, which '
-                          f'is not strictly shorter than radius - epsilon = {max_link:.6g} '
+                          f'is not strictly shorter than {what} = {max_link:.6g} '
                           '(Assumption 1)')
 
     f_bar, profile = None, None
@@ -239,7 +265,7 @@ def parse_scenario(data: Any, source: str = '<memory>') -> Scenario:
                     velocities=np.array(velocities), tree=tree, f_bar=f_bar,
                     profile=profile, period=period, design=design, duration=duration,
                     timestep=timestep, relay_delay_steps=relay_delay, source=source, raw=top,
-                    models=models)
+                    models=models, body_radius=body_radius if body_radius is not None else 0.0)
 
 
 class _Problems:
@@ -326,9 +352,11 @@ def _slaves(found: _Problems, value: Any, dim: int | None):
         complete = complete and None not in (model, position, velocity)
         masses.append(model.mass if isinstance(model, PointMass) else math.nan)
         models.append(model)
+        if model is not None and position is not None:  # e.g. a unicycle's look-ahead point
+            position = [float(v) for v in model.law_position(np.array(position))]
         positions.append(position)
         velocities.append(velocity)
-    every_point_mass = all(isinstance(m, PointMass) for m in models)
+    every_point_mass = all(type(m) is PointMass for m in models)
     return masses, (np.array(positions) if complete else None), velocities, len(value), \
         (() if every_point_mass or not complete else tuple(models))
 

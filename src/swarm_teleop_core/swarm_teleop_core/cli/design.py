@@ -113,6 +113,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'scenario {scenario.name} ({scenario.source}): N={scenario.n_slaves}, '
               f'n={scenario.dim}, r={scenario.radius:g}, epsilon={scenario.epsilon:g}, '
               f'f_bar={scenario.f_bar:g}, period={scenario.period:g} s')
+        if scenario.radius_allowance > 0.0:
+            print(f'look-ahead  the law and the design use r - 2d = {scenario.radius:g} '
+                  f'between look-ahead points (bodies: r = {scenario.comm_radius:g}, 2d = '
+                  f'{scenario.radius_allowance:g}); initial look-ahead links within r - 2d - '
+                  f'epsilon = {scenario.radius - scenario.epsilon:g}')
         print(describe(design))
         if report is not None:
             verdict = 'CERTIFIED' if report['ok'] else 'FAILED: ' + ', '.join(report['failed'])

@@ -11,12 +11,13 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from . import planar_arm, point_mass
+from . import planar_arm, point_mass, unicycle
 from .base import coriolis_force, coriolis_matrix, forward_acceleration, SlaveModel
 from .planar_arm import PlanarArm
 from .point_mass import PointMass
+from .unicycle import Unicycle
 
-__all__ = ['MODELS', 'ModelSpec', 'PlanarArm', 'PointMass', 'SlaveModel', 'all_point_masses',
+__all__ = ['MODELS', 'ModelSpec', 'PlanarArm', 'PointMass', 'SlaveModel', 'Unicycle', 'all_point_masses',
            'coriolis_force', 'coriolis_matrix', 'forward_acceleration', 'model_bounds']
 
 
@@ -31,6 +32,7 @@ class ModelSpec:
 MODELS: dict[str, ModelSpec] = {
     'point_mass': ModelSpec(point_mass.KEYS, point_mass.parse),
     'planar_arm': ModelSpec(planar_arm.KEYS, planar_arm.parse),
+    'unicycle': ModelSpec(unicycle.KEYS, unicycle.parse),
 }
 DEFAULT_MODEL = 'point_mass'
 

@@ -18,6 +18,15 @@ class SlaveModel(Protocol):
     name: str
     dof: int
     constant_inertia: bool
+    joint_space: bool  # its node's port carries joint states (else odometry, poses, wrenches)
+
+    @property
+    def radius_allowance(self) -> float:
+        """How much shorter than r the law's radius must be so that the bodies stay within r
+        (unicycle: 2d; 0 when the state is the body itself)."""
+
+    def law_position(self, position: np.ndarray) -> np.ndarray:
+        """The law's state x_i(0) from the scenario entry's ``position``."""
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:

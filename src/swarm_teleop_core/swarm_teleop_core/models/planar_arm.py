@@ -61,6 +61,13 @@ class PlanarArm:
     def coriolis_bound(self) -> float:
         return self._bounds['c']
 
+    joint_space = True  # its port carries joint states (swarm_ros_common.ports)
+    radius_allowance = 0.0  # its state is its configuration: no allowance on r
+
+    def law_position(self, position: np.ndarray) -> np.ndarray:
+        """The law's state from the scenario's ``position`` (the same)."""
+        return np.asarray(position, dtype=float)
+
     def mass_matrix(self, x: np.ndarray) -> np.ndarray:
         return _mass_matrix(_constants(self.links), np.asarray(x, dtype=float))
 

@@ -19,6 +19,7 @@ class PointMass:
     dof: int = 0  # 0: any dimension (the scenario's dim)
     name: str = 'point_mass'
     constant_inertia: bool = True
+    joint_space = False  # its port: Odometry / PoseStamped / WrenchStamped (ports.py)
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:
@@ -27,6 +28,15 @@ class PointMass:
     @property
     def coriolis_bound(self) -> float:
         return 0.0
+
+    @property
+    def radius_allowance(self) -> float:
+        """How much shorter than r the law's radius is (0: the state is the body)."""
+        return 0.0
+
+    def law_position(self, position: np.ndarray) -> np.ndarray:
+        """The law's state from the scenario's ``position`` (here the same)."""
+        return np.asarray(position, dtype=float)
 
     def mass_matrix(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
