@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'world_sim = world_sim_node.world_sim:main',
+            'swarm_network = world_sim_node.swarm_network:main',
         ],
     },
 )

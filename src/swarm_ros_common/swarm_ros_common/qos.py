@@ -17,3 +17,9 @@ MONITOR_QOS = CONTROL_QOS
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Sensor streams from hardware drivers (motion capture): best effort, the newest few. A
+# best-effort reader matches a best-effort writer (vrpn_mocap, natnet_ros2) and a reliable one.
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
