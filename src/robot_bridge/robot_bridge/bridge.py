@@ -61,6 +61,7 @@ class UnicycleAdapter:
     def __init__(self, model: Any, robot: Robot) -> None:
         self.model, self.robot = model, robot
         self.v = self.w = 0.0
+        self.limited = {'v': 0, 'w': 0}  # commands cut by each limit
 
     def state_point(self, centre: np.ndarray, heading: float) -> np.ndarray:
         return lookahead_point(centre, heading, self.model.lookahead)
@@ -73,6 +74,8 @@ class UnicycleAdapter:
         """(vx, vy, w, saturated) to send."""
         step = integrate_extension(force, self.model, heading, self.v, self.w, dt)
         self.v, self.w = step.v, step.w
+        self.limited['v'] += step.saturated_v
+        self.limited['w'] += step.saturated_w
         return step.v, 0.0, step.w, step.saturated
 
 
@@ -85,6 +88,7 @@ class HolonomicAdapter:
         self.model, self.robot = model, robot
         self.x: np.ndarray | None = None
         self.v = np.zeros(2)
+        self.limited = {'v': 0}
 
     def state_point(self, centre: np.ndarray, heading: float) -> np.ndarray:
         if self.x is None:
@@ -102,6 +106,7 @@ class HolonomicAdapter:
         setpoint = self.v + self.gain * (self.x - centre)
         speed = float(np.linalg.norm(setpoint))
         saturated = speed > self.robot.v_max
+        self.limited['v'] += saturated
         if saturated:
             setpoint = setpoint * (self.robot.v_max / speed)
         # in the robot's body frame (REP 103: x forward, y left)
@@ -269,8 +274,10 @@ class RobotBridge(Node):
 
     def destroy_node(self) -> None:
         if self.commands:
+            limits = ', '.join(f'{k}: {n}' for k, n in self.adapter.limited.items())
             self.get_logger().info(f'{self.robot.body}: {self.saturated} of {self.commands} '
-                                   f'commands saturated; {self.rejected} poses rejected')
+                                   f'commands saturated ({limits}); {self.rejected} poses '
+                                   'rejected')
         super().destroy_node()
 
 

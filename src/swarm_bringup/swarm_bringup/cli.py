@@ -10,7 +10,7 @@ from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
 from .drive import DRIVES
-from .runconfig import RunConfig, UsageError
+from .runconfig import PLANTS, RunConfig, UsageError
 
 DESCRIPTION = """\
 ``experiment SCENARIO.yaml --out DIR``: one multi-process run, recorded and analysed.
@@ -43,6 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
                         'device (twist: /cmd_vel; joy: /joy; keyboard: this terminal; wrench: '
                         '/master/wrench_input), open-ended unless --duration; see README, '
                         '"Driving the swarm"')
+    parser.add_argument('--plant', choices=PLANTS, default='sim',
+                        help='what the swarm drives: sim (the simulator, default), emulated '
+                        '(emulated differential-drive robots seen by emulated motion capture, '
+                        'in realtime), robots (real robots: --robots FILE; no plant is '
+                        'started); see docs/robots.md')
+    parser.add_argument('--robots', default=None, metavar='FILE',
+                        help='--plant robots: YAML mapping slave ids to bodies, pose and '
+                        'command topics, model and limits (docs/robots.md)')
     parser.add_argument('--keys', default='wasd', choices=('wasd', 'twist_keyboard'),
                         help='--drive keyboard: key layout (default wasd; twist_keyboard: '
                         "teleop_twist_keyboard's)")

@@ -14,6 +14,7 @@ from .processes import realtime_prefix, slave_process_name, split_evenly
 from .runconfig import RunConfig
 
 RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no started process
+NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)
 
 
 @dataclass(frozen=True)
@@ -60,9 +61,15 @@ class LaunchPlan:
         """Process name -> the slaves it runs, for every process that runs slaves."""
         return {spec.name: spec.slaves for spec in self.slave_processes}
 
+    @property
+    def world(self) -> str:
+        """The process that owns the run's clock and ends the run: the simulator, or the
+        network of a non-simulated plant."""
+        return 'world_sim' if 'world_sim' in self.names else NETWORK
+
     def names_by_host(self) -> dict[int, list[str]]:
         """Host -> the names of what runs there (host 0 also runs the recorder)."""
-        names: dict[int, list[str]] = {0: ['world_sim', 'master_bridge', RECORDER]}
+        names: dict[int, list[str]] = {0: [self.world, 'master_bridge', RECORDER]}
         for spec in self.processes:
             if spec.name not in names[0]:
                 names.setdefault(spec.host, []).append(spec.name)
@@ -89,18 +96,59 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
     faults = {'relay_drop_probability': config.relay_drop,
               'relay_delay_steps': config.relay_delay_steps,
               'fault_seed': config.fault_seed}
+    if config.plant != 'sim':
+        specs = _robot_plant(config, common, executor, rt, faults)
+    else:
+        specs = [_world_sim(config, common, executor, rt, faults)]
+    _slaves_and_bridge(config, common, executor, rt, specs)
+    placed = config.ros_arguments  # every process in the swarm namespace (none in the root)
+    return LaunchPlan(tuple(replace(spec, ros_arguments=placed) for spec in specs))
+
+
+def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+                 rt: tuple[str, ...], faults: dict[str, Any]) -> list[ProcessSpec]:
+    """A non-simulated plant: the network (relays, links, status, run clock), the robot
+    bridges (all in one process) and, emulated, the robots and motion capture."""
+    env = ros_variables(config, 0)
+    epoch = {'clock_epoch_ns': config.clock_epoch_ns}
+    ids = topics.format_slave_ids(list(range(1, config.scenario.n_slaves + 1)))
     specs = [ProcessSpec(
+        NETWORK, 'world_sim_node', 'swarm_network',
+        {**common, **epoch, 'duration': config.world_duration, 'exit_at_end': True,
+         'wait_for_start_signal': True,
+         'monitor_every': config.monitor_every, **faults}, executor, prefix=rt, env=env)]
+    if config.plant == 'emulated':
+        specs.append(ProcessSpec('robot_emulator', 'robot_emulator', 'robot_emulator',
+                                 {**common, **epoch, 'seed': config.fault_seed}, executor,
+                                 prefix=rt, env=env))
+    bridge = {**common, **epoch}
+    if config.robots:
+        bridge['robots_file'] = str(config.robots)
+    specs.append(ProcessSpec('robot_bridge', 'robot_bridge', 'robot_bridge', bridge,
+                             ('--slaves', ids, *executor), prefix=rt, env=env))
+    return specs
+
+
+def _world_sim(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+               rt: tuple[str, ...], faults: dict[str, Any]) -> ProcessSpec:
+    """The simulator: physics, relays, the clock."""
+    return ProcessSpec(
         'world_sim', 'world_sim_node', 'world_sim',
         {**common, 'clock_mode': config.mode, 'duration': config.world_duration,
          'exit_at_end': True, 'min_subscribers': 2, 'wait_for_start_signal': True,
          'linger': 2.0, 'monitor_every': config.monitor_every,
          'on_overload': config.on_overload,
          'design_compute_delay_steps': config.covered_lateness_steps, **faults},
-        executor, prefix=rt, env=ros_variables(config, 0))]  # the recorder gets the first and
-    # last step. No use_sim_time for the slaves: their time is their own state's stamp and
-    # they never read the node clock, so a /clock subscription each would be one more
-    # delivery and Python callback per slave and step (and N more readers of every /clock
-    # write)
+        executor, prefix=rt, env=ros_variables(config, 0))  # the recorder gets the first and
+    # last step
+
+
+def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+                       rt: tuple[str, ...], specs: list[ProcessSpec]) -> None:
+    """The slaves, the master bridge and the live view, appended to ``specs``. No
+    use_sim_time for the slaves: their time is their own state's stamp and they never read
+    the node clock, so a /clock subscription each would be one more delivery and Python
+    callback per slave and step (and N more readers of every /clock write)."""
     slave_params = {**common, 'design_file': str(config.design_file),
                     'controller': config.controller, 'clock_mode': config.mode,
                     'monitor_every': config.monitor_every,
@@ -129,5 +177,3 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
             'live_view', 'swarm_bringup', 'live_view',
             {**common, 'port': config.live, 'design_file': str(config.design_file)}, executor,
             env=ros_variables(config, 0)))
-    placed = config.ros_arguments  # every process in the swarm namespace (none in the root)
-    return LaunchPlan(tuple(replace(spec, ros_arguments=placed) for spec in specs))

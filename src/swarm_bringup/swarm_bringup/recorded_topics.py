@@ -3,6 +3,8 @@ decoded live, kept raw, read for stamps)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from swarm_ros_common import codec
 from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
@@ -53,3 +55,23 @@ def sim_stamped_topics(scenario: Scenario) -> set[str]:
     MCAP log time is that stamp. The others (/rosout, the markers, /world/start) are logged at
     the last /clock time."""
     return set(known_topics(scenario)) - {'/rosout', topics.WORLD_MARKERS}
+
+
+GROUND_TRUTH = 'emulator/ground_truth'  # robot_emulator's PoseArray, for metrics only
+
+
+def plant_topics(config: Any) -> dict[str, str]:
+    """What a non-simulated plant adds to the record: the emulator's ground truth, each
+    robot's command (reliable writers; the best-effort motion capture is not recorded)."""
+    if getattr(config, 'plant', 'sim') == 'sim':
+        return {}
+    from swarm_teleop_core.robots import default_robot, load_robots
+    scenario = config.scenario
+    robots = load_robots(config.robots, scenario) if config.robots else \
+        {k: default_robot(scenario, k) for k in range(1, scenario.n_slaves + 1)}
+    out = {r.command_topic: 'geometry_msgs/msg/TwistStamped' if
+           r.command_type == 'twist_stamped' else 'geometry_msgs/msg/Twist'
+           for r in robots.values()}
+    if config.plant == 'emulated':
+        out[GROUND_TRUTH] = 'geometry_msgs/msg/PoseArray'
+    return out

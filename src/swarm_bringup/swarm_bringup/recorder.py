@@ -17,6 +17,9 @@ from .bag import BagWriter, message_class
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+BEST_EFFORT_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                                    reliability=ReliabilityPolicy.BEST_EFFORT,
+                                    durability=DurabilityPolicy.VOLATILE)
 # rosbag2's YAML form of the QoS the recorder requested (reliable, volatile, keep last): what
 # a channel says when the graph no longer shows its publishers.
 OFFERED_QOS = (f'- history: 1\n  depth: {RECORD_QOS.depth}\n  reliability: 1\n  durability: 2\n'
@@ -102,8 +105,14 @@ class Recorder(Node):
         cls = message_class(type_name)
         self.types[topic] = type_name
         self.names[topic] = name
+        # a sensor driver's best-effort stream (motion capture) is recorded best effort: a
+        # reliable reader would not match it
+        offered = [info.qos_profile.reliability for info in
+                   self.get_publishers_info_by_topic(topic)]
+        qos = BEST_EFFORT_RECORD_QOS if offered and all(
+            r == ReliabilityPolicy.BEST_EFFORT for r in offered) else RECORD_QOS
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data), RECORD_QOS, raw=True)
+            cls, topic, lambda data, t=topic, c=cls: self._on(t, c, data), qos, raw=True)
         self.topics.add(topic)
 
     def _open_gate(self) -> None:

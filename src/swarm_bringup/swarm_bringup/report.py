@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 import sys
 from typing import Any, Mapping, TYPE_CHECKING
 
+import numpy as np
+from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design, jsonable
-from swarm_teleop_core.metrics import DEFINITIONS
+from swarm_teleop_core.following import run_follow_speed
+from swarm_teleop_core.metrics import body_link_summary, DEFINITIONS
 from swarm_teleop_core.scenario import Scenario
 
+from .bag import read_messages
+from .recorded_topics import GROUND_TRUTH
 from .rundata import metrics, RunData
 from .runconfig import RunConfig
 
@@ -47,6 +53,49 @@ def provenance() -> dict[str, Any]:
             'packages': versions}
 
 
+def plant_report(out: Path, scenario: Scenario, config: RunConfig,
+                 data: RunData) -> dict[str, Any]:
+    """What ran the swarm, and for an emulated plant the bodies' links by ground truth (the
+    emulator's, never read by the control path); for a non-simulated plant the age of the
+    states when they reached the network (motion capture + bridge) and the input delay the
+    design covered."""
+    out_: dict[str, Any] = {'plant': config.plant}
+    if config.plant == 'sim':
+        return out_
+    status = data.last_status
+    out_.update({'state_age_median_ms': status.get('latency_median_ms', math.nan),
+                 'state_age_p99_ms': status.get('latency_p99_ms', math.nan),
+                 'design_input_delay_steps': config.compute_delay_steps,
+                 'design_input_delay_s': config.compute_delay_steps * scenario.period})
+    if config.plant == 'emulated':
+        t, centres = [], []
+        for _topic, _type, _wall, msg in read_messages(out / 'run.mcap', {GROUND_TRUTH}):
+            t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            centres.append([(p.position.x, p.position.y) for p in msg.poses])
+        t_gt, centres_gt = np.array(t), np.array(centres)
+        out_['ground_truth'] = body_link_summary(t_gt, centres_gt, scenario.tree,
+                                                 scenario.comm_radius)
+        out_['ground_truth']['follow_speed'] = _follow_speed(out / 'run.mcap', t_gt,
+                                                             centres_gt, scenario.dim)
+    return out_
+
+
+def _follow_speed(bag: Path, t: np.ndarray, centres: np.ndarray, dim: int) -> float:
+    """The follow speed (``following.run_follow_speed``) of the bodies' centroid by ground
+    truth, under the operator's force as recorded (held between its messages)."""
+    stamps, forces = [], []
+    for _topic, _type, _wall, msg in read_messages(bag, {topics.OPERATOR_FORCE}):
+        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        forces.append([msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z][:dim])
+    if not stamps or len(t) < 2:
+        return math.nan
+    order = np.argsort(stamps)
+    stamps_, forces_ = np.array(stamps)[order], np.array(forces)[order]
+    k = np.searchsorted(stamps_, t, side='right') - 1
+    held = np.where((k >= 0)[:, None], forces_[np.clip(k, 0, None)], 0.0)
+    return run_follow_speed(t, centres, held)
+
+
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            events: list[dict[str, Any]], config: RunConfig, code: int, reason: str,
            wall: float, usage: dict[str, dict[str, float]] | None = None,
@@ -75,6 +124,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                    'provenance': provenance(), 'definitions': DEFINITIONS})
     if hosts is not None:
         result['hosts'] = hosts
+    result['plant'] = plant_report(out, scenario, config, data)
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not config.no_plots:

@@ -9,6 +9,7 @@ import math
 import os
 from pathlib import Path
 import sys
+import time
 from types import MappingProxyType
 from typing import Mapping
 
@@ -33,8 +34,24 @@ def default_slaves_per_process(n_slaves: int, cores: int | None = None) -> int:
     return max(1, -(-n_slaves // cores))
 
 
+PLANTS = ('sim', 'emulated', 'robots')
+# what an emulated or real plant adds to the design's input delay beyond the pose -> force
+# path: the motion capture's latency (the emulator's default) and the command's fixed-rate
+# sending (up to a period) and transport
+PLANT_LATENCY = {'sim': 0.0, 'emulated': 0.02, 'robots': 0.02}
+
+
 def usage_problem(args: argparse.Namespace) -> str | None:
     """The first combination of options that does not go together, or None."""
+    plant = getattr(args, 'plant', 'sim')
+    if plant != 'sim' and args.mode == 'lockstep':
+        return f'--plant {plant} runs in realtime (robots do not wait); leave --mode out'
+    if plant != 'sim' and args.hosts:
+        return f'--plant {plant} cannot be combined with --hosts yet'
+    if plant == 'robots' and not getattr(args, 'robots', None):
+        return '--plant robots needs --robots FILE (slave ids to bodies and topics)'
+    if getattr(args, 'robots', None) and plant != 'robots':
+        return '--robots FILE goes with --plant robots'
     if args.drive and args.mode == 'lockstep':
         return ('--drive runs in realtime (an operator drives in wall-clock time); leave '
                 '--mode out or give --mode realtime')
@@ -99,6 +116,9 @@ class RunConfig:
     hosts: int | None = None
     host_map: str | None = None
     namespace: str = '/'  # the swarm namespace every node and topic is placed under
+    plant: str = 'sim'  # sim | emulated | robots
+    robots: str | None = None  # the robots file of --plant robots
+    clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -114,10 +134,19 @@ class RunConfig:
         if problem is not None:
             raise UsageError(problem)
         environ = os.environ if environ is None else environ
-        mode = args.mode or ('realtime' if args.drive else 'lockstep')
+        plant = getattr(args, 'plant', 'sim')
+        mode = args.mode or ('realtime' if args.drive or plant != 'sim' else 'lockstep')
         scenario_file = installed_config(args.scenario)
         scenario = _scenario(scenario_file, args.duration, args.relay_delay,
                              args.design_relay_delay)
+        robots = getattr(args, 'robots', None)
+        if plant == 'robots' and robots:
+            from swarm_teleop_core.robots import load_robots
+            load_robots(robots, scenario)  # every problem at once, before anything starts
+        if plant == 'emulated' and not all(m.name == 'unicycle' for m in scenario.slave_models):
+            raise SwarmTeleopError(f'{scenario_file}: --plant emulated emulates '
+                                   'differential-drive robots: every slave must be model: '
+                                   'unicycle')
         hosts: int | None = args.hosts
         if not hosts:
             placement = {0: list(range(1, scenario.n_slaves + 1))}
@@ -141,7 +170,8 @@ class RunConfig:
                    on_overload=args.on_overload, live=args.live,
                    tolerate_slave_death=args.tolerate_slave_death, hosts=hosts,
                    host_map=args.host_map, namespace=topics.namespace(args.namespace),
-                   command=tuple(sys.argv))
+                   command=tuple(sys.argv), plant=plant, robots=robots,
+                   clock_epoch_ns=time.time_ns() if plant != 'sim' else 0)
 
     @property
     def compute_delay_steps(self) -> int:
@@ -156,10 +186,15 @@ class RunConfig:
 
     @property
     def timing(self) -> tuple[int, Lateness | None]:
-        """(compute delay, intermittent lateness) the design is made for."""
+        """(compute delay, intermittent lateness) the design is made for. On a plant that
+        does not wait the whole path is an input delay: the motion capture's latency and the
+        command's sending, rounded up to periods, on top of the pose -> force path."""
         if self.mode != 'realtime':
             return 0, None
-        return realtime_timing(self.scenario.period)
+        compute, lateness = realtime_timing(self.scenario.period)
+        extra = PLANT_LATENCY[self.plant] + (self.scenario.period if self.plant != 'sim'
+                                             else 0.0)
+        return compute + math.ceil(extra / self.scenario.period - 1e-9), lateness
 
     @property
     def covered_lateness_steps(self) -> int:

@@ -3,6 +3,7 @@ until the run ends, the orderly stop and the ROS teardown, then the report."""
 
 from __future__ import annotations
 
+import dataclasses
 import faulthandler
 import json
 import os
@@ -28,8 +29,8 @@ from .launch_plan import launch_plan, LaunchPlan, RECORDER
 from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
     ProcessGroup, ros_environment
 from .progress import drain, Progress
-from .recorded_topics import decoded_topics, known_topics, raw_topics, sim_stamped_topics, \
-    stamped_topics
+from .recorded_topics import decoded_topics, GROUND_TRUTH, known_topics, plant_topics, \
+    raw_topics, sim_stamped_topics, stamped_topics
 from .recorder import Recorder
 from .report import hosts_report, report
 from .rundata import load_bag, RunData
@@ -52,7 +53,7 @@ def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
             'design_compute_delay_steps': str(design.compute_delay_steps),
             'relay_delay_steps': str(config.relay_delay_steps),
             'relay_drop_probability': repr(config.relay_drop),
-            'duration': repr(config.world_duration),
+            'duration': repr(config.world_duration), 'plant': config.plant,
             'command': ' '.join(config.command)}
 
 
@@ -72,10 +73,14 @@ def run(config: RunConfig) -> int:
           f'{", some forces a period late (realtime)" if config.lateness else ""} ...',
           flush=True)
     design = prepare_design(scenario, config.force, compute_delay, config.lateness)
+    if config.plant != 'sim':
+        _say_limits(scenario, design)
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)
     write_inputs(out, config.scenario_file, design, scenario, config.namespace)
+    if config.plant != 'sim':  # t = 0 of the run clock: now, as the nodes start
+        config = dataclasses.replace(config, clock_epoch_ns=time.time_ns())
     plan = launch_plan(config)
     domain_id = config.domain_id
     env = ros_environment(domain_id)
@@ -120,7 +125,7 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     supervisor = Supervisor(group, live, config.time_limit,
                             config.tolerate_slave_death, say=lambda text: _say(progress, text),
                             network=network, placement=config.placement,
-                            slaves_of=plan.slaves_of())
+                            slaves_of=plan.slaves_of(), world=plan.world)
     # Ctrl-C only sets a flag: raised inside a message callback (C code) it would surface as an
     # unrelated error; the loop below turns it into an orderly stop.
     stop_requested = threading.Event()
@@ -133,10 +138,11 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     sampled = 0.0
     own_cpu = time.process_time()
     try:
-        recorder = Recorder(bag, known_topics(scenario), live.add, decoded_topics(scenario),
+        known = {**known_topics(scenario), **plant_topics(config)}
+        recorder = Recorder(bag, known, live.add, decoded_topics(scenario),
                             live.add_force_stamp, stamped_topics(scenario),
-                            sim_stamped_topics(scenario), live.add_raw, raw_topics(scenario),
-                            context=context)
+                            sim_stamped_topics(scenario) | ({GROUND_TRUTH} & set(known)),
+                            live.add_raw, raw_topics(scenario), context=context)
         executor.add_node(recorder)
         deaths = recorder.create_publisher(UInt32MultiArray, topics.WORLD_DEAD_SLAVES,
                                            LATCHED_QOS)
@@ -257,6 +263,20 @@ def shut_down_ros(executor: Any, recorder: Recorder | None,
         TEARDOWN_BLOCKED = True
         print(f'experiment: warning: the ROS teardown did not finish within {limit:g} s; '
               'exiting without it (the bag and the results are complete)', file=sys.stderr)
+
+
+def _say_limits(scenario: Scenario, design: Design) -> None:
+    """The designed swarm's peak look-ahead speeds against the robots' limits."""
+    from swarm_teleop_core.limits import check_speed_limits
+    check = check_speed_limits(scenario, design) if design.runnable else None
+    if check is None:
+        return
+    peak = ', '.join(f'{p:.3g}' for p in check['peak_speed'])
+    limit = ', '.join(f'{v:.3g}' for v in check['limit'])
+    print(f'limits: peak look-ahead speeds under an f_bar push [{peak}] m/s, limits '
+          f'min(v_max, d w_max) [{limit}] m/s: ' +
+          ('within every limit' if check['ok'] else 'some commands will saturate (reported '
+           'by the bridges); a saturated command voids the guarantee'), flush=True)
 
 
 def _say(progress: Progress, text: str) -> None:

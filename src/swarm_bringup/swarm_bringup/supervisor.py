@@ -39,20 +39,21 @@ class Supervisor:
     dead_slaves: list[int] = field(default_factory=list)
     _links: dict[int, bool] = field(default_factory=dict)
     _links_checked: float = -1e9
+    world: str = 'world_sim'  # the process whose normal end is the run's (launch plan's world)
 
     def world_finished(self) -> bool:
-        return any(name == 'world_sim' and rc == 0 for name, rc in self.group.exited())
+        return any(name == self.world and rc == 0 for name, rc in self.group.exited())
 
     def poll(self, wall: float, drain_last: Callable[[], None]) -> bool:
         """True while the run should go on; sets ``code`` and ``reason`` when it ends."""
         ended = self.group.exited()
-        if any(name == 'world_sim' and rc == 0 for name, rc in ended):
+        if any(name == self.world and rc == 0 for name, rc in ended):
             drain_last()  # what the last steps sent
-            if not [(n, rc) for n, rc in ended if n != 'world_sim' and n not in self.tolerated]:
+            if not [(n, rc) for n, rc in ended if n != self.world and n not in self.tolerated]:
                 return False
         if not self._watch_links(wall):
             return False
-        failed = [(n, rc) for n, rc in ended if not (n == 'world_sim' and rc == 0)
+        failed = [(n, rc) for n, rc in ended if not (n == self.world and rc == 0)
                   and n not in self.tolerated]
         if self.tolerate_slave_death:
             for name, rc in failed:

@@ -136,3 +136,21 @@ DEFINITIONS = {
              '(kernel counters); latency_median_ms / latency_p99_ms (wall ms) from the '
              "recorder's arrival of a slave's state to its arrival of the force for it",
 }
+
+
+def body_link_summary(t: np.ndarray, centres: np.ndarray, tree: Any,
+                      radius: float) -> dict[str, Any]:
+    """Centre-to-centre tree links of the bodies (ground truth, shape (T, N, 2)) against the
+    communication radius r: the longest of each link over the run, the smallest margin, and
+    whether every link stayed below r; the centroid's displacement from first to last."""
+    centres = np.asarray(centres, dtype=float)
+    if centres.ndim != 3 or len(centres) == 0:
+        return {'samples': 0}
+    lengths = np.array([tree.link_lengths(c) for c in centres])  # (T, E)
+    longest = lengths.max(axis=0)
+    centroid = centres.mean(axis=1)
+    return {'samples': int(len(centres)), 'duration': float(t[-1] - t[0]),
+            'radius': float(radius), 'max_link': longest.tolist(),
+            'min_margin': float(radius - longest.max()),
+            'links_kept': bool(longest.max() < radius),
+            'centroid_displacement': (centroid[-1] - centroid[0]).tolist()}

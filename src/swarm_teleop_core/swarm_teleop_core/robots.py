@@ -123,15 +123,12 @@ def parse_robots(data: Any, scenario: Scenario, source: str) -> dict[int, Robot]
                     fields[name] > limit:
                 problems.append((f'{where}.{name}', f'{fields[name]:g} exceeds the scenario\'s '
                                  f'{limit:g}, which the design checked'))
+        number = {k: float(v) if isinstance(v, (int, float)) else math.nan
+                  for k, v in fields.items() if k in ('v_max', 'w_max', 'tracking_error')}
         robots[slave_id] = Robot(slave_id, entry['body'], fields['pose_topic'],
                                  fields['pose_type'], fields['command_topic'],
-                                 fields['command_type'], fields['model'],
-                                 float(fields['v_max']) if isinstance(fields['v_max'], (int, float))
-                                 else math.nan,
-                                 float(fields['w_max']) if isinstance(fields['w_max'], (int, float))
-                                 else math.nan,
-                                 float(fields['tracking_error'])
-                                 if isinstance(fields['tracking_error'], (int, float)) else 0.0)
+                                 fields['command_type'], fields['model'], number['v_max'],
+                                 number['w_max'], number['tracking_error'])
     if problems:
         (field, reason), *more = problems
         raise ScenarioError(source, field, reason, more)

@@ -18,7 +18,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import UInt32MultiArray
+from std_msgs.msg import Empty, UInt32MultiArray
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, to_ns, wire
 from swarm_ros_common.ports import slave_ports
@@ -79,6 +79,11 @@ class SwarmNetwork(Node):
         self.smallest_margin = float('inf')
         self.ages: list[float] = []  # run-clock age of each state on arrival [ms]
         self.finished = False
+        # the run's duration counts from the start signal (the recorder hears every topic)
+        self.wait_for_start = declare(self, 'wait_for_start_signal', False,
+                                      'Count the duration from /world/start')
+        self.started_at: int | None = None if self.wait_for_start else 0
+        self.create_subscription(Empty, topics.WORLD_START, self._on_start, LATCHED_QOS)
         self.create_timer(s.period, self._tick, clock=STEADY)
         self.get_logger().info(
             f'{s.name}: network of {s.n_slaves} slaves, relays within r = {s.radius:g}, '
@@ -102,6 +107,11 @@ class SwarmNetwork(Node):
             self.relay_pubs[(relay.receiver, relay.sender)].publish(
                 self.relay_wire[relay.sender].fill(relay.stamp, relay.position))
 
+    def _on_start(self, _msg: Empty) -> None:
+        if self.started_at is None:
+            self.started_at = max(self.clock.now_ns(), 0)
+            self.get_logger().info(f'start signal at t = {self.started_at / 1e9:.3f} s')
+
     def _on_deaths(self, msg: UInt32MultiArray) -> None:
         for slave_id in msg.data:
             if 1 <= slave_id <= self.scenario.n_slaves and not self.net.dead[slave_id - 1]:
@@ -123,7 +133,8 @@ class SwarmNetwork(Node):
         if self.k % self.monitor_every == 0:
             self._publish_status(max(now, 0))
         self.k += 1
-        if self.duration > 0 and now >= to_ns(self.duration):
+        if self.duration > 0 and self.started_at is not None and \
+                now >= self.started_at + to_ns(self.duration):
             self.finished = True
             self._publish_status(max(now, 0))
             self.get_logger().info(f'finished at t = {now / 1e9:.3f} s')

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..autodesign import make_design
 from ..design import Design, jsonable
+from ..limits import check_speed_limits
 from ..scenario import installed_config, load_scenario
 from ..validation import realtime_timing
 from .common import EXIT_USAGE, friendly_errors
@@ -119,6 +120,15 @@ def main(argv: list[str] | None = None) -> int:
                   f'{scenario.radius_allowance:g}); initial look-ahead links within r - 2d - '
                   f'epsilon = {scenario.radius - scenario.epsilon:g}')
         print(describe(design))
+        limits = check_speed_limits(scenario, design) if design.runnable else None
+        if limits is not None:
+            worst = int(np.argmax(np.array(limits['peak_speed']) / np.array(limits['limit'])))
+            print(f'  limits     peak look-ahead speed under the push '
+                  f'{_fmt(np.array(limits["peak_speed"]))} m/s against min(v_max, d w_max) = '
+                  f'{_fmt(np.array(limits["limit"]))}: '
+                  + ('within every limit' if limits['ok'] else
+                     f'slave {worst + 1} exceeds its limit: its commands will saturate, '
+                     'which voids the guarantee (lower f_bar or raise the damping)'))
         if report is not None:
             verdict = 'CERTIFIED' if report['ok'] else 'FAILED: ' + ', '.join(report['failed'])
             print(f'  proof      {verdict} ({report["sampling"]})')

@@ -17,7 +17,8 @@ from .planar_arm import PlanarArm
 from .point_mass import PointMass
 from .unicycle import Unicycle
 
-__all__ = ['MODELS', 'ModelSpec', 'PlanarArm', 'PointMass', 'SlaveModel', 'Unicycle', 'all_point_masses',
+__all__ = ['MODELS', 'ModelSpec', 'PlanarArm', 'PointMass', 'SlaveModel', 'Unicycle',
+           'all_point_masses',
            'coriolis_force', 'coriolis_matrix', 'forward_acceleration', 'model_bounds']
 
 

@@ -1,0 +1,68 @@
+"""The hardware path end to end on emulated robots: ``experiment --plant emulated --drive
+twist`` starts the emulated differential-drive robots and motion capture (noise, 20 ms
+latency, 2 % dropouts: the emulator's defaults), the robot bridges, the network, the slaves
+and the master bridge; an operator's twist at f_bar moves the swarm along the command and
+every centre-to-centre link stays below r by the emulator's ground truth."""
+
+from __future__ import annotations
+
+import json
+import signal
+
+from geometry_msgs.msg import PoseArray, TwistStamped
+import numpy as np
+import pytest
+from swarm_bringup.bag import read_messages, read_metadata
+from swarm_bringup.rundata import load_recorded_run
+from swarm_teleop_core import topics
+
+from .harness import ROOT
+from .test_drive import SECOND, Session
+
+UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
+GROUND_TRUTH = 'emulator/ground_truth'
+
+
+def _ground_truth(path) -> tuple[np.ndarray, np.ndarray]:
+    t, centres = [], []
+    for _topic, _type, _wall, msg in read_messages(path, {GROUND_TRUTH}):
+        t.append(msg.header.stamp.sec * SECOND + msg.header.stamp.nanosec)
+        centres.append([(p.position.x, p.position.y) for p in msg.poses])
+    return np.array(t, dtype=np.int64), np.array(centres)
+
+
+def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_link(tmp_path):
+    out = tmp_path / 'emulated'
+    session = Session(out, 'twist', '--plant', 'emulated', scenario=UNICYCLES)
+    truth = session.probe.subscribe(GROUND_TRUTH, PoseArray)
+    commands = session.probe.subscribe('robot_1/cmd_vel', TwistStamped)
+    command = session.probe.publisher(topics.OPERATOR_COMMAND, TwistStamped)
+    push = TwistStamped()
+    push.twist.linear.x = 0.2  # 5 N per m/s: f = 1 N = f_bar along +x
+    try:
+        session.spin_until(lambda: len(truth) > 0 and len(commands) > 0, 180.0,
+                           "the emulator's ground truth and the bridges' commands")
+        pushed = session.drive_for(5.0, lambda: command.publish(push), timeout=180.0)
+        session.wait(1.0, timeout=60.0)
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    meta = read_metadata(out / 'run.mcap')['run']
+    assert (meta['plant'], meta['drive'], meta['clock_mode']) == ('emulated', 'twist',
+                                                                  'realtime')
+    scenario, design, _data = load_recorded_run(out / 'run.mcap')
+    assert design.compute_delay_steps >= 2  # motion capture and command: an input delay
+    t, centres = _ground_truth(out / 'run.mcap')
+    assert len(t) > 100
+    # every centre-to-centre tree link below r, at every ground-truth sample of the run
+    lengths = np.array([scenario.tree.link_lengths(c) for c in centres])
+    assert lengths.max() < scenario.comm_radius == 1.0, lengths.max()
+    # moved along the command while pushed
+    start, end = np.searchsorted(t, pushed[0]), np.searchsorted(t, pushed[1]) - 1
+    moved = centres[end].mean(axis=0) - centres[start].mean(axis=0)
+    assert moved[0] > 0.1 and moved[0] > 3 * abs(moved[1]), moved
+    metrics = json.loads((out / 'metrics.json').read_text())
+    plant = metrics['plant']
+    assert plant['plant'] == 'emulated' and plant['ground_truth']['links_kept']
+    assert plant['ground_truth']['min_margin'] == pytest.approx(1.0 - lengths.max(), abs=0.02)
+    assert metrics['complete'] and 'ended by the operator' in metrics['end_reason']
