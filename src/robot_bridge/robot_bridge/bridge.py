@@ -11,7 +11,9 @@ robot is commanded to stop, and the network takes the slave for silent.
 
 Out, every period h: the slave's state exactly as the simulator publishes it
 (nav_msgs/Odometry on ``slave_K/odom``, child frame ``slave_K``), so the slave nodes do not
-change; stamped with the pose's time on the run clock. Then the model's actuation adapter
+change; stamped k h on the run clock, the period it goes out in (every bridge stamps the
+same grid, so the slaves match their neighbours' relays and the record aligns as in a
+simulated run). Then the model's actuation adapter
 (``ADAPTERS``) turns the newest force from ``slave_K/cmd_force`` (and, for slave 1, the
 operator's force, clipped to f_bar) into the robot's command at the same fixed rate:
 
@@ -147,6 +149,9 @@ class RobotBridge(Node):
         self.heading = 0.0
         self.pose_received = -math.inf  # monotonic s
         self.published_stamp = -1
+        self.pose_used = -1  # the pose stamp of the last state published
+        self.pose_ages: list[float] = []  # pose stamp to state publication [ms]
+        self.period_ns = int(round(self.period * 1e9))
         self.force = np.zeros(s.dim)
         self.force_received = -math.inf
         self.operator = np.zeros(s.dim)
@@ -237,13 +242,18 @@ class RobotBridge(Node):
             self.adapter.reset()
             self._send(0.0, 0.0, 0.0)
             return
-        if self.filter.stamp is not None and self.filter.stamp > self.published_stamp:
-            self.published_stamp = self.filter.stamp
+        # the state of period k = floor(t / h) on the run clock: every bridge stamps the same
+        # grid, so the slaves match neighbours' relays and the record aligns as in sim
+        step = self.clock.now_ns() // self.period_ns * self.period_ns
+        if self.filter.stamp is not None and self.filter.stamp > self.pose_used and \
+                step > self.published_stamp:
+            self.published_stamp, self.pose_used = step, self.filter.stamp
+            self.pose_ages.append((self.clock.now_ns() - self.filter.stamp) / 1e6)
             if self.robot.model == 'unicycle':  # the look-ahead point, measured
                 x, v = self.filter.position, self.filter.velocity
             else:  # the reference the robot tracks
                 x, v = self.adapter.state_point(self.centre, self.heading), self.adapter.v
-            self.state_pub.publish(self.state_wire.fill(self.filter.stamp, x, v))
+            self.state_pub.publish(self.state_wire.fill(step, x, v))
         if now - self.force_received > self.force_timeout:
             self.adapter.reset()  # no law running for this robot: stand still
             self._send(0.0, 0.0, 0.0)
@@ -275,6 +285,11 @@ class RobotBridge(Node):
     def destroy_node(self) -> None:
         if self.commands:
             limits = ', '.join(f'{k}: {n}' for k, n in self.adapter.limited.items())
+            if self.pose_ages:
+                ages = np.array(self.pose_ages)
+                self.get_logger().info(f'{self.robot.body}: pose age at publication median '
+                                       f'{np.median(ages):.1f} ms, p99 '
+                                       f'{np.percentile(ages, 99):.1f} ms')
             self.get_logger().info(f'{self.robot.body}: {self.saturated} of {self.commands} '
                                    f'commands saturated ({limits}); {self.rejected} poses '
                                    'rejected')

@@ -1,0 +1,136 @@
+"""The robot path without processes: the robots file (every problem at once), the emulated
+hardware (diff_drive_controller behaviour, motion capture), the velocity estimate, the
+reference model, the speed-limit check, and the runner's plan and options for
+``--plant emulated|robots``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from swarm_bringup.cli import build_parser
+from swarm_bringup.launch_plan import launch_plan
+from swarm_bringup.runconfig import RunConfig, usage_problem
+from swarm_teleop_core.emulation import DiffDriveFleet, DiffDriveParams, MocapChannel, \
+    MocapParams, quaternion_yaw, yaw_quaternion
+from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
+from swarm_teleop_core.robots import parse_robots, reference_step, VelocityFilter
+from swarm_teleop_core.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
+DEFAULT = ROOT / 'config' / 'scenarios' / 'default.yaml'
+
+
+def test_robots_file_every_problem_at_once():
+    s = load_scenario(UNICYCLES)
+    data = {'robots': {1: {'body': 'a', 'command_type': 'wrench'},
+                       2: {'body': 'a', 'v_max': 0.5},
+                       3: {'pose_topic': '/x'},
+                       7: {'body': 'g'}}}
+    with pytest.raises(ScenarioError) as err:
+        parse_robots(data, s, 'robots.yaml')
+    text = str(err.value)
+    for expected in ('robots.7: not a slave id', 'robots.1.command_type: must be one of',
+                     "robots.2.body: 'a' is also slave 1", 'robots.2.v_max: 0.5 exceeds',
+                     'robots.3.body: required', 'robots.4: missing'):
+        assert expected in text, text
+    assert text.startswith('robots.yaml: ')
+
+
+def test_robots_file_defaults_from_the_scenario():
+    s = load_scenario(UNICYCLES)
+    robots = parse_robots({'robots': {k: {'body': f'tb3_{k}'} for k in range(1, 5)}}, s, 'r')
+    r = robots[2]
+    assert (r.pose_topic, r.command_topic, r.command_type, r.model) == \
+        ('vrpn_mocap/tb3_2/pose', 'tb3_2/cmd_vel', 'twist_stamped', 'unicycle')
+    assert (r.v_max, r.w_max) == (0.22, 2.84)
+
+
+def test_diff_drive_stops_half_a_second_after_the_last_command_and_limits_wheels():
+    p = DiffDriveParams()
+    fleet = DiffDriveFleet(np.zeros((1, 2)), np.zeros(1), p)
+    fleet.command(0, 1.0, 0.0, 0.0)  # more than the wheels allow
+    t = 0.0
+    while t < 0.45:
+        fleet.step(0.005, t)
+        t += 0.005
+    v, w = fleet.body_velocity()
+    assert v[0] == pytest.approx(p.wheel_speed_max * p.wheel_radius, rel=1e-3) and w[0] == 0
+    while t < 1.5:  # no command since t = 0: stopped after cmd_timeout
+        fleet.step(0.005, t)
+        t += 0.005
+    v, _ = fleet.body_velocity()
+    assert abs(v[0]) < 1e-6 and fleet.xy[0, 0] > 0.1 and abs(fleet.xy[0, 1]) < 1e-9
+
+
+def test_diff_drive_acceleration_is_limited_and_first_order():
+    p = DiffDriveParams(wheel_accel_max=10.0)
+    fleet = DiffDriveFleet(np.zeros((1, 2)), np.zeros(1), p)
+    fleet.command(0, 0.1, 0.0, 0.0)
+    fleet.step(0.01, 0.0)
+    assert fleet.wheels[0, 0] == pytest.approx(0.1)  # 10 rad/s^2 for 10 ms
+    fleet.step(0.01, 0.01)
+    assert fleet.wheels[0, 0] < 0.1 / p.wheel_radius  # still rising
+
+
+def test_mocap_latency_and_dropouts():
+    channel = MocapChannel(50, MocapParams(latency=0.02, dropout=0.1), seed=1)
+    channel.capture(0.0, np.zeros((50, 2)), np.zeros(50))
+    assert channel.due(0.019) == []
+    (seen, xy, th), = channel.due(0.02)
+    assert 0 < (~seen).sum() < 20 and np.abs(xy).max() < 0.01 and xy.std() > 0
+    assert quaternion_yaw(*yaw_quaternion(2.5)) == pytest.approx(2.5)
+
+
+def test_velocity_filter_and_reference_model():
+    f = VelocityFilter(2, tau=0.0)
+    assert f.update(0, np.array([0.0, 0.0]))
+    assert f.update(10_000_000, np.array([0.01, 0.0]))
+    np.testing.assert_allclose(f.velocity, [1.0, 0.0])
+    assert not f.update(10_000_000, np.array([0.0, 0.0]))  # not newer
+    assert not f.update(20_000_000, np.array([np.nan, 0.0]))
+    x, v = reference_step(np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, 2.0]), 2.0, 0.1)
+    np.testing.assert_allclose(x, [0.1, 0.005])
+    np.testing.assert_allclose(v, [1.0, 0.1])
+
+
+def _config(tmp_path, *argv, scenario=UNICYCLES):
+    args = build_parser().parse_args([str(scenario), '--out', str(tmp_path), *argv])
+    return RunConfig.from_args(args, environ={'ROS_DOMAIN_ID': '42'})
+
+
+def test_emulated_plan_has_network_bridges_emulator_and_no_simulator(tmp_path):
+    config = _config(tmp_path, '--plant', 'emulated')
+    assert config.mode == 'realtime' and config.compute_delay_steps >= 2
+    plan = launch_plan(config)
+    assert 'world_sim' not in plan.names and plan.world == 'swarm_network'
+    assert {'swarm_network', 'robot_emulator', 'robot_bridge', 'master_bridge'} <= \
+        set(plan.names)
+    assert plan['robot_bridge'].arguments[:2] == ('--slaves', '1-4')
+    epochs = {plan[n].parameters['clock_epoch_ns'] for n in
+              ('swarm_network', 'robot_emulator', 'robot_bridge')}
+    assert len(epochs) == 1
+
+
+def test_plant_options_checked(tmp_path):
+    parser = build_parser()
+    args = parser.parse_args([str(UNICYCLES), '--out', str(tmp_path), '--plant', 'robots'])
+    assert '--robots FILE' in usage_problem(args)
+    args = parser.parse_args([str(UNICYCLES), '--out', str(tmp_path), '--plant', 'emulated',
+                              '--mode', 'lockstep'])
+    assert 'realtime' in usage_problem(args)
+    with pytest.raises(SwarmTeleopError, match='model: unicycle'):
+        _config(tmp_path, '--plant', 'emulated', scenario=DEFAULT)
+    bad = tmp_path / 'robots.yaml'
+    bad.write_text('robots: {1: {body: a}}\n')
+    with pytest.raises(ScenarioError, match='robots.2: missing'):
+        _config(tmp_path, '--plant', 'robots', '--robots', str(bad))
+
+
+def test_speed_limits_of_a_unicycle_are_the_tighter_of_v_max_and_d_w_max():
+    from swarm_teleop_core.limits import speed_limits
+    s = load_scenario(UNICYCLES)
+    np.testing.assert_allclose(speed_limits(s), [min(0.22, 0.05 * 2.84)] * 4)
+    assert np.isinf(speed_limits(load_scenario(DEFAULT))).all()
