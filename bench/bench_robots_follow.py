@@ -1,7 +1,8 @@
 """Following on unicycles: the same driven session (``--drive twist``, 0.2 m/s along +x, i.e.
 f = f_bar, for 8 s of run time) on ``--plant sim`` (the look-ahead points as the simulator's
 point masses) and on ``--plant emulated`` (diff-drive robots, motion capture with noise,
-20 ms latency, 2 % dropouts), alternated in one run.
+20 ms latency, 2 % dropouts), alternated in one run; for the shipped scenario (f_bar = 1 N)
+and for the same at f_bar = 0.5 N.
 
 The follow speed is ``following.run_follow_speed`` on the run's record: of the look-ahead
 points' states (``follow_speed`` in metrics.json) on both plants, and of the bodies by the
@@ -23,16 +24,30 @@ from _common import main_or_tables, markdown, ROOT, save
 
 NAME = 'robots_follow'
 SCENARIO = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
+SLOW = 0.5  # f_bar [N] of the second scenario: the shipped one pushed at half its f_bar
 PUSH = 8.0  # s of run time
 
 
-def _drive(plant: str, out: Path, domain: int) -> dict:
+def _slow_scenario(directory: Path) -> Path:
+    """The shipped scenario with f_bar = SLOW (its design's speeds nearer the limits')."""
+    import yaml
+    data = yaml.safe_load(SCENARIO.read_text())
+    data['name'] = 'unicycles_four_slow'
+    data['operator']['f_bar'] = SLOW
+    for segment in data['operator']['profile']:
+        segment['force'] = [min(SLOW, v) for v in segment['force']]
+    path = directory / 'unicycles_slow.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _drive(plant: str, out: Path, domain: int, scenario: Path = SCENARIO) -> dict:
     import rclpy
     from geometry_msgs.msg import TwistStamped, WrenchStamped
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     exe = ROOT / 'install' / 'swarm_bringup' / 'lib' / 'swarm_bringup' / 'experiment'
     log = (out.parent / f'{plant}.log').open('w')
-    proc = subprocess.Popen([str(exe), str(SCENARIO), '--out', str(out), '--plant', plant,
+    proc = subprocess.Popen([str(exe), str(scenario), '--out', str(out), '--plant', plant,
                              '--drive', 'twist', '--no-plots', '--domain-id', str(domain)],
                             stdout=log, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
@@ -68,7 +83,8 @@ def _drive(plant: str, out: Path, domain: int) -> dict:
     metrics = json.loads((out / 'metrics.json').read_text())
     plant_ = metrics.get('plant', {})
     truth = plant_.get('ground_truth', {})
-    return {'plant': plant, 'follow_speed': metrics.get('follow_speed'),
+    return {'plant': plant, 'f_bar': SLOW if scenario != SCENARIO else 1.0,
+            'follow_speed': metrics.get('follow_speed'),
             'design_follow_speed': metrics.get('design_follow_speed'),
             'body_follow_speed': truth.get('follow_speed'),
             'links_kept': metrics.get('connectivity_preserved'),
@@ -81,11 +97,12 @@ def _drive(plant: str, out: Path, domain: int) -> dict:
 
 
 def tables(rows: list[dict]) -> str:
-    return markdown(['plant', 'follow speed [m/s] (look-ahead states)',
+    return markdown(['plant', 'f_bar [N]', 'follow speed [m/s] (look-ahead states)',
                      'follow speed [m/s] (bodies, ground truth)', 'design follow speed',
                      'design input delay [periods]', 'links kept', 'body margin [m]',
                      'state age median / p99 [ms]'],
-                    [[r['plant'], r['follow_speed'], r['body_follow_speed'] or '-',
+                    [[r['plant'], r.get('f_bar', 1.0), r['follow_speed'],
+                      r['body_follow_speed'] or '-',
                       r['design_follow_speed'], r['design_input_delay_steps'],
                       r['links_kept'], r['body_min_margin'] if r['body_min_margin']
                       is not None else '-',
@@ -97,11 +114,13 @@ def main() -> int:
     rows = []
     rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 1
     with tempfile.TemporaryDirectory() as tmp:
+        slow = _slow_scenario(Path(tmp))
         for k in range(rounds):
-            for plant in ('sim', 'emulated'):
-                rows.append(_drive(plant, Path(tmp) / f'{plant}_{k}',
-                                   int(os.environ.get('ROS_DOMAIN_ID', '71'))))
-                print(json.dumps(rows[-1]), flush=True)
+            for scenario in (SCENARIO, slow):
+                for plant in ('sim', 'emulated'):
+                    rows.append(_drive(plant, Path(tmp) / f'{plant}_{scenario.stem}_{k}',
+                                       int(os.environ.get('ROS_DOMAIN_ID', '71')), scenario))
+                    print(json.dumps(rows[-1]), flush=True)
     save(NAME, rows, tables(rows), 'source install/setup.bash && .venv/bin/python '
          f'bench/bench_robots_follow.py {rounds}')
     return 0

@@ -76,6 +76,7 @@ class SwarmNetwork(Node):
         self.clock_wire = wire.clock_template()
         self.links_wire = wire.links_template(list(s.tree.edges), s.radius, topics.WORLD_FRAME)
         self.k = 0
+        self.h_ns = to_ns(s.period)
         self.smallest_margin = float('inf')
         self.ages: list[float] = []  # run-clock age of each state on arrival [ms]
         self.finished = False
@@ -123,7 +124,9 @@ class SwarmNetwork(Node):
         if self.finished:
             return
         s = self.scenario
-        now = self.clock.now_ns()
+        # the run clock on the period grid, as the bridges stamp the states: the master
+        # bridge's forces then carry the stamps of the states' periods, as in a simulated run
+        now = self.clock.now_ns() // self.h_ns * self.h_ns
         self.clock_pub.publish(self.clock_wire.fill(max(now, 0)))
         lengths = self.net.lengths()
         if np.all(np.isfinite(lengths)):
