@@ -156,7 +156,7 @@ def test_every_problem_of_an_arm_entry_is_reported_at_once() -> None:
                  'slaves[2].links[2].armature: must be non-negative, got -0.1',
                  'slaves[2].links[2].colour: unknown key (allowed: mass, length, armature)',
                  "slaves[3].model: unknown model 'quadrotor' (registered: point_mass, "
-                 'planar_arm)'):
+                 'planar_arm, unicycle)'):
         assert line in text
     assert '(6 problems)' in text
     with pytest.raises(ScenarioError, match=r'slaves\[1\]\.links: required key is missing'):
