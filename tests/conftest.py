@@ -13,7 +13,7 @@ import sys
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ('swarm_teleop_core', 'swarm_ros_common', 'world_sim_node', 'swarm_slave_node',
-            'master_bridge_node', 'swarm_bringup')
+            'master_bridge_node', 'swarm_bringup', 'robot_bridge', 'robot_emulator')
 
 for package in PACKAGES:
     path = str(ROOT / 'src' / package)

@@ -134,3 +134,24 @@ def test_speed_limits_of_a_unicycle_are_the_tighter_of_v_max_and_d_w_max():
     s = load_scenario(UNICYCLES)
     np.testing.assert_allclose(speed_limits(s), [min(0.22, 0.05 * 2.84)] * 4)
     assert np.isinf(speed_limits(load_scenario(DEFAULT))).all()
+
+
+def test_the_bridges_adapter_table_unicycle_and_holonomic():
+    import math
+    from robot_bridge.bridge import ADAPTERS, HolonomicAdapter, UnicycleAdapter
+    from swarm_teleop_core.models import PointMass, Unicycle
+    from swarm_teleop_core.robots import Robot
+    assert ADAPTERS == {'unicycle': UnicycleAdapter, 'point_mass': HolonomicAdapter}
+    uni = UnicycleAdapter(Unicycle(mass=1.0, lookahead=0.05, v_max=0.22, w_max=2.84),
+                          Robot(1, 'a', 'p', 'pose', 'c', 'twist', 'unicycle', 0.22, 2.84, 0))
+    vx, vy, w, cut = uni.command(np.array([1.0, 0.0]), np.zeros(2), 0.0, 0.02)
+    assert (vx, vy, w, cut) == (pytest.approx(0.02), 0.0, 0.0, False)  # a.e dt, no turn
+    robot = Robot(2, 'b', 'p', 'pose', 'c', 'twist', 'point_mass', 0.5, math.inf, 0.0)
+    holo = HolonomicAdapter(PointMass(2.0), robot)
+    holo.state_point(np.zeros(2), 0.0)
+    vx, vy, w, cut = holo.command(np.array([0.0, 2.0]), np.zeros(2), math.pi / 2, 0.1)
+    # reference: v = (0, 0.1), x = (0, 0.005); setpoint (0, 0.1 + 2 * 0.005) in the world,
+    # which is straight ahead (body x) for a robot facing +y
+    assert vx == pytest.approx(0.11) and vy == pytest.approx(0.0, abs=1e-12) and not cut
+    _, _, _, cut = holo.command(np.array([0.0, 200.0]), np.zeros(2), 0.0, 0.1)
+    assert cut and holo.limited['v'] == 1
