@@ -70,7 +70,7 @@ def test_the_server_runs_first_on_host_0_and_every_node_is_its_client(tmp_path):
         assert spec.env['ROS_DISCOVERY_SERVER'] == f'10.231.42.1:{11811 + 42}'
         assert spec.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
     assert plan.names_by_host()[0] == ['world_sim', 'master_bridge', RECORDER,
-                                       DISCOVERY_SERVER]
+                                       DISCOVERY_SERVER, 'safety_watchdog']
 
 
 def test_on_this_machine_the_server_and_its_clients_stay_on_loopback(tmp_path):

@@ -14,11 +14,15 @@ from .processes import dds_profiles, realtime_prefix, slave_process_name, split_
 from .runconfig import RunConfig
 
 RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no started process
-# The watchdog over a simulated plant: its rules count sim time (the states' stamps), so a
-# loaded machine that slows the world is no fault; a world silent for 5 wall seconds is (a
-# lockstep world re-sends its step every 0.2 s while it waits).
-SIM_SAFETY = {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0}
+# The watchdog's rules count the states' own stamps (sim time, or the run clock of robots),
+# so a loaded machine that slows every state alike is no fault. The plant's silence counts on
+# the wall clock: 5 s for a simulator (a lockstep world re-sends its step every 0.2 s while
+# it waits), 0.5 s for emulated robots, the default 0.25 s for robots (docs/safety.md).
+PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
+                'emulated': {'time_base': 'stamp', 'plant_timeout': 0.5},
+                'robots': {'time_base': 'stamp'}}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
+NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)
 
 
 @dataclass(frozen=True)
@@ -66,9 +70,15 @@ class LaunchPlan:
         """Process name -> the slaves it runs, for every process that runs slaves."""
         return {spec.name: spec.slaves for spec in self.slave_processes}
 
+    @property
+    def world(self) -> str:
+        """The process that owns the run's clock and ends the run: the simulator, or the
+        network of a non-simulated plant."""
+        return 'world_sim' if 'world_sim' in self.names else NETWORK
+
     def names_by_host(self) -> dict[int, list[str]]:
         """Host -> the names of what runs there (host 0 also runs the recorder)."""
-        names: dict[int, list[str]] = {0: ['world_sim', 'master_bridge', RECORDER]}
+        names: dict[int, list[str]] = {0: [self.world, 'master_bridge', RECORDER]}
         if DISCOVERY_SERVER in self.names:
             names[0].append(DISCOVERY_SERVER)
         for spec in self.processes:
@@ -118,7 +128,44 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
               'relay_delay_steps': config.relay_delay_steps,
               'fault_seed': config.fault_seed}
     specs = middleware_processes(config)
-    specs += [ProcessSpec(
+    if config.plant != 'sim':
+        specs += _robot_plant(config, common, executor, rt, faults)
+    else:
+        specs.append(_world_sim(config, common, executor, rt, faults))
+    _slaves_and_bridge(config, common, executor, rt, specs)
+    placed = config.ros_arguments  # every node in the swarm namespace (none in the root)
+    return LaunchPlan(tuple(spec if spec.command or spec.package == 'rmw_zenoh_cpp' else
+                            replace(spec, ros_arguments=placed) for spec in specs))
+
+
+def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+                 rt: tuple[str, ...], faults: dict[str, Any]) -> list[ProcessSpec]:
+    """A non-simulated plant: the network (relays, links, status, run clock), the robot
+    bridges (all in one process) and, emulated, the robots and motion capture."""
+    env = ros_variables(config, 0)
+    epoch = {'clock_epoch_ns': config.clock_epoch_ns}
+    ids = topics.format_slave_ids(list(range(1, config.scenario.n_slaves + 1)))
+    specs = [ProcessSpec(
+        NETWORK, 'world_sim_node', 'swarm_network',
+        {**common, **epoch, 'duration': config.world_duration, 'exit_at_end': True,
+         'wait_for_start_signal': True,
+         'monitor_every': config.monitor_every, **faults}, executor, prefix=rt, env=env)]
+    if config.plant == 'emulated':
+        specs.append(ProcessSpec('robot_emulator', 'robot_emulator', 'robot_emulator',
+                                 {**common, **epoch, 'seed': config.fault_seed}, executor,
+                                 prefix=rt, env=env))
+    bridge = {**common, **epoch}
+    if config.robots:
+        bridge['robots_file'] = str(config.robots)
+    specs.append(ProcessSpec('robot_bridge', 'robot_bridge', 'robot_bridge', bridge,
+                             ('--slaves', ids, *executor), prefix=rt, env=env))
+    return specs
+
+
+def _world_sim(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+               rt: tuple[str, ...], faults: dict[str, Any]) -> ProcessSpec:
+    """The simulator: physics, relays, the clock."""
+    return ProcessSpec(
         'world_sim', 'world_sim_node', 'world_sim',
         {**common, 'clock_mode': config.mode, 'duration': config.world_duration,
          'exit_at_end': True, 'min_subscribers': 2, 'wait_for_start_signal': True,
@@ -127,11 +174,16 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
          'linger': 2.0, 'monitor_every': config.monitor_every,
          'on_overload': config.on_overload,
          'design_compute_delay_steps': config.covered_lateness_steps, **faults},
-        executor, prefix=rt, env=ros_variables(config, 0))]  # the recorder gets the first and
-    # last step. No use_sim_time for the slaves: their time is their own state's stamp and
-    # they never read the node clock, so a /clock subscription each would be one more
-    # delivery and Python callback per slave and step (and N more readers of every /clock
-    # write)
+        executor, prefix=rt, env=ros_variables(config, 0))  # the recorder gets the first and
+    # last step
+
+
+def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
+                       rt: tuple[str, ...], specs: list[ProcessSpec]) -> None:
+    """The slaves, the master bridge and the live view, appended to ``specs``. No
+    use_sim_time for the slaves: their time is their own state's stamp and they never read
+    the node clock, so a /clock subscription each would be one more delivery and Python
+    callback per slave and step (and N more readers of every /clock write)."""
     slave_params = {**common, 'design_file': str(config.design_file),
                     'controller': config.controller, 'clock_mode': config.mode,
                     'monitor_every': config.monitor_every,
@@ -158,7 +210,7 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
     if config.safety:
         specs.append(ProcessSpec(
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
-            {**common, **SIM_SAFETY, 'duration': config.world_duration,
+            {**common, **PLANT_SAFETY[config.plant], 'duration': config.world_duration,
              'stop_on_slave_death': not config.tolerate_slave_death}, executor, prefix=rt,
             env=ros_variables(config, 0)))
     if config.live is not None:
@@ -166,6 +218,3 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
             'live_view', 'swarm_bringup', 'live_view',
             {**common, 'port': config.live, 'design_file': str(config.design_file)}, executor,
             env=ros_variables(config, 0)))
-    placed = config.ros_arguments  # every node in the swarm namespace (none in the root)
-    return LaunchPlan(tuple(spec if spec.command or spec.package == 'rmw_zenoh_cpp' else
-                            replace(spec, ros_arguments=placed) for spec in specs))
