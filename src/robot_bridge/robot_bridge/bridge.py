@@ -27,6 +27,12 @@ operator's force, clipped to f_bar) into the robot's command at the same fixed r
 
 A command cut by a limit voids the guarantee: it is counted and reported (a warning, and the
 count at the end).
+
+Safety: on the swarm's e-stop (``safety/estop``, ``EstopListener``) the bridge sends its
+robot's stop command at once and then every period until the watchdog resumes (zero twist
+for a unicycle; for a holonomic robot its reference held where it is); states keep going out.
+Without forces from the slave for ``force_timeout`` (0.2 s, well before a robot's own 0.5 s
+command time-out) it commands the robot to stand still on its own.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, run_node
 from swarm_ros_common.ports import slave_port
 from swarm_ros_common.qos import SENSOR_QOS
 from swarm_ros_common.runclock import declare_run_clock
+from swarm_ros_common.safety import EstopListener
 from swarm_teleop_core import topics
 from swarm_teleop_core.emulation import quaternion_yaw
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -70,6 +77,12 @@ class UnicycleAdapter:
 
     def reset(self) -> None:
         self.v = self.w = 0.0
+
+    def stop(self, centre: np.ndarray, heading: float) -> tuple[float, float, float]:
+        """The e-stop command: zero twist (diff_drive_controller then brakes at its
+        acceleration limits)."""
+        self.reset()
+        return 0.0, 0.0, 0.0
 
     def command(self, force: np.ndarray, centre: np.ndarray, heading: float,
                 dt: float) -> tuple[float, float, float, bool]:
@@ -99,6 +112,19 @@ class HolonomicAdapter:
 
     def reset(self) -> None:
         self.x, self.v = None, np.zeros(2)
+
+    def stop(self, centre: np.ndarray, heading: float) -> tuple[float, float, float]:
+        """The e-stop command: hold the last reference (its velocity zeroed), so the
+        robot's own controller brings it back to where the reference stopped."""
+        self.v = np.zeros(2)
+        if self.x is None or not np.all(np.isfinite(centre)):
+            return 0.0, 0.0, 0.0
+        setpoint = self.gain * (self.x - centre)
+        speed = float(np.linalg.norm(setpoint))
+        if speed > self.robot.v_max:
+            setpoint = setpoint * (self.robot.v_max / speed)
+        c, s = math.cos(heading), math.sin(heading)
+        return c * setpoint[0] + s * setpoint[1], -s * setpoint[0] + c * setpoint[1], 0.0
 
     def command(self, force: np.ndarray, centre: np.ndarray, heading: float,
                 dt: float) -> tuple[float, float, float, bool]:
@@ -135,7 +161,7 @@ class RobotBridge(Node):
         self.clock = declare_run_clock(self)
         self.stale_after = declare(self, 'stale_after', 0.2,
                                    'Wall seconds without a pose after which the robot stops')
-        self.force_timeout = declare(self, 'force_timeout', 0.5,
+        self.force_timeout = declare(self, 'force_timeout', 0.2,
                                      'Wall seconds after which a force is too old to apply')
         tau = declare(self, 'velocity_filter_tau', 0.05,
                       'Time constant of the velocity estimate [s]')
@@ -178,6 +204,7 @@ class RobotBridge(Node):
         if k == 1:
             self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                      CONTROL_QOS, raw=True)
+        self.safety = EstopListener(self, self._on_estop)
         self.create_timer(self.period, self._tick, clock=STEADY)
         self.get_logger().info(
             f'{topics.slave_name(k)} is robot {self.robot.body!r} ({self.robot.model}): pose '
@@ -231,9 +258,18 @@ class RobotBridge(Node):
         self.operator = force * (f_bar / norm) if norm > f_bar else force
         self.operator_received = time.monotonic()
 
+    def _on_estop(self, stopped: bool) -> None:
+        """Act at once, not at the next tick: the stop command goes out now."""
+        if stopped:
+            self._send(*self.adapter.stop(self.centre, self.heading))
+
     # --- out -------------------------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
+        if self.safety.stopped:  # the stop command every period until resumed
+            self._publish_state()
+            self._send(*self.adapter.stop(self.centre, self.heading))
+            return
         if now - self.pose_received > self.stale_after:
             if not self.stale:
                 self.stale = True
@@ -242,18 +278,7 @@ class RobotBridge(Node):
             self.adapter.reset()
             self._send(0.0, 0.0, 0.0)
             return
-        # the state of period k = floor(t / h) on the run clock: every bridge stamps the same
-        # grid, so the slaves match neighbours' relays and the record aligns as in sim
-        step = self.clock.now_ns() // self.period_ns * self.period_ns
-        if self.filter.stamp is not None and self.filter.stamp > self.pose_used and \
-                step > self.published_stamp:
-            self.published_stamp, self.pose_used = step, self.filter.stamp
-            self.pose_ages.append((self.clock.now_ns() - self.filter.stamp) / 1e6)
-            if self.robot.model == 'unicycle':  # the look-ahead point, measured
-                x, v = self.filter.position, self.filter.velocity
-            else:  # the reference the robot tracks
-                x, v = self.adapter.state_point(self.centre, self.heading), self.adapter.v
-            self.state_pub.publish(self.state_wire.fill(step, x, v))
+        self._publish_state()
         if now - self.force_received > self.force_timeout:
             self.adapter.reset()  # no law running for this robot: stand still
             self._send(0.0, 0.0, 0.0)
@@ -272,6 +297,22 @@ class RobotBridge(Node):
                 f'is void while it lasts ({self.saturated} of {self.commands} commands)',
                 throttle_duration_sec=2.0)
         self._send(vx, vy, w)
+
+    def _publish_state(self) -> None:
+        """The state of period k = floor(t / h) on the run clock, when a new pose came:
+        every bridge stamps the same grid, so the slaves match neighbours' relays and the
+        record aligns as in sim. It goes on during an e-stop (the watchdog's resume needs
+        fresh poses)."""
+        step = self.clock.now_ns() // self.period_ns * self.period_ns
+        if self.filter.stamp is not None and self.filter.stamp > self.pose_used and \
+                step > self.published_stamp:
+            self.published_stamp, self.pose_used = step, self.filter.stamp
+            self.pose_ages.append((self.clock.now_ns() - self.filter.stamp) / 1e6)
+            if self.robot.model == 'unicycle':  # the look-ahead point, measured
+                x, v = self.filter.position, self.filter.velocity
+            else:  # the reference the robot tracks
+                x, v = self.adapter.state_point(self.centre, self.heading), self.adapter.v
+            self.state_pub.publish(self.state_wire.fill(step, x, v))
 
     def _send(self, vx: float, vy: float, w: float) -> None:
         msg = self.command_type()
