@@ -51,3 +51,60 @@ def test_every_process_gets_the_installed_fast_dds_profile(monkeypatch) -> None:
     # a profile of the user's own is kept
     mine = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/my_profiles.xml'}
     assert ros_environment(1, mine)['FASTRTPS_DEFAULT_PROFILES_FILE'] == '/etc/my_profiles.xml'
+
+
+def _tree_copy(tmp_path) -> 'os.PathLike':
+    """A copy of the repository's working tree (its config/ and src/), as a clone has it."""
+    import shutil
+    copy = tmp_path / 'clone'
+    shutil.copytree(ROOT / 'config', copy / 'config')
+    shutil.copytree(ROOT / 'src', copy / 'src',
+                    ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+    return copy
+
+
+def test_in_a_working_tree_a_scenario_name_reads_the_trees_file_edited_or_new(tmp_path):
+    """A researcher edits a shipped scenario and adds one; ``design NAME.yaml`` from the
+    repository's root reads each (and says which file), with a warning that the installed
+    copy of the edited one differs; from elsewhere the installed copy is read."""
+    tree = _tree_copy(tmp_path)
+    shipped = tree / 'config' / 'scenarios' / 'baseline_push.yaml'
+    text = shipped.read_text()
+    assert '\nname: ' in text
+    edited = '\n'.join('name: edited_push' if line.startswith('name: ') else line
+                       for line in text.splitlines()) + '\n'
+    shipped.write_text(edited)
+    (tree / 'config' / 'scenarios' / 'mine.yaml').write_text(
+        edited.replace('name: edited_push', 'name: my_new_push'))
+    design = str(executable('swarm_teleop_core', 'design'))
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+
+    def run(name: str, cwd) -> subprocess.CompletedProcess:
+        done = subprocess.run([design, name], capture_output=True, text=True, timeout=300,
+                              cwd=cwd, env=env)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done
+    done = run('baseline_push.yaml', tree)
+    assert f'scenario edited_push ({shipped})' in done.stdout, done.stdout[:400]
+    assert f'reading {shipped} (this working tree); the installed copy' in done.stderr
+    assert 'differs' in done.stderr
+    done = run('mine.yaml', tree)
+    mine = tree / 'config' / 'scenarios' / 'mine.yaml'
+    assert f'scenario my_new_push ({mine})' in done.stdout and not done.stderr
+    done = run('baseline_push.yaml', tree / 'docs' if (tree / 'docs').is_dir() else tree / 'src')
+    assert f'scenario edited_push ({shipped})' in done.stdout  # from a subdirectory too
+    outside = tmp_path / 'elsewhere'
+    outside.mkdir()
+    done = run('baseline_push.yaml', outside)
+    assert 'share/swarm_bringup/config/scenarios/baseline_push.yaml' in done.stdout
+    assert 'edited_push' not in done.stdout and not done.stderr
+
+
+def test_an_unchanged_tree_file_is_read_without_a_warning(tmp_path) -> None:
+    from swarm_teleop_core.scenario import resolve_config
+    tree = _tree_copy(tmp_path)
+    found, warning = resolve_config('default.yaml', start=tree)
+    assert found == str(tree / 'config' / 'scenarios' / 'default.yaml') and warning is None
+    found, warning = resolve_config('slave.yaml', 'params', start=tree / 'src')
+    assert found == str(tree / 'config' / 'params' / 'slave.yaml') and warning is None
+    assert resolve_config('nope.yaml', start=tree) == ('nope.yaml', None)

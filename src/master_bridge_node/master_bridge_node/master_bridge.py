@@ -7,12 +7,18 @@ Modes:
 - ``twist``: geometry_msgs/Twist, or TwistStamped (``twist_type``: ``auto`` follows whichever
   the publishers offer), on ``twist_topic`` (default ``/cmd_vel``: what teleop_twist_keyboard,
   teleop_twist_joy, Nav2, Foxglove's Teleop panel and this package's ``teleop_keyboard``
-  publish), f = ``twist_scale`` * linear velocity;
+  publish): the linear velocity v_cmd, tracked with slave 1 (below);
 - ``joy``: sensor_msgs/Joy on ``joy_topic`` (default ``/joy``, what the ``joy`` node publishes),
   mapped as teleop_twist_joy maps it (``axis_linear.*``, ``scale_linear.*``, an
-  ``enable_button`` deadman, ``enable_turbo_button``), then f = ``twist_scale`` * velocity;
+  ``enable_button`` deadman, ``enable_turbo_button``) to v_cmd, tracked the same way;
 - ``spring``: f = k_s (p_handle - x_1) - b_s xdot_1, a virtual spring-damper between the master
   handle pose (``/master/handle_pose``, scaled and offset into the slave workspace) and slave 1.
+
+Velocity tracking (twist, joy): f = sat_{f_bar}(c v_cmd + k_v (v_cmd - v_1)), v_1 slave 1's
+velocity from its state topic, k_v = ``velocity_gain``, c = ``velocity_feedforward`` (default:
+f_bar over the steady-state speed of the design in ``design_file``;
+``operator_input.tracking_force``), so the swarm moves at the commanded speed up to the
+design's limit.
 
 |f| <= f_bar always (saturated, direction kept); non-finite input is ignored with a warning;
 input older than ``input_timeout`` wall seconds gives f = 0, and so does releasing the joy
@@ -22,6 +28,7 @@ belongs to) and fed back as -f.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -36,7 +43,10 @@ from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_
     run_node, vector, wire
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.operator_input import joy_velocity, JoyMapping
+from swarm_ros_common.ports import slave_port
+from swarm_teleop_core.design import load_design_file
+from swarm_teleop_core.operator_input import feedforward_gain, joy_velocity, JoyMapping, \
+    tracking_force
 from swarm_teleop_core.world.inbox import clip_force
 
 MODES = ('profile', 'topic', 'twist', 'joy', 'spring')
@@ -68,9 +78,17 @@ class MasterBridge(Node):
         self.twist_type = declare(self, 'twist_type', 'auto',
                                   'twist mode: Twist | TwistStamped | auto (the type the '
                                   "topic's first publishers offer)")
-        self.twist_scale = declare(self, 'twist_scale', 5.0,
-                                   'twist and joy modes: newtons of operator force per m/s of '
-                                   'commanded velocity (then saturated at f_bar)')
+        self.velocity_gain = declare(self, 'velocity_gain', 5.0,
+                                     'twist and joy modes: k_v [N s/m], the force per m/s of '
+                                     "velocity error between the command and slave 1's "
+                                     'velocity (then saturated at f_bar)')
+        feedforward = declare(self, 'velocity_feedforward', -1.0,
+                              'twist and joy modes: c [N s/m], the force per m/s of command '
+                              'that keeps the swarm travelling; negative: f_bar over the '
+                              "steady-state speed of design_file's design (0 without one)")
+        self.design_file = declare(self, 'design_file', '',
+                                   'twist and joy modes: the design (design --json), whose '
+                                   'steady-state speed gives velocity_feedforward')
         self.joy_topic = declare(self, 'joy_topic', topics.OPERATOR_JOY,
                                  'joy mode: the sensor_msgs/Joy topic (the joy node)')
         self.joy = self._declare_joy_mapping()
@@ -90,9 +108,20 @@ class MasterBridge(Node):
         problems = self.joy.check()
         if problems and self.mode == 'joy':
             raise SwarmTeleopError('parameter ' + '; '.join(problems))
+        if not (math.isfinite(self.velocity_gain) and self.velocity_gain >= 0.0):
+            raise SwarmTeleopError('parameter velocity_gain: must be a finite number >= 0, '
+                                   f'got {self.velocity_gain!r}')
+        self.speed_limit = math.nan  # the design's steady-state speed at f_bar
+        if self.mode in ('twist', 'joy') and self.design_file:
+            following = load_design_file(self.design_file).following or {}
+            limit = following.get('steady_state_speed')  # None: NaN in the file
+            self.speed_limit = math.nan if limit is None else float(limit)
+        self.feedforward = float(feedforward) if feedforward >= 0.0 else \
+            feedforward_gain(s.f_bar, self.speed_limit)
         self.handle_offset = np.array(offset[:s.dim], dtype=float)
         self.input: tuple[float, np.ndarray] | None = None  # (wall receipt time, vector)
         self.slave1: tuple[np.ndarray, np.ndarray] | None = None
+        self.slave1_velocity = np.array(s.velocities[0], dtype=float)  # until its state comes
         self.last_tick = -1
         self.last_force: np.ndarray | None = None
 
@@ -113,6 +142,10 @@ class MasterBridge(Node):
                 self._subscribe_twist(self.twist_type)
         elif self.mode == 'joy':
             self.create_subscription(Joy, self.joy_topic, self._on_joy, CONTROL_QOS)
+        if self.mode in ('twist', 'joy'):  # slave 1's velocity, whatever its model's topic
+            self.port = slave_port(s, 1)
+            self.create_subscription(self.port.state_type, self.port.state_topic,
+                                     self._on_state, CONTROL_QOS, raw=True)
         elif self.mode == 'spring':
             self.create_subscription(PoseStamped, topics.MASTER_HANDLE_POSE, self._on_handle,
                                      CONTROL_QOS)
@@ -144,12 +177,15 @@ class MasterBridge(Node):
                                    'joy mode: only move while the enable button is held'))
 
     def _input_summary(self) -> str:
+        tracking = (f", tracked with slave 1's velocity: k_v = {self.velocity_gain:g} N s/m, "
+                    f'c = {self.feedforward:.4g} N s/m'
+                    + (f', limit {self.speed_limit:.3g}/s' if math.isfinite(self.speed_limit)
+                       else '')) if self.mode in ('twist', 'joy') else ''
         if self.mode == 'twist':
-            return (f', {self.twist_type} on {self.twist_topic}, {self.twist_scale:g} N per '
-                    'm/s')
+            return f', {self.twist_type} on {self.twist_topic}{tracking}'
         if self.mode == 'joy':
             return (f', {self.joy_topic}: axes {list(self.joy.axis)}, enable button '
-                    f'{self.joy.enable_button}, {self.twist_scale:g} N per m/s')
+                    f'{self.joy.enable_button}{tracking}')
         if self.mode == 'topic':
             return f', force from {self.wrench_topic}'
         return ''
@@ -200,6 +236,14 @@ class MasterBridge(Node):
             return
         self.input = (time.monotonic(), value)
 
+    def _on_state(self, data: bytes) -> None:
+        try:
+            _t, _frame, _x, v = self.port.read_state(data)
+        except wire.WireError:
+            return
+        if np.all(np.isfinite(v)):
+            self.slave1_velocity = v
+
     def _on_slave1(self, msg: Odometry) -> None:
         d = self.scenario.dim
         self.slave1 = (vector(msg.pose.pose.position, d), vector(msg.twist.twist.linear, d))
@@ -220,7 +264,8 @@ class MasterBridge(Node):
         if self.mode == 'topic':
             return value
         if self.mode in ('twist', 'joy'):
-            return self.twist_scale * value
+            return tracking_force(value, self.slave1_velocity, self.velocity_gain,
+                                  self.feedforward, np.inf)  # saturated by _publish
         if self.slave1 is None:
             return zero
         x1, v1 = self.slave1
@@ -243,7 +288,8 @@ class MasterBridge(Node):
     def _publish(self, t_ns: int) -> None:
         requested = self.operator_force(t_ns / 1e9)
         force = clip_force(requested, self.scenario.f_bar)
-        if np.linalg.norm(requested) > self.scenario.f_bar:
+        if np.linalg.norm(requested) > self.scenario.f_bar and \
+                self.mode not in ('twist', 'joy'):  # tracking saturates while it accelerates
             self.get_logger().warning(
                 f'|f| = {np.linalg.norm(requested):.4g} saturated at f_bar = '
                 f'{self.scenario.f_bar:g}', throttle_duration_sec=5.0)

@@ -19,6 +19,7 @@ from swarm_teleop_core.design import jsonable
 from swarm_teleop_core.errors import ScenarioError
 from swarm_teleop_core.metrics import link_lengths, push_direction
 
+from .run_files import output_folder
 from .rundata import load_recorded_run, metrics, recorded_run_config, run_fields
 
 
@@ -31,17 +32,21 @@ def _bag_of(run: str) -> tuple[Path, str]:
     if not bag.is_file():
         raise ScenarioError(run, '', 'neither a run directory with run.mcap nor a bag')
     try:
-        controller = recorded_run_config(bag).get('controller')
+        config = recorded_run_config(bag)
     except Exception:  # unreadable: load_recorded_run below says why, naming the file
-        controller = None
+        config = {}
+    controller = config.get('controller')
     saved = bag.parent / 'metrics.json'
     if controller is None and saved.is_file():
         try:
             controller = json.loads(saved.read_text()).get('controller')
         except json.JSONDecodeError:
             pass
-    if controller and controller not in label:
-        label = f'{label} ({controller})'
+    # what ran: the controller, the clock mode and the driving device (or force profile)
+    how = [w for w in (controller, config.get('clock_mode'),
+                       config.get('drive') and f"drive {config['drive']}") if w]
+    if how:
+        label = f'{label} ({", ".join(how)})'
     return bag, label
 
 
@@ -66,17 +71,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('runs', nargs='+', help='run directories or run.mcap files')
     parser.add_argument('--out', required=True, help='directory for the figure and the table')
     args = parser.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    with output_folder(Path(args.out)) as out:
+        return _compare(args.runs, out)
+
+
+def _compare(runs: list[str], out: Path) -> int:
+    """Read every run, then write the figure and the table into ``out``."""
     rows, drawn = [], []
     radius = None
-    for run in args.runs:
+    unit = None
+    for run in runs:
         bag, label = _bag_of(run)
         scenario, design, data = load_recorded_run(bag)
         series = data.series()
         if len(series['t']) < 2:
             raise ScenarioError(str(bag), '', 'fewer than two recorded steps to compare')
         radius = scenario.radius if radius is None else radius
+        unit = scenario.unit if unit is None else unit
         m = metrics(data, design)
         rows.append({'run': label, 'bag': str(bag), 'scenario': scenario.name,
                      **run_fields(recorded_run_config(bag)),
@@ -92,10 +103,11 @@ def main(argv: list[str] | None = None) -> int:
               f'({", ".join(scenarios)}): their curves share axes but not an experiment, and '
               f'r is drawn for the first run\'s (r = {radius:g})', file=sys.stderr)
     from .plots import comparison_figure
-    figure = comparison_figure(drawn, radius, out)
+    figure = comparison_figure(drawn, radius, out, unit or 'm')
     (out / 'comparison.json').write_text(json.dumps(jsonable(rows), indent=1))
-    print('| run | scenario | mode | links kept | max link [m] | moved along f [m] | '
-          'follow speed [m/s] | final sync [m] | K max |')
+    u = unit or 'm'
+    print(f'| run | scenario | mode | links kept | max link [{u}] | moved along f [{u}] | '
+          f'follow speed [{u}/s] | final sync [{u}] | K max |')
     print('|---|---|---|---|---|---|---|---|---|')
     for r in rows:
         k = f'{r["K_max"]:.4g}' if r['K_max'] is not None else '-'

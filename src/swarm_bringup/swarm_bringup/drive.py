@@ -13,19 +13,22 @@ what the runner needs to know about the devices, and the runner's keyboard.
 
 from __future__ import annotations
 
+import math
 import os
 import select
 import termios
 import time
 import tty
-from typing import Any
+from typing import Any, Callable, Mapping
 
 from geometry_msgs.msg import Twist
 import numpy as np
 from swarm_ros_common import CONTROL_QOS
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.operator_input import describe_command, key_layout, KeyCommand, press
+from swarm_teleop_core.design import Design
+from swarm_teleop_core.operator_input import joy_velocity, JoyMapping, key_layout, \
+    KeyCommand, press
 from swarm_teleop_core.scenario import Scenario
 
 DRIVES = ('twist', 'joy', 'keyboard', 'wrench')
@@ -33,7 +36,59 @@ DRIVES = ('twist', 'joy', 'keyboard', 'wrench')
 BRIDGE_MODES = {'twist': 'twist', 'keyboard': 'twist', 'joy': 'joy', 'wrench': 'topic'}
 INPUT_TOPICS = {'twist': topics.OPERATOR_COMMAND, 'keyboard': topics.OPERATOR_COMMAND,
                 'joy': topics.OPERATOR_JOY, 'wrench': topics.MASTER_WRENCH_INPUT}
-TWIST_SCALE = 5.0  # the bridge's default newtons per m/s
+VELOCITY_DRIVES = ('twist', 'joy', 'keyboard')  # the bridge tracks a velocity command
+
+
+INPUT_TIMEOUT = 0.5  # the bridge's default: older input is no command
+
+
+def device_command(newest: tuple[str, float, bytes] | None, types: Mapping[str, str],
+                   resolve: Callable[[str], str], now: float | None = None) -> np.ndarray:
+    """The velocity a twist or joy device commands (the newest message, zero once it is
+    older than the bridge's input timeout), as the bridge reads it (the bridge's default joy
+    mapping)."""
+    from rclpy.serialization import deserialize_message
+    from .bag import message_class
+    now = time.monotonic() if now is None else now
+    if newest is None or now - newest[1] > INPUT_TIMEOUT:
+        return np.zeros(3)
+    topic, _received, data = newest
+    type_name = types.get(resolve(topic))
+    if type_name is None:
+        return np.zeros(3)
+    msg = deserialize_message(data, message_class(type_name))
+    if topic == topics.OPERATOR_JOY:
+        return joy_velocity(JoyMapping(), msg.axes, msg.buttons)
+    linear = msg.twist.linear if hasattr(msg, 'twist') else msg.linear
+    return np.array([linear.x, linear.y, linear.z], dtype=float)
+
+
+def check_device(drive: str | None, fd: int = 0) -> None:
+    """What a session's device needs and can be checked before designing: a terminal on
+    standard input for ``keyboard``."""
+    if drive == 'keyboard' and not os.isatty(fd):
+        raise SwarmTeleopError('--drive keyboard needs a terminal on standard input (use '
+                               '--drive twist with a teleop node otherwise)')
+
+
+def speed_limit(design: Design) -> float:
+    """The design's limit on a commanded speed: its steady-state speed under |f| = f_bar
+    (``following``), NaN when it has none."""
+    value = (design.following or {}).get('steady_state_speed')
+    return math.nan if value is None else float(value)
+
+
+def follow_line(design: Design, scenario: Scenario) -> str:
+    """What the session's design can follow, from what the design reports (``following``)."""
+    fig = design.following or {}
+    unit = scenario.unit
+    follow = fig.get('follow_speed')
+    limit = speed_limit(design)
+    shown = 'none (a link was lost)' if follow is None or not math.isfinite(follow) else \
+        f'{follow:.3g} {unit}/s'
+    return (f'the design follows at {shown} (mean over the last 4 s of an 8 s f_bar push from '
+            f'rest); a commanded velocity is tracked up to {limit:.3g} {unit}/s (its '
+            'steady state at f_bar), faster commands move the swarm at about that speed')
 
 
 def device_help(drive: str, namespace: str = topics.ROOT) -> str:
@@ -56,9 +111,7 @@ class TerminalKeyboard:
     def __init__(self, node: Any, scenario: Scenario, layout: str = 'wasd',
                  speed: float = 0.5, rate: float = 10.0, fd: int | None = None) -> None:
         self.fd = fd if fd is not None else 0
-        if not os.isatty(self.fd):
-            raise SwarmTeleopError('--drive keyboard needs a terminal on standard input (use '
-                                   '--drive twist with a teleop node otherwise)')
+        check_device('keyboard', self.fd)
         try:
             self.layout = key_layout(layout)
         except ValueError as exc:
@@ -92,10 +145,6 @@ class TerminalKeyboard:
         msg = Twist()
         msg.linear.x, msg.linear.y, msg.linear.z = (float(v) for v in velocity)
         self.publisher.publish(msg)
-
-    def status(self) -> str:
-        return describe_command(self.command.velocity, TWIST_SCALE, self.scenario.f_bar,
-                                self.scenario.dim)
 
     def close(self) -> None:
         termios.tcsetattr(self.fd, termios.TCSADRAIN, self.saved)

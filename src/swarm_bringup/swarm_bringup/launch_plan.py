@@ -122,7 +122,8 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
                     prefix=rt, env=env, slaves=tuple(chunk)))
     specs.append(ProcessSpec(
         'master_bridge', 'master_bridge_node', 'master_bridge',
-        {**common, 'mode': config.input_mode, 'use_sim_time': True}, executor, prefix=rt,
+        {**common, 'mode': config.input_mode, 'use_sim_time': True,
+         'design_file': str(config.design_file)}, executor, prefix=rt,  # velocity tracking
         env=ros_variables(config, 0)))
     if config.live is not None:
         specs.append(ProcessSpec(

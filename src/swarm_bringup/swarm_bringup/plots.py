@@ -64,6 +64,7 @@ def plot_run(series: dict[str, np.ndarray], scenario: Scenario, design: Design, 
     left out for a controller without adaptive gains (a baseline): no empty panels."""
     t, x, v, K = series['t'], series['x'], series['v'], series['K']
     tree, r, n = scenario.tree, scenario.radius, scenario.n_slaves
+    unit = scenario.unit  # m for point masses, rad for joint-space arms (the model's)
     colours = slave_colours(n)
     pushes = push_intervals(t, series['f'])
     paths = []
@@ -73,9 +74,10 @@ def plot_run(series: dict[str, np.ndarray], scenario: Scenario, design: Design, 
     _mark_pushes(ax, pushes)
     for k, (i, j) in enumerate(tree.edges):
         ax.plot(t, lengths[:, k], label=f'{i + 1}-{j + 1}')
-    ax.axhline(r, color='red', linestyle='--', label=f'r = {r:g}')
+    ax.axhline(r, color='red', linestyle='--', label=f'r = {r:g} {unit}')
     ax.axhline(r - scenario.epsilon, color='grey', linestyle=':', label='r - epsilon')
-    ax.set(xlabel='sim time [s]', ylabel='|x_i - x_j| [m]', title=f'{title}\ntree link lengths')
+    ax.set(xlabel='sim time [s]', ylabel=f'|x_i - x_j| [{unit}]',
+           title=f'{title}\ntree link lengths')
     ax.legend(ncol=4, fontsize=8)
     paths.append(_save(fig, out, 'links'))
 
@@ -117,7 +119,7 @@ def plot_run(series: dict[str, np.ndarray], scenario: Scenario, design: Design, 
     speeds = np.linalg.norm(v, axis=-1)
     for i in range(n):
         ax.plot(t, speeds[:, i], color=colours[i], label=f'slave {i + 1}')
-    ax.set(xlabel='sim time [s]', ylabel='|xdot_i| [m/s]', title=f'{title}\nspeeds')
+    ax.set(xlabel='sim time [s]', ylabel=f'|xdot_i| [{unit}/s]', title=f'{title}\nspeeds')
     ax.legend(ncol=3, fontsize=8)
     paths.append(_save(fig, out, 'speeds'))
 
@@ -159,6 +161,8 @@ def _trajectories(x: np.ndarray, scenario: Scenario, colours: list, out: Path,
     """Paths with ids (at the start), start (open) and end (filled) marks, the tree at both,
     and circles of radius r around every slave at the start and at the end."""
     tree, r, n = scenario.tree, scenario.radius, scenario.n_slaves
+    unit = scenario.unit
+    names = axis_names(scenario)
     projections = [(0, 1)] if scenario.dim == 2 else [(0, 1), (0, 2), (1, 2)]
     fig, axes = plt.subplots(1, len(projections), figsize=(6.5 * len(projections), 5.5),
                              squeeze=False)
@@ -178,17 +182,24 @@ def _trajectories(x: np.ndarray, scenario: Scenario, colours: list, out: Path,
             ax.scatter(x[-1, i, a], x[-1, i, b], marker='o', color=colours[i], zorder=3)
             ax.annotate(str(i + 1), (x[0, i, a], x[0, i, b]), textcoords='offset points',
                         xytext=(4, 4), fontsize=8, color=colours[i])
-        ax.set(xlabel='xyz'[a] + ' [m]', ylabel='xyz'[b] + ' [m]')
-        ax.set_title(f'{title}\ntrajectories (o start, filled end; circles: radius r)',
-                     fontsize=10)
+        ax.set(xlabel=f'{names[a]} [{unit}]', ylabel=f'{names[b]} [{unit}]')
+        ax.set_title(f'{title}\ntrajectories (o start, filled end; circles: radius r = '
+                     f'{r:g} {unit})', fontsize=10)
         ax.set_aspect('equal', adjustable='datalim')
         ax.autoscale_view()
         ax.legend(fontsize=7, ncol=2 if n > 6 else 1)
     return _save(fig, out, 'trajectories')
 
 
+def axis_names(scenario: Scenario) -> list[str]:
+    """The names of the coordinates: x, y, z in metres; joint 1, 2, ... in joint space."""
+    if scenario.unit == 'm':
+        return list('xyz')
+    return [f'joint {k + 1}' for k in range(scenario.dim)]
+
+
 def comparison_figure(runs: list[tuple[str, dict[str, np.ndarray]]], radius: float,
-                      out: Path) -> Path:
+                      out: Path, unit: str = 'm') -> Path:
     """Several runs side by side: largest link length against r, displacement along f and the
     largest K_i(t) (``compare``)."""
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.5), sharex=True)
@@ -198,8 +209,8 @@ def comparison_figure(runs: list[tuple[str, dict[str, np.ndarray]]], radius: flo
         if np.isfinite(c['max_K']).any():
             axes[2].plot(c['t'], c['max_K'], label=label)
     axes[0].axhline(radius, color='k', linestyle='--', linewidth=1, label='r')
-    axes[0].set_ylabel('max link length [m]')
-    axes[1].set_ylabel('centroid along f [m]')
+    axes[0].set_ylabel(f'max link length [{unit}]')
+    axes[1].set_ylabel(f'centroid along f [{unit}]')
     axes[2].set_ylabel('max K_i(t)')
     axes[2].set_xlabel('t [s]')
     axes[2].set_yscale('log')

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from swarm_teleop_core.scenario import Scenario
@@ -48,7 +48,8 @@ class Progress:
         self.last = 0.0
         self.duration = scenario.duration if duration is None else duration  # 0: open-ended
         self.smallest_margin = float('inf')
-        self.command: str | None = None  # the operator's command, in a driven session
+        # the operator's command, in a driven session (called when the line is drawn)
+        self.command: Callable[[], str] | None = None
 
     def watch(self, data: RunData, links: np.ndarray | None) -> None:
         """The run's smallest margin: the world's own count over every step
@@ -74,7 +75,8 @@ class Progress:
             in_range = f'links in range {int(links[:, 2].sum())}/{len(self.scenario.tree.edges)}'
         else:  # no link table yet: the nodes are starting, nothing is out of range
             in_range = 'starting: waiting for the world'
-        line = (f't = {sim:7.2f} / {until} | {in_range} | smallest margin {margin} m | '
+        line = (f't = {sim:7.2f} / {until} | {in_range} | smallest margin {margin} '
+                f'{self.scenario.unit} | '
                 f'missed steps {int(data.last_status.get("missed_steps", 0))} | '
                 f'wall {wall:6.1f} s')
         absent = int(data.last_status.get('absent_slaves', 0))
@@ -83,8 +85,8 @@ class Progress:
         factor = data.last_status.get('real_time_factor')
         if factor is not None and factor == factor and factor < 0.99:  # not NaN: realtime
             line += f' | real-time factor {factor:.2f}'
-        if self.command:
-            line += f' | {self.command}'
+        if self.command is not None:
+            line += f' | {self.command()}'
         if self.tty:
             self.stream.write('\r\x1b[K' + line)
         else:

@@ -37,9 +37,11 @@ def decoded_topics(scenario: Scenario) -> set[str]:
 
 
 def raw_topics(scenario: Scenario) -> set[str]:
-    """Topics the runner keeps undecoded, only the newest message (``/world/links``, decoded
-    when the progress line is drawn)."""
-    return {topics.WORLD_LINKS}
+    """Topics the runner keeps undecoded, only the newest message, decoded when the progress
+    line is drawn: ``/world/links``, each slave's state and the driving device's command
+    (for a driven session's commanded and measured speeds)."""
+    return {topics.WORLD_LINKS, topics.OPERATOR_COMMAND, topics.OPERATOR_JOY,
+            *(port.state_topic for port in slave_ports(scenario))}
 
 
 def stamped_topics(scenario: Scenario) -> set[str]:

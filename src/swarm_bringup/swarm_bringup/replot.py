@@ -12,11 +12,13 @@ from pathlib import Path
 import sys
 
 from swarm_teleop_core.cli.common import friendly_errors
-from swarm_teleop_core.design import jsonable
-from swarm_teleop_core.metrics import DEFINITIONS
+from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.metrics import definitions
+from swarm_teleop_core.scenario import Scenario
 
 from .report import provenance
-from .rundata import load_recorded_run, metrics, recorded_run_config, run_fields
+from .run_files import output_folder
+from .rundata import load_recorded_run, metrics, recorded_run_config, run_fields, RunData
 
 
 @friendly_errors
@@ -28,21 +30,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--title', default=None, help='figure title (default: the scenario)')
     args = parser.parse_args(argv)
     scenario, design, data = load_recorded_run(args.bag)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    config = recorded_run_config(args.bag)
+    with output_folder(Path(args.out)) as out:
+        return _replot(args.bag, out, args.title, scenario, design, data)
+
+
+def _replot(bag: str, out: Path, title: str | None, scenario: Scenario, design: Design,
+            data: RunData) -> int:
+    """metrics.json and the figures of one recorded run, into ``out``."""
+    config = recorded_run_config(bag)
     result = metrics(data, design)
-    result.update({**run_fields(config), 'recomputed_from': str(args.bag),
+    result.update({**run_fields(config), 'recomputed_from': str(bag),
                    'scenario': scenario.name,
-                   'provenance': provenance(), 'definitions': DEFINITIONS})
+                   'provenance': provenance(), 'definitions': definitions(scenario.unit)})
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1:
         from .plots import plot_run
         what = ', '.join(config[k] for k in ('controller', 'clock_mode') if config.get(k))
-        title = args.title or (f'{scenario.name} ({what})' if what else scenario.name)
+        title = title or (f'{scenario.name} ({what})' if what else scenario.name)
         figures = plot_run(data.series(), scenario, design, out, title)
-    print(f'{result.get("samples", 0)} samples from {args.bag}; results in {out}/: '
+    print(f'{result.get("samples", 0)} samples from {bag}; results in {out}/: '
           f'metrics.json' + ''.join(f', {p.stem}.png/.svg/.pdf' for p in figures))
     return 0
 

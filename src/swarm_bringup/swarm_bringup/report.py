@@ -8,7 +8,7 @@ import sys
 from typing import Any, Mapping, TYPE_CHECKING
 
 from swarm_teleop_core.design import Design, jsonable
-from swarm_teleop_core.metrics import DEFINITIONS
+from swarm_teleop_core.metrics import definitions
 from swarm_teleop_core.scenario import Scenario
 
 from .rundata import metrics, RunData
@@ -72,7 +72,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
                                'monitor_every': config.monitor_every,
                                'on_overload': config.on_overload,
                                'rt_priority': config.rt_priority},
-                   'provenance': provenance(), 'definitions': DEFINITIONS})
+                   'provenance': provenance(), 'definitions': definitions(scenario.unit)})
     if hosts is not None:
         result['hosts'] = hosts
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
@@ -107,10 +107,11 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
             print('neighbours reported: ' + '; '.join(shown))
         kept = 'every link kept' if result['connectivity_preserved'] else \
             f'{sum(link["broken"] for link in result["links"])} link(s) broken'
+        u = scenario.unit  # the model's: m, or rad for joint-space arms
         print(f'{scenario.name} [{config.controller}, {config.mode}]: {kept}; max link '
-              f'{result["max_link_distance"]:.4f} m (r = {scenario.radius:g}); swarm moved '
-              f'{result["centroid_displacement_along_f"]:.3f} m along f; final sync error '
-              f'{result["sync_error_final"]:.2e} m; {result["missed_steps"]} missed steps; '
+              f'{result["max_link_distance"]:.4f} {u} (r = {scenario.radius:g} {u}); swarm moved '
+              f'{result["centroid_displacement_along_f"]:.3f} {u} along f; final sync error '
+              f'{result["sync_error_final"]:.2e} {u}; {result["missed_steps"]} missed steps; '
               f'{result["sim_time"]:.2f} s simulated in {wall:.1f} s')
     print(f'results in {out}/: run.mcap, metrics.json, design.json'
           + (', ' + ', '.join(p.name for p in figures) if figures else ''))

@@ -4,10 +4,12 @@ run."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
 import shutil
+from typing import Iterator
 
 from swarm_teleop_core import topics
 from swarm_teleop_core.autodesign import make_design
@@ -39,20 +41,59 @@ def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
     return design
 
 
+@contextlib.contextmanager
+def output_folder(out: Path) -> Iterator[Path]:
+    """``out`` made (with its parents) for a command's results; when the command fails (any
+    exception, Ctrl-C included), every folder this made is removed again, with what was
+    written into it, so a failed command leaves nothing behind. A folder that was there
+    before is kept."""
+    out = Path(out)
+    missing = []
+    for folder in (out, *out.parents):
+        if folder.exists():
+            break
+        missing.append(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        yield out
+    except BaseException:
+        if missing:
+            shutil.rmtree(missing[-1], ignore_errors=True)
+        raise
+
+
 # what a run writes into its --out folder (besides the scenario copy and the logs folder)
 RUN_OUTPUTS = ('run.mcap', 'metrics.json', 'design.json', 'foxglove_layout.json',
                'ros_teardown_blocked.txt')
 
 
+def finished_run(out: Path) -> str | None:
+    """How the run in ``out`` ended when it is a complete one (its metrics.json says
+    ``complete``), else None: a run that failed, was interrupted or never got to its
+    metrics."""
+    try:
+        saved = json.loads((out / 'metrics.json').read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(saved, dict) or saved.get('complete') is not True:
+        return None
+    return str(saved.get('end_reason', 'complete'))
+
+
 def prepare_output(out: Path, overwrite: bool) -> None:
-    """Refuse a folder that holds another run (its bag next to new figures would mislead),
-    unless ``overwrite``: then that run's outputs are removed first, and nothing else."""
+    """Refuse a folder that holds another complete run (its bag next to new figures would
+    mislead), unless ``overwrite``; the outputs of an incomplete one (failed, interrupted,
+    no metrics) are replaced without asking, saying so. Only a run's outputs are removed."""
     from .plots import FORMATS, RUN_FIGURES
     figures = [f'{name}.{ext}' for name in RUN_FIGURES for ext in FORMATS]
     found = [name for name in (*RUN_OUTPUTS, *figures) if (out / name).exists()]
     if not found:
         return
-    if not overwrite:
+    complete = finished_run(out) is not None
+    if not complete and not overwrite:
+        print(f'experiment: --out {out}: replacing an incomplete run (no complete '
+              'metrics.json)', flush=True)
+    elif not overwrite:
         shown = ', '.join(found[:3]) + (f' and {len(found) - 3} more' if len(found) > 3 else '')
         raise SwarmTeleopError(f'--out {out}: holds another run ({shown}); give another folder, '
                                'or --overwrite to replace that run')

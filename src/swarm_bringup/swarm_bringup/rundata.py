@@ -48,9 +48,14 @@ class RunData:
     force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
     # the swarm's namespace: absolute topic names are read relative to it (others ignored)
     namespace: str = topics.ROOT
+    # live only, undecoded: each slave's newest state, and the device's newest command
+    # (topic, wall receipt time [monotonic s], CDR bytes) for a driven session's status
+    newest_states: dict[int, bytes] = field(default_factory=dict, repr=False)
+    newest_command: tuple[str, float, bytes] | None = None
 
     def __post_init__(self) -> None:
         ports = slave_ports(self.scenario)  # arms: JointState states and commands
+        self._ports = ports
         self._odom = {port.state_topic: i for i, port in enumerate(ports)}
         self._state = {topics.controller_state(i + 1): i for i in range(self.scenario.n_slaves)}
         self._force = {port.command_topic: i for i, port in enumerate(ports)}
@@ -111,6 +116,22 @@ class RunData:
         the progress line) undecoded: decoding every step would cost more than recording."""
         if topic == topics.WORLD_LINKS:
             self.newest_links = data
+        elif topic in self._odom:
+            self.newest_states[self._odom[topic]] = data
+        elif topic in (topics.OPERATOR_COMMAND, topics.OPERATOR_JOY):
+            import time
+            self.newest_command = (topic, time.monotonic(), data)
+
+    def swarm_velocity(self) -> np.ndarray | None:
+        """The centroid's velocity from every slave's newest state (live), or None before
+        every slave has one."""
+        if len(self.newest_states) < self.scenario.n_slaves:
+            return None
+        try:
+            rows = [self._ports[i].read_state(data)[3] for i, data in self.newest_states.items()]
+        except ValueError:  # wire.WireError: a malformed state, not ours to judge here
+            return None
+        return np.mean(rows, axis=0)
 
     @property
     def last_links(self) -> np.ndarray | None:
@@ -190,6 +211,11 @@ class RunData:
 
 def metrics(data: RunData, design: Design) -> dict[str, Any]:
     """The figures of ``metrics.json`` (see README)."""
+    s = data.scenario
+    return {'unit': s.unit, **_metrics(data, design)}
+
+
+def _metrics(data: RunData, design: Design) -> dict[str, Any]:
     s = data.scenario
     series = data.series()
     x = series['x']

@@ -13,16 +13,19 @@ import threading
 import time
 from typing import Any
 
+import numpy as np
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import UInt32MultiArray
 from swarm_ros_common import LATCHED_QOS, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.operator_input import describe_tracking
 from swarm_teleop_core.scenario import Scenario
 
 from .bag import BagWriter
-from .drive import device_help, TerminalKeyboard
+from .drive import check_device, device_command, device_help, follow_line, speed_limit, \
+    TerminalKeyboard, VELOCITY_DRIVES
 from .hosts import host_environment, HostNetwork
 from .launch_plan import launch_plan, LaunchPlan, RECORDER
 from .processes import check_realtime_priority, DDS_PROFILES_VARIABLE, process_usage, \
@@ -34,7 +37,7 @@ from .recorder import Recorder
 from .report import hosts_report, report
 from .rundata import load_bag, RunData
 from .runconfig import RunConfig
-from .run_files import prepare_design, prepare_output, write_inputs
+from .run_files import output_folder, prepare_design, prepare_output, write_inputs
 from .supervisor import Supervisor
 
 EXIT_INTERRUPTED = 130
@@ -58,15 +61,25 @@ def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
 
 def run(config: RunConfig) -> int:
     """The run of ``config``, from the design to the report; its exit code."""
-    scenario = config.scenario
-    out = config.out
-    prepare_output(out, config.overwrite)
-    out.mkdir(parents=True, exist_ok=True)
-    compute_delay = config.compute_delay_steps
+    # every check that needs no design first: a refusal must not cost the design's time
+    prepare_output(config.out, config.overwrite)
+    check_device(config.drive)
     if config.hosts:
         HostNetwork.check_privileges()
     check_realtime_priority(config.rt_priority)
-    print(f'designing {scenario.name} for h = {scenario.period:g} s, relays '
+    with output_folder(config.out):  # removed again if this fails before the run starts
+        design, scenario = _design(config)
+        write_inputs(config.out, config.scenario_file, design, scenario, config.namespace)
+    return _run(config, design, scenario)
+
+
+def _design(config: RunConfig) -> tuple[Design, Scenario]:
+    """The design of the run (refused unless runnable), and the scenario it runs (with the
+    period the design chose)."""
+    scenario = config.scenario
+    compute_delay = config.compute_delay_steps
+    print(f'designing {scenario.name} ({config.scenario_file}) for h = {scenario.period:g} s, '
+          'relays '
           f'{scenario.relay_delay_steps} period(s) late'
           f'{f", forces {compute_delay} period(s) late" if compute_delay else ""}'
           f'{", some forces a period late (realtime)" if config.lateness else ""} ...',
@@ -75,7 +88,13 @@ def run(config: RunConfig) -> int:
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)
-    write_inputs(out, config.scenario_file, design, scenario, config.namespace)
+    if config.drive:
+        print(follow_line(design, scenario), flush=True)
+    return design, scenario
+
+
+def _run(config: RunConfig, design: Design, scenario: Scenario) -> int:
+    """Start, record and report the run of a design already written into the folder."""
     plan = launch_plan(config)
     domain_id = config.domain_id
     env = ros_environment(domain_id)
@@ -153,13 +172,15 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                  f'{device_help(config.drive, config.namespace)}; '
                  f'|f| <= f_bar = {scenario.f_bar:g} N; '
                  + (keyboard.layout.help if keyboard else 'Ctrl-C ends it'))
+        if config.drive in VELOCITY_DRIVES:  # drawn with the status line, when it is drawn
+            limit = speed_limit(design)
+            progress.command = lambda: _tracking_status(keyboard, live, recorder, limit)
         while True:
             if stop_requested.is_set():
                 raise KeyboardInterrupt
             drain(executor, recorder, 0.0)
             if keyboard is not None:
                 keyboard.poll()
-                progress.command = keyboard.status()
                 if keyboard.quit:
                     _end_by_operator(supervisor, started, 'q pressed')
                     drain(executor, recorder, 0.3)  # the zero command, and what came with it
@@ -210,6 +231,17 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
         hosts_report(network, nodes, config.placement, traffic, data.answer_latencies())
     return report(out, scenario, design, data, supervisor.events, config, supervisor.code,
                   supervisor.reason, time.monotonic() - started, usage, host_report)
+
+
+def _tracking_status(keyboard: TerminalKeyboard | None, live: RunData, recorder: Recorder,
+                     limit: float) -> str:
+    """A driven session's command, the swarm's measured speed and the design's limit."""
+    command = keyboard.command.velocity if keyboard is not None else \
+        device_command(live.newest_command, recorder.types, recorder.resolve_topic_name)
+    velocity = live.swarm_velocity()
+    measured = None if velocity is None else float(np.linalg.norm(velocity))
+    s = live.scenario
+    return describe_tracking(command, measured, limit, s.unit, s.dim)
 
 
 def _end_by_operator(supervisor: Supervisor, started: float, how: str) -> None:

@@ -26,7 +26,10 @@ def load_scenario_param(node: Node) -> Scenario:
     if not path:
         raise ScenarioError('scenario_file', '', 'parameter is empty: pass '
                             '-p scenario_file:=PATH')
-    return load_scenario(installed_config(path))
+    found = installed_config(path)
+    if found != path:
+        node.get_logger().info(f'scenario_file {path}: reading {found}')
+    return load_scenario(found)
 
 
 _DESIGNS: dict[tuple[str, bytes], Design] = {}

@@ -67,6 +67,8 @@ def link_report(positions: np.ndarray, tree: Tree, r: float) -> dict[str, Any]:
 
 # Units and definitions of the figures in metrics.json (written next to them as "definitions").
 DEFINITIONS = {
+    'unit': 'the unit of the coordinates, r, link lengths and margins (from the slave model: '
+            'm for point masses, rad for joint-space arms); the "m" below read in it',
     'connectivity_preserved': 'bool: every initial tree link stayed shorter than r in every '
                               'recorded step',
     'links': 'per tree edge (1-based ids): max_distance [m], min_margin = r - max_distance [m], '
@@ -136,3 +138,18 @@ DEFINITIONS = {
              '(kernel counters); latency_median_ms / latency_p99_ms (wall ms) from the '
              "recorder's arrival of a slave's state to its arrival of the force for it",
 }
+
+
+def definitions(unit: str = 'm') -> dict[str, str]:
+    """``DEFINITIONS`` in the swarm's coordinate unit (``Scenario.unit``: m for point masses,
+    rad for joint-space arms, whose coordinates, r and link lengths are joint angles)."""
+    if unit == 'm':
+        return dict(DEFINITIONS)
+    out = {}
+    for key, text in DEFINITIONS.items():
+        if text.startswith('m/s:'):
+            text = f'{unit}/s:' + text[4:]
+        elif text.startswith('m:'):
+            text = f'{unit}:' + text[2:]
+        out[key] = text.replace('[m]', f'[{unit}]')
+    return out

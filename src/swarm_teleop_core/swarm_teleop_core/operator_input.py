@@ -9,8 +9,10 @@ Devices:
 - joystick: ``sensor_msgs/Joy`` axes and buttons mapped as teleop_twist_joy maps them (an
   enable, or deadman, button; a turbo button; one axis and scale per component);
 - twist: any ``geometry_msgs/Twist`` / ``TwistStamped`` (Nav2, Foxglove's Teleop panel).
-Every command is a linear velocity [m/s]; the bridge turns it into f = twist_scale * v and
-saturates it at f_bar (``command_force``).
+Every command is a linear velocity [m/s] (for a joint-space slave, joint rates [rad/s]);
+the bridge tracks it with slave 1 (``tracking_force``): a force from the velocity error plus
+the force that holds the swarm at that velocity, saturated at f_bar. A force device (wrench
+input) is not a velocity and goes through unchanged, saturated as well.
 """
 
 from __future__ import annotations
@@ -152,10 +154,57 @@ def joy_velocity(mapping: JoyMapping, axes: Sequence[float],
     return velocity
 
 
+def feedforward_gain(f_bar: float, steady_speed: float | None) -> float:
+    """c = f_bar / v_ss [N s/m]: the force per unit speed that keeps the swarm travelling.
+
+    Under a constant push f on slave 1 the law (13) settles to a common velocity
+    v = (f / c_1) / sum_i (K_i + D_i) / c_i (``following.steady_push_state``, from Remark 1
+    and (7), (8) summing to zero on the tree), linear in f while K_i (22) stays near K_i(0):
+    0.131 m/s per N from 0.1 N to f_bar on the default scenario, within 0.2 %. So the design's
+    steady-state speed v_ss at |f| = f_bar gives the force c v for any v below v_ss. 0 when
+    the design has no steady-state speed (then the feedback alone tracks)."""
+    if steady_speed is None or not math.isfinite(steady_speed) or not steady_speed > 0.0:
+        return 0.0
+    return float(f_bar) / float(steady_speed)
+
+
+def tracking_force(command: np.ndarray, velocity: np.ndarray, gain: float, feedforward: float,
+                   f_bar: float) -> np.ndarray:
+    """The operator force that makes slave 1, and with it the swarm, move at ``command``:
+
+        f = sat_{f_bar}(c v_cmd + k_v (v_cmd - v_1)),
+
+    c = ``feedforward`` (``feedforward_gain``: the travelling state's force per m/s, so the
+    feedback term is zero once the swarm moves at v_cmd) and k_v = ``gain`` [N s/m] (a damper
+    between slave 1 and the commanded velocity: it takes the swarm there and corrects the
+    model's error). Saturated at f_bar with its direction kept, so |f| <= f_bar whatever
+    slave 1 does (Assumption 2: Theorem 1 holds for any force so bounded, feedback included).
+    A command faster than the design can follow (|v_cmd| > v_ss) asks more than f_bar: the
+    swarm then moves at about v_ss."""
+    v_cmd = np.asarray(command, dtype=float)
+    v_1 = np.asarray(velocity, dtype=float)
+    return clip_force(feedforward * v_cmd + gain * (v_cmd - v_1), f_bar)
+
+
 def command_force(velocity: np.ndarray, force_per_speed: float, f_bar: float) -> np.ndarray:
     """f = ``force_per_speed`` * v, saturated at f_bar with its direction kept (Assumption 2).
     """
     return clip_force(force_per_speed * np.asarray(velocity, dtype=float), f_bar)
+
+
+def describe_tracking(command: np.ndarray, measured: float | None, limit: float | None,
+                      unit: str = 'm', dim: int = 3) -> str:
+    """One line for a status: the commanded velocity and speed, the swarm's measured speed
+    and the design's limit (its steady-state speed at f_bar), in the model's unit per s."""
+    v = np.asarray(command, dtype=float)[:dim]
+    shown = f'{measured:.2f}' if measured is not None and math.isfinite(measured) else '-'
+    line = (f'command [{", ".join(f"{c:+.2f}" for c in v)}] = {np.linalg.norm(v):.2f} '
+            f'{unit}/s, swarm {shown} {unit}/s')
+    if limit is not None and math.isfinite(limit):
+        line += f', limit {limit:.2f} {unit}/s'
+        if np.linalg.norm(v) > limit:
+            line += ' (beyond the limit: the swarm follows at about it)'
+    return line
 
 
 def describe_command(velocity: np.ndarray, force_per_speed: float, f_bar: float,

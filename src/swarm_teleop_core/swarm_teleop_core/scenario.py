@@ -16,7 +16,7 @@ import yaml
 
 from .errors import ScenarioError
 from .graph import spanning_tree_problems, Tree
-from .models import DEFAULT_MODEL, MODELS, PointMass
+from .models import coordinate_unit, DEFAULT_MODEL, MODELS, PointMass
 
 DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B', 'Q', 'P',
                'K_margin', 'D_extra', 'q_fraction')
@@ -74,6 +74,12 @@ class Scenario:
         return self.models or tuple(PointMass(float(m)) for m in self.masses)
 
     @property
+    def unit(self) -> str:
+        """The unit of the coordinates, r, link lengths and margins, from the slaves'
+        models: 'm' for point masses, 'rad' for joint-space arms."""
+        return coordinate_unit(self.slave_models)
+
+    @property
     def point_masses_only(self) -> bool:
         """True when every slave is a point mass (the exact-ZOH paths apply)."""
         return all(isinstance(m, PointMass) for m in self.slave_models)
@@ -120,26 +126,70 @@ class Scenario:
         return Scenario(**{**self.__dict__, 'design': checked, 'raw': raw})
 
 
-def installed_config(path: str, kind: str = 'scenarios') -> str:
-    """``path`` itself when it exists; else the file of that name installed with
-    swarm_bringup (share/swarm_bringup/config/KIND/), so ``default.yaml`` or
-    ``config/scenarios/default.yaml`` is found from any directory; else ``path`` unchanged.
-    (ament_index_python only: no rclpy here.)"""
+def repository_root(start: Path | None = None) -> Path | None:
+    """The working tree of this repository that ``start`` (default: the current directory)
+    is in: the nearest directory at or above it with ``config/scenarios/`` and
+    ``src/swarm_bringup/package.xml``; None outside one."""
+    here = Path.cwd() if start is None else Path(start)
+    for folder in (here, *here.parents):
+        if (folder / 'config' / 'scenarios').is_dir() and \
+                (folder / 'src' / 'swarm_bringup' / 'package.xml').is_file():
+            return folder
+    return None
+
+
+def resolve_config(path: str, kind: str = 'scenarios',
+                   start: Path | None = None) -> tuple[str, str | None]:
+    """(the file ``path`` names, a warning or None). ``path`` itself when it exists; else,
+    from inside a working tree of this repository (``repository_root``), that tree's file of
+    that name (``ROOT/path`` or ``ROOT/config/KIND/path``), so an edited or new scenario is
+    read; else the copy installed with swarm_bringup (share/swarm_bringup/config/KIND/), so
+    ``default.yaml`` is found from any directory; else ``path`` unchanged (for the loader to
+    report). The warning says when the working tree's file and the installed one differ."""
     if not path or Path(path).exists() or Path(path).is_absolute():
-        return path
+        return path, None
+    installed = _installed_file(path, kind)
+    root = repository_root(start)
+    if root is not None:
+        for candidate in (root / path, root / 'config' / kind / path):
+            if candidate.is_file():
+                warning = None
+                if installed is not None and installed.read_bytes() != candidate.read_bytes():
+                    warning = (f'{path}: reading {candidate} (this working tree); the installed '
+                               f'copy {installed} differs (`make setup` installs this one)')
+                return str(candidate), warning
+    return (str(installed) if installed is not None else path), None
+
+
+_WARNED: set[str] = set()
+
+
+def installed_config(path: str, kind: str = 'scenarios') -> str:
+    """The file ``path`` names (``resolve_config``); its warning, once per file, on stderr."""
+    found, warning = resolve_config(path, kind)
+    if warning is not None and warning not in _WARNED:
+        import sys
+        _WARNED.add(warning)
+        print(f'warning: {warning}', file=sys.stderr, flush=True)
+    return found
+
+
+def _installed_file(path: str, kind: str) -> Path | None:
+    """The file of that name installed with swarm_bringup, or None (ament_index_python
+    only: no rclpy here)."""
     try:
         from ament_index_python.packages import get_package_share_directory, \
             PackageNotFoundError
     except ImportError:  # no ROS at all: only paths as given
-        return path
+        return None
     try:
         share = Path(get_package_share_directory('swarm_bringup'))
     except PackageNotFoundError:
-        return path
+        return None
     for candidate in (share / path, share / 'config' / kind / path):
         if candidate.is_file():
-            return str(candidate)
-    return path
+            return candidate
+    return None
 
 
 def load_scenario(path: str | Path) -> Scenario:

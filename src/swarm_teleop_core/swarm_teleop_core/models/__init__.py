@@ -17,6 +17,7 @@ from .planar_arm import PlanarArm
 from .point_mass import PointMass
 
 __all__ = ['MODELS', 'ModelSpec', 'PlanarArm', 'PointMass', 'SlaveModel', 'all_point_masses',
+           'coordinate_unit',
            'coriolis_force', 'coriolis_matrix', 'forward_acceleration', 'model_bounds']
 
 
@@ -38,6 +39,14 @@ DEFAULT_MODEL = 'point_mass'
 def all_point_masses(models: Sequence[Any]) -> bool:
     """True when every slave is a point mass (today's exact ZOH paths apply)."""
     return all(isinstance(m, PointMass) for m in models)
+
+
+def coordinate_unit(models: Sequence[Any]) -> str:
+    """The unit of the swarm's coordinates (and of r, link lengths, margins): each model's
+    ``unit`` ('m' for a model that does not say); 'm' for none; mixed units joined
+    ('m|rad')."""
+    units = list(dict.fromkeys(getattr(m, 'unit', 'm') for m in models)) or ['m']
+    return '|'.join(units)
 
 
 def model_bounds(models: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

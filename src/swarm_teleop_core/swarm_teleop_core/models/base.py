@@ -18,6 +18,7 @@ class SlaveModel(Protocol):
     name: str
     dof: int
     constant_inertia: bool
+    unit: str  # of a coordinate x_i (and of r, link lengths, margins): 'm', or 'rad'
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:

@@ -44,6 +44,7 @@ class PlanarArm:
     links: tuple[Link, ...]
     name: str = 'planar_arm'
     constant_inertia: bool = False
+    unit: str = 'rad'  # joint space: x_i are joint angles, so r and link lengths are in rad
     _bounds: dict[str, Any] = field(default=None, repr=False, compare=False)  # type: ignore
 
     def __post_init__(self) -> None:

@@ -19,6 +19,7 @@ class PointMass:
     dof: int = 0  # 0: any dimension (the scenario's dim)
     name: str = 'point_mass'
     constant_inertia: bool = True
+    unit: str = 'm'  # positions in metres (REP 103)
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:
