@@ -9,7 +9,10 @@
     wrench_topic: master/wrench_input  # topic mode: WrenchStamped force (haptic device)
     twist_topic: cmd_vel          # twist mode: Twist or TwistStamped commands
     twist_type: auto              # twist mode: Twist | TwistStamped | auto (what is offered)
-    twist_scale: 5.0              # twist and joy modes: N of force per m/s (then <= f_bar)
+    velocity_gain: 5.0            # twist and joy modes: k_v [N s/m] on v_cmd - v_1 (then <= f_bar)
+    velocity_feedforward: -1.0    # twist and joy modes: c [N s/m]; < 0: f_bar / the design's
+                                  #   steady-state speed (design_file; 0 without one)
+    design_file: ''               # twist and joy modes: design --json output, for c
     joy_topic: joy                # joy mode: sensor_msgs/Joy (the joy node)
     axis_linear:                  # joy mode, as teleop_twist_joy: axis per component (-1: none)
       x: 1

@@ -124,7 +124,8 @@ class Session:
             self.log.close()
 
     def output(self) -> str:
-        self.log.flush()
+        if not self.log.closed:
+            self.log.flush()
         return (self.out.parent / f'{self.out.name}_runner.log').read_text()
 
 
@@ -190,6 +191,37 @@ def test_a_twist_session_driven_then_ended_with_ctrl_c_leaves_a_complete_record(
         ('tree_connectivity', 'realtime', 'twist')
 
 
+def test_a_twist_command_of_0_3_m_s_moves_the_swarm_at_0_3_m_s(tmp_path):
+    """Velocity input means velocity: the bridge tracks the command with slave 1, so the
+    centroid moves at the commanded speed (within 30 %, from the bag) while the design can
+    follow it, and |f| <= f_bar throughout."""
+    out = tmp_path / 'speed'
+    session = Session(out, 'twist', '--no-plots')
+    command = session.probe.publisher(topics.OPERATOR_COMMAND, Twist)
+    cruise = Twist()
+    cruise.linear.x = 0.3
+    try:
+        pushed = session.drive_for(8.0, lambda: command.publish(cruise))
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
+    output = session.output()
+    assert 'the design follows at ' in output and 'tracked up to ' in output  # at the start
+    scenario, _design, data = load_recorded_run(out / 'run.mcap')
+    series = data.series()
+    t = (series['t'] * SECOND).round().astype(np.int64)
+    assert np.linalg.norm(series['f'], axis=1).max() <= scenario.f_bar * (1 + 1e-9)
+    centroid = series['x'].mean(axis=1)
+    # the last half of the drive: the swarm has reached the commanded speed
+    first, last = np.searchsorted(t, pushed[0] + 4 * SECOND), np.searchsorted(t, pushed[1]) - 1
+    assert last > first + 50, (first, last)
+    velocity = (centroid[last] - centroid[first]) / ((t[last] - t[first]) / SECOND)
+    assert velocity[0] == pytest.approx(0.3, rel=0.3), velocity
+    assert abs(velocity[1]) < 0.1 * velocity[0], velocity
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['connectivity_preserved'] and metrics['unit'] == 'm'
+
+
 def test_a_joystick_session_moves_only_while_the_deadman_is_held(tmp_path):
     out = tmp_path / 'joy'
     session = Session(out, 'joy', '--no-plots')
@@ -217,7 +249,7 @@ def test_a_keyboard_session_in_a_terminal_ends_with_q(tmp_path):
         session.spin_until(lambda: session.now() > SECOND, 120, 'the session to run')
         os.write(master, b'w')
         session.spin_until(lambda: session.forces[-1].wrench.force.x > 2.0, 30,
-                           'w to push along +x (0.5 m/s: 2.5 N)')
+                           'w to push along +x (0.5 m/s: tracked from rest, > 2.5 N)')
         os.write(master, b'q')
         code = session.proc.wait(timeout=180)
     finally:
@@ -230,8 +262,8 @@ def test_a_keyboard_session_in_a_terminal_ends_with_q(tmp_path):
         ['q pressed']
     _scenario, _design, data = load_recorded_run(out / 'run.mcap')
     f = data.series()['f']
-    assert f[:, 0].max() == pytest.approx(2.5) and not f[:, 1].any()  # the key's push
-    assert metrics['push_direction'] == pytest.approx([1.0, 0.0])
+    assert 2.0 < f[:, 0].max() <= 5.0 + 1e-9  # the key's push, tracked: at most f_bar
+    assert metrics['push_direction'] == pytest.approx([1.0, 0.0], abs=0.1)
     _wait_until_gone(str(out))
 
 
@@ -343,8 +375,8 @@ def test_foxglove_teleop_drives_a_live_session(tmp_path):
                 if time.monotonic() - last[0] > 0.1:  # the panel publishes at 10 Hz
                     ws.send(struct.pack('<BI', MESSAGE_DATA, 3) + payload)
                     last[0] = time.monotonic()
-                return session.forces[-1].wrench.force.x == pytest.approx(3.0)
-            session.spin_until(teleop_panel, 60, 'the panel to push slave 1 (0.6 m/s: 3 N)')
+                return session.forces[-1].wrench.force.x > 2.0
+            session.spin_until(teleop_panel, 60, 'the panel to push slave 1 (0.6 m/s)')
     finally:
         code = session.end(signal.SIGINT)
     assert code == 0, session.output()[-3000:]

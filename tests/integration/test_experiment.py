@@ -202,6 +202,7 @@ def test_infeasible_scenario_is_refused_with_exit_2(tmp_path) -> None:
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert 'condition (23)' in stderr and 'Traceback' not in stderr
+    assert not (tmp_path / 'out').exists()  # a refused run leaves no folder it created
 
 
 def test_unvalidated_design_needs_force(tmp_path) -> None:
@@ -212,6 +213,7 @@ def test_unvalidated_design_needs_force(tmp_path) -> None:
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert 'refused (use --force' in stderr and 'does not keep every link' in stderr
+    assert not (tmp_path / 'out').exists()
 
 
 def test_rt_priority_runs_the_control_loop_under_sched_fifo_or_says_why_not(tmp_path):
@@ -239,8 +241,9 @@ def test_rt_priority_runs_the_control_loop_under_sched_fifo_or_says_why_not(tmp_
 def test_a_folder_with_another_run_is_refused_and_overwrite_replaces_that_run(tmp_path):
     old = tmp_path / 'old'
     (old / 'logs').mkdir(parents=True)
-    for name in ('run.mcap', 'metrics.json', 'links.png', 'logs/world_sim.log', 'notes.txt'):
+    for name in ('run.mcap', 'links.png', 'logs/world_sim.log', 'notes.txt'):
         (old / name).write_text('from an earlier run')
+    (old / 'metrics.json').write_text(json.dumps({'complete': True, 'end_reason': 'finished'}))
     args = [str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO), '--out',
             str(old), '--no-plots', '--duration', '0.5', '--domain-id', str(fresh_domain_id())]
     refused = subprocess.run(args, capture_output=True, text=True, timeout=120)
@@ -255,3 +258,37 @@ def test_a_folder_with_another_run_is_refused_and_overwrite_replaces_that_run(tm
     assert json.loads((old / 'metrics.json').read_text())['sim_time'] == pytest.approx(0.5)
     assert (old / 'notes.txt').read_text() == 'from an earlier run'  # not a run's file: kept
     assert 'from an earlier run' not in (old / 'logs' / 'world_sim.log').read_text()
+
+
+def test_a_folder_left_by_a_failed_run_takes_the_retry_without_overwrite(tmp_path):
+    """What a run that failed after designing leaves (design, layout, scenario copy, logs,
+    a partial bag, metrics saying it is incomplete): the retry replaces it, saying so."""
+    failed = tmp_path / 'failed'
+    (failed / 'logs').mkdir(parents=True)
+    for name in ('run.mcap', 'design.json', 'foxglove_layout.json', 'scenario.yaml',
+                 'logs/world_sim.log'):
+        (failed / name).write_text('from the failed run')
+    (failed / 'metrics.json').write_text(json.dumps(
+        {'complete': False, 'end_reason': 'node slave_3 died (exit code 1)'}))
+    domain = fresh_domain_id()
+    done = subprocess.run([str(executable('swarm_bringup', 'experiment')), str(DEFAULT_SCENARIO),
+                           '--out', str(failed), '--no-plots', '--duration', '0.5',
+                           '--domain-id', str(domain)], capture_output=True, text=True,
+                          timeout=300, env=ros_environment(domain, dict(os.environ)))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f'--out {failed}: replacing an incomplete run' in done.stdout
+    assert json.loads((failed / 'metrics.json').read_text())['complete']
+    assert 'from the failed run' not in (failed / 'logs' / 'world_sim.log').read_text()
+
+
+def test_a_keyboard_session_without_a_terminal_is_refused_before_designing(tmp_path):
+    """Checks that need no design come first (no 11 s of design for nothing), and the
+    refused command leaves no folder behind."""
+    out = tmp_path / 'results' / 'keys'
+    done = subprocess.run([str(executable('swarm_bringup', 'experiment')), 'default.yaml',
+                           '--out', str(out), '--drive', 'keyboard'], stdin=subprocess.DEVNULL,
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 2 and 'Traceback' not in done.stderr
+    assert '--drive keyboard needs a terminal on standard input' in done.stderr
+    assert 'designing' not in done.stdout
+    assert not (tmp_path / 'results').exists()

@@ -110,24 +110,34 @@ def test_spring_mode_couples_handle_and_slave1(system) -> None:
                             'the spring force')
 
 
-def test_twist_mode_scales_the_linear_velocity_and_saturates_at_f_bar(system) -> None:
-    """What teleop_twist_keyboard, joystick teleop and Foxglove's teleop panel publish."""
+def test_twist_mode_tracks_the_velocity_with_slave_1_and_saturates_at_f_bar(system) -> None:
+    """What teleop_twist_keyboard, joystick teleop and Foxglove's teleop panel publish: a
+    velocity, tracked with slave 1's (its odometry): f = c v_cmd + k_v (v_cmd - v_1)."""
     from geometry_msgs.msg import Twist
     system.start('bridge', 'master_bridge_node', 'master_bridge',
-                 scenario_file=str(DEFAULT_SCENARIO), mode='twist', twist_scale=4.0,
-                 twist_topic='/teleop/cmd_vel', input_timeout=0.3)
+                 scenario_file=str(DEFAULT_SCENARIO), mode='twist', velocity_gain=4.0,
+                 velocity_feedforward=2.0, twist_topic='/teleop/cmd_vel', input_timeout=0.3)
     ticker = Ticker(system)
     device = system.probe.publisher('/teleop/cmd_vel', Twist)
+    slave1 = system.probe.publisher(topics.odom(1), Odometry)
 
-    def send(vx: float, vy: float):
+    def send(vx: float, vy: float, v1x: float = 0.0):
         def publish() -> None:
             msg = Twist()
             msg.linear.x, msg.linear.y = vx, vy
             device.publish(msg)
+            odom = Odometry()
+            odom.child_frame_id = 'slave_1'
+            odom.twist.twist.linear.x = v1x
+            slave1.publish(odom)
         return publish
     np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
-    system.probe.spin_until(lambda: np.allclose(ticker.tick(send(0.5, 0.25)), [2.0, 1.0]), 10,
-                            'f = twist_scale * v')
+    # at rest: 2 * 0.5 + 4 * 0.5 = 3, 2 * 0.25 + 4 * 0.25 = 1.5
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(send(0.5, 0.25)), [3.0, 1.5]), 10,
+                            'f = (c + k_v) v at rest')
+    # slave 1 at 0.4 m/s along x: 2 * 0.5 + 4 * 0.1 = 1.4
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(send(0.5, 0.25, 0.4)), [1.4, 1.5]),
+                            10, 'the feedback of the velocity error')
     system.probe.spin_until(lambda: np.allclose(ticker.tick(send(3.0, 4.0)), [3.0, 4.0]), 10,
                             'the force saturated at f_bar = 5')
     system.probe.spin_until(lambda: np.allclose(ticker.tick(), 0.0), 10, 'the input timeout')

@@ -69,7 +69,7 @@ def _controlling_terminal() -> None:
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
 
-def test_teleop_twist_keyboards_layout_shows_the_force_against_f_bar(system) -> None:
+def test_teleop_twist_keyboards_layout_shows_the_command_against_f_bar(system) -> None:
     """Also: in a swarm namespace, the commands go to that swarm's cmd_vel."""
     from .harness import DEFAULT_SCENARIO
     commands = system.probe.subscribe('/fleet_b/cmd_vel', Twist)
@@ -106,6 +106,6 @@ def test_teleop_twist_keyboards_layout_shows_the_force_against_f_bar(system) -> 
             pass
         os.close(master)
     assert b'u i o / j k l / m , .' in output
-    # 2 m/s along x and y asks 14.1 N: shown saturated at the bound
-    assert b'f = [+7.07, +7.07] N' not in output
-    assert b'f = [+3.54, +3.54] N, |f| 5.00 <= f_bar 5 N (saturated)' in output
+    # the command, its speed and the bound of the force that tracks it
+    assert b'command v = [+2.00, +2.00] m/s (speed 2.83 m/s), tracked by the bridge with ' \
+        b'|f| <= f_bar 5 N' in output

@@ -241,7 +241,8 @@ class MasterBridge(Node):
             _t, _frame, _x, v = self.port.read_state(data)
         except wire.WireError:
             return
-        if np.all(np.isfinite(v)):
+        v = np.asarray(v, dtype=float)[:self.scenario.dim]
+        if v.shape == (self.scenario.dim,) and np.all(np.isfinite(v)):
             self.slave1_velocity = v
 
     def _on_slave1(self, msg: Odometry) -> None:

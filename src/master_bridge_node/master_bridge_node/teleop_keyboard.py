@@ -49,8 +49,6 @@ class TeleopKeyboard(Node):
         layout = declare(self, 'layout', 'wasd', 'Key layout: wasd | twist_keyboard')
         scenario_file = declare(self, 'scenario_file', '',
                                 'Optional: the scenario, to show the force against f_bar')
-        self.twist_scale = declare(self, 'twist_scale', 5.0,
-                                   "The bridge's N per m/s, to show the force it asks for")
         try:
             self.layout = key_layout(layout)
         except ValueError as exc:
@@ -73,8 +71,8 @@ class TeleopKeyboard(Node):
     def _show(self) -> None:
         v = self.command.velocity
         if self.scenario is not None:
-            print(describe_command(v, self.twist_scale, self.scenario.f_bar, self.scenario.dim),
-                  flush=True)
+            print(describe_command(v, self.scenario.f_bar, self.scenario.dim,
+                                   self.scenario.unit), flush=True)
         else:
             print(f'velocity {np.round(v, 3).tolist()} m/s', flush=True)
 

@@ -43,7 +43,8 @@ def _bag_of(run: str) -> tuple[Path, str]:
         except json.JSONDecodeError:
             pass
     # what ran: the controller, the clock mode and the driving device (or force profile)
-    how = [w for w in (controller, config.get('clock_mode'),
+    how = [w for w in (controller if controller and controller not in label else None,
+                       config.get('clock_mode'),
                        config.get('drive') and f"drive {config['drive']}") if w]
     if how:
         label = f'{label} ({", ".join(how)})'

@@ -128,7 +128,8 @@ class RunData:
         if len(self.newest_states) < self.scenario.n_slaves:
             return None
         try:
-            rows = [self._ports[i].read_state(data)[3] for i, data in self.newest_states.items()]
+            rows = [self._ports[i].read_state(data)[3][:self.scenario.dim]
+                    for i, data in self.newest_states.items()]
         except ValueError:  # wire.WireError: a malformed state, not ours to judge here
             return None
         return np.mean(rows, axis=0)

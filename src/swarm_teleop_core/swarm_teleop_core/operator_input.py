@@ -186,10 +186,13 @@ def tracking_force(command: np.ndarray, velocity: np.ndarray, gain: float, feedf
     return clip_force(feedforward * v_cmd + gain * (v_cmd - v_1), f_bar)
 
 
-def command_force(velocity: np.ndarray, force_per_speed: float, f_bar: float) -> np.ndarray:
-    """f = ``force_per_speed`` * v, saturated at f_bar with its direction kept (Assumption 2).
-    """
-    return clip_force(force_per_speed * np.asarray(velocity, dtype=float), f_bar)
+def describe_command(velocity: np.ndarray, f_bar: float, dim: int, unit: str = 'm') -> str:
+    """One line for a terminal: the velocity command, its speed, and the bound on the force
+    the bridge tracks it with."""
+    v = np.asarray(velocity, dtype=float)[:dim]
+    return (f'command v = [{", ".join(f"{c:+.2f}" for c in v)}] {unit}/s (speed '
+            f'{np.linalg.norm(v):.2f} {unit}/s), tracked by the bridge with |f| <= f_bar '
+            f'{f_bar:g} N')
 
 
 def describe_tracking(command: np.ndarray, measured: float | None, limit: float | None,
@@ -205,14 +208,3 @@ def describe_tracking(command: np.ndarray, measured: float | None, limit: float 
         if np.linalg.norm(v) > limit:
             line += ' (beyond the limit: the swarm follows at about it)'
     return line
-
-
-def describe_command(velocity: np.ndarray, force_per_speed: float, f_bar: float,
-                     dim: int) -> str:
-    """One line for a terminal: the velocity command, the force it asks for and the bound."""
-    v = np.asarray(velocity, dtype=float)[:dim]
-    f = command_force(v, force_per_speed, f_bar)
-    saturated = ' (saturated)' if np.linalg.norm(force_per_speed * v) > f_bar else ''
-    return (f'command v = [{", ".join(f"{c:+.2f}" for c in v)}] m/s -> f = '
-            f'[{", ".join(f"{c:+.2f}" for c in f)}] N, |f| {np.linalg.norm(f):.2f} <= f_bar '
-            f'{f_bar:g} N{saturated}')
