@@ -33,14 +33,21 @@ install/.built: $(VENV)/.installed $(SOURCES) colcon.meta
 	  --build-base build --install-base install --metas colcon.meta \
 	  --cmake-args -DCMAKE_PROJECT_INCLUDE=$(CURDIR)/config/cmake/pypi_wheels.cmake \
 	  > log/colcon_build.txt 2>&1 || { tail -40 log/colcon_build.txt; exit 1; }
-	tail -1 log/colcon_build.txt
+	@# colcon counts any stderr as "N packages had stderr output": for the Python packages it is
+	@# setuptools' "byte-compiling is disabled" notice. Show only what else a package wrote.
+	@for f in log/latest_build/*/stderr.log; do \
+	  other=$$(grep -v -e 'byte-compiling is disabled' -e '^[[:space:]]*$$' "$$f" || true); \
+	  [ -z "$$other" ] || printf '%s wrote on stderr:\n%s\n' "$$(basename $$(dirname $$f))" "$$other"; \
+	done
+	@echo "build OK: $$(grep -o '[0-9]* packages finished' log/colcon_build.txt) into install/ (log: log/colcon_build.txt)"
 	touch $@
 
 test: setup
 	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
 	  $(BIN)/python -m pytest tests $(PYTEST_ARGS)
 
-# unit, property and docs tests only (no process is started): a minute or two
+# unit, property and docs tests only (no ROS process is started): much shorter than `make test`,
+# still several minutes on a 2-core machine (the property tests and the automatic designs)
 test-fast: setup
 	source install/setup.bash && export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((20 + $$$$ % 60))} && \
 	  $(BIN)/python -m pytest tests -m 'not integration' $(PYTEST_ARGS)

@@ -258,8 +258,11 @@ def test_a_keyboard_session_in_a_terminal_ends_with_q(tmp_path):
         os.close(master)
     assert code == 0, session.output()[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
-    assert [e['how'] for e in metrics['events'] if e['event'] == 'ended_by_operator'] == \
-        ['q pressed']
+    ended = [e for e in metrics['events'] if e['event'] == 'ended_by_operator']
+    assert [e['how'] for e in ended] == ['q pressed']
+    # the record ends at q (it went on for another 2.8 s of sim time, waiting for a quiet
+    # moment that a running world never gives); at most half a wall second at real time
+    assert metrics['sim_time'] - ended[0]['sim_time'] < 1.5, (metrics['sim_time'], ended)
     _scenario, _design, data = load_recorded_run(out / 'run.mcap')
     f = data.series()['f']
     assert 2.0 < f[:, 0].max() <= 5.0 + 1e-9  # the key's push, tracked: at most f_bar

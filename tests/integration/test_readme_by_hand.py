@@ -1,11 +1,11 @@
-"""The "Running the nodes by hand" blocks (docs/running.md), run as written: the design tool,
-world_sim, six slave processes and the master bridge, from the repository root with the
-params files;
-the second block driven by Twist commands; each stopped as Ctrl-C stops it (one SIGINT to the
+"""The "Running the nodes by hand" blocks (docs/running.md), run exactly as a reader copies
+them (this repository's set-up: ``install/PKG/lib/PKG/EXE``): the design tool, world_sim, six
+slave processes and the master bridge, from the repository root with the params files; the
+driving block driven by Twist commands; each stopped as Ctrl-C stops it (one SIGINT to the
 script's process group), which must leave nothing running.
 
-``ros2 run PKG EXE`` is a shell function here that starts ``install/PKG/lib/PKG/EXE`` (the
-PyPI set-up has no ros2 CLI); the block's domain id and /tmp/ are replaced by the test's own.
+The blocks read ``ROS_DOMAIN_ID`` and ``TMPDIR`` from the environment (defaults 42 and /tmp):
+the test gives its own, nothing in the text is replaced.
 """
 
 from __future__ import annotations
@@ -26,14 +26,15 @@ from swarm_teleop_interfaces.msg import ControllerState, TreeLinks
 
 from .harness import DEFAULT_SCENARIO, fresh_domain_id, Probe, ROOT
 
-ROS2_RUN = ('ros2() { [ "$1" = run ] || { echo "only ros2 run here" >&2; return 2; }; '
-            'local package=$2 exe=$3; shift 3; "install/$package/lib/$package/$exe" "$@"; }\n')
+WORLD = 'install/world_sim_node/lib/world_sim_node/world_sim'
 
 
 def by_hand_blocks() -> list[str]:
-    """The section's first two bash blocks: running the nodes, and driving them."""
+    """The two whole scripts of this set-up in the root namespace: running the nodes, and
+    driving them."""
     text = (ROOT / 'docs' / 'running.md').read_text()
-    return re.findall(r'```bash\n(.*?)```', text, flags=re.S)[:2]
+    return [b for b in re.findall(r'```bash\n(.*?)```', text, flags=re.S)
+            if WORLD in b and 'trap ' in b and '__ns:=' not in b]
 
 
 def namespaced_block() -> str:
@@ -76,13 +77,14 @@ def _group_members(pgid: int) -> list[int]:
 
 
 def _start(block: str, tmp_path: Path, domain: int, name: str) -> tuple[subprocess.Popen, Path]:
-    assert 'ROS_DOMAIN_ID=42' in block and '/tmp/design.json' in block
-    script = block.replace('ROS_DOMAIN_ID=42', f'ROS_DOMAIN_ID={domain}') \
-        .replace('/tmp/', f'{tmp_path}/')
+    assert 'ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42}' in block
+    assert 'D=$(mktemp -d)/design.json' in block
+    assert 'ros2 ' not in block and '/tmp' not in block  # no shared fixed file
     log_path = tmp_path / f'{name}.log'
-    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+           'ROS_DOMAIN_ID': str(domain), 'TMPDIR': str(tmp_path)}
     with log_path.open('w') as log:  # its own process group, as a terminal's foreground job
-        proc = subprocess.Popen(['bash', '-c', ROS2_RUN + script], cwd=ROOT, env=env,
+        proc = subprocess.Popen(['bash', '-c', block], cwd=ROOT, env=env,
                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     return proc, log_path
 
@@ -93,6 +95,7 @@ def test_the_readme_has_the_two_by_hand_blocks() -> None:
     assert "trap 'kill 0' EXIT" in blocks[0] and "trap 'kill 0' EXIT" in blocks[1]
     assert '--realtime' in blocks[1] and 'clock_mode:=realtime' in blocks[1] and \
         'mode:=twist' in blocks[1] and 'duration:=0.0' in blocks[1]
+    assert '-p mode:=twist -p design_file:=$D' in blocks[1]  # the bridge tracks with it
 
 
 def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_links(
@@ -118,7 +121,9 @@ def test_the_readmes_by_hand_commands_bring_up_a_swarm_that_steps_and_keeps_its_
         left = _ctrl_c(proc)
         probe.close()
     assert not left, f'Ctrl-C left processes running: {left}'
-    design = json.loads((tmp_path / 'design.json').read_text())
+    made = list(tmp_path.glob('*/design.json'))  # mktemp -d under the test's TMPDIR
+    assert len(made) == 1, made
+    design = json.loads(made[0].read_text())
     assert design['feasible'] and len(design['B']) == scenario.n_slaves
     assert [(i - 1, j - 1) for i, j in zip(links[-1].slave_i, links[-1].slave_j)] == \
         list(scenario.tree.edges)

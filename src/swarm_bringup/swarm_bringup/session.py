@@ -183,7 +183,9 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                 keyboard.poll()
                 if keyboard.quit:
                     _end_by_operator(supervisor, started, 'q pressed')
-                    drain(executor, recorder, 0.3)  # the zero command, and what came with it
+                    # the zero command and what came with it, at most half a second: the
+                    # world steps on (it is never quiet), and the record ends at q
+                    drain(executor, recorder, 0.3, limit=0.5)
                     break
             wall = time.monotonic() - started
             if wall - sampled > 0.5:
