@@ -163,3 +163,12 @@ def test_every_problem_of_an_arm_entry_is_reported_at_once() -> None:
         parse_scenario({**ARM_SCENARIO, 'slaves': [{'model': 'planar_arm',
                                                     'position': [0, 0]}] +
                         ARM_SCENARIO['slaves'][1:]})
+
+
+def test_the_model_knows_the_unit_of_its_coordinates() -> None:
+    from swarm_teleop_core.models import coordinate_unit, PlanarArm, PointMass
+    from swarm_teleop_core.models.planar_arm import Link
+    arm = PlanarArm((Link(1.0, 0.5), Link(1.0, 0.5)))
+    assert PointMass(1.0).unit == 'm' and arm.unit == 'rad'
+    assert coordinate_unit([PointMass(1.0)] * 3) == 'm' and coordinate_unit([arm, arm]) == 'rad'
+    assert coordinate_unit([PointMass(1.0), arm]) == 'm|rad' and coordinate_unit([]) == 'm'

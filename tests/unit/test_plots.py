@@ -45,3 +45,45 @@ def test_a_baseline_without_adaptive_gains_gets_no_empty_gains_figure(tmp_path):
     svg = (tmp_path / 'a' / 'energy.svg').read_text()
     assert f'{design.Vp0 + design.Delta:.4g} J' in svg  # the bound, with its value
     assert 'operator pushing' in (tmp_path / 'a' / 'links.svg').read_text()
+
+
+def test_a_joint_space_swarm_is_labelled_in_rad_and_a_point_mass_swarm_in_m(tmp_path,
+                                                                             monkeypatch):
+    """The unit comes from the slave model (Scenario.unit): the arms' coordinates are joint
+    angles, so their link lengths, r, speeds and trajectory axes are in rad."""
+    from pathlib import Path
+    from swarm_bringup import plots
+    root = Path(__file__).resolve().parents[2]
+    arms = load_scenario(root / 'config' / 'scenarios' / 'arms_2link.yaml')
+    points = load_scenario(DEFAULT_SCENARIO)
+    design = make_design(points)  # only its numbers are drawn (V_p, its bound)
+    labels: dict[str, list[str]] = {}
+
+    def record(fig, out, name):
+        labels[name] = [text for ax in fig.axes for text in
+                        (ax.get_xlabel(), ax.get_ylabel(), ax.get_title())] + \
+            [t.get_text() for ax in fig.axes if ax.get_legend() for t in
+             ax.get_legend().get_texts()]
+        plots.plt.close(fig)
+        return out / f'{name}.png'
+    monkeypatch.setattr(plots, '_save', record)
+    assert arms.unit == 'rad' and points.unit == 'm'
+    plot_run(_series(arms, True), arms, design, tmp_path, 'arms')
+    assert '|x_i - x_j| [rad]' in labels['links'] and f'r = {arms.radius:g} rad' in \
+        labels['links']
+    assert '|xdot_i| [rad/s]' in labels['speeds']
+    assert 'joint 1 [rad]' in labels['trajectories'] and 'joint 2 [rad]' in \
+        labels['trajectories']
+    assert not any('[m]' in text for name in ('links', 'speeds', 'trajectories')
+                   for text in labels[name])
+    plot_run(_series(points, True), points, design, tmp_path, 'points')
+    assert '|x_i - x_j| [m]' in labels['links'] and 'x [m]' in labels['trajectories']
+
+
+def test_the_metric_definitions_read_in_the_models_unit():
+    from swarm_teleop_core.metrics import DEFINITIONS, definitions
+    assert definitions('m') == DEFINITIONS
+    rad = definitions('rad')
+    assert rad['max_link_distance'].startswith('rad:') and '[rad]' in rad['links']
+    assert rad['follow_speed'].startswith('rad/s:') and rad['K_max'] == DEFINITIONS['K_max']
+    assert not any(text.startswith('m:') or '[m]' in text for text in rad.values())
