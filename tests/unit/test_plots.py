@@ -47,8 +47,8 @@ def test_a_baseline_without_adaptive_gains_gets_no_empty_gains_figure(tmp_path):
     assert 'operator pushing' in (tmp_path / 'a' / 'links.svg').read_text()
 
 
-def test_a_joint_space_swarm_is_labelled_in_rad_and_a_point_mass_swarm_in_m(tmp_path,
-                                                                             monkeypatch):
+def test_a_joint_space_swarm_is_labelled_in_rad_and_a_point_mass_swarm_in_m(
+        tmp_path, monkeypatch):
     """The unit comes from the slave model (Scenario.unit): the arms' coordinates are joint
     angles, so their link lengths, r, speeds and trajectory axes are in rad."""
     from pathlib import Path
@@ -60,10 +60,10 @@ def test_a_joint_space_swarm_is_labelled_in_rad_and_a_point_mass_swarm_in_m(tmp_
     labels: dict[str, list[str]] = {}
 
     def record(fig, out, name):
-        labels[name] = [text for ax in fig.axes for text in
-                        (ax.get_xlabel(), ax.get_ylabel(), ax.get_title())] + \
-            [t.get_text() for ax in fig.axes if ax.get_legend() for t in
-             ax.get_legend().get_texts()]
+        texts = [(ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) for ax in fig.axes]
+        legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes
+                   if ax.get_legend()]
+        labels[name] = [text for group in texts + legends for text in group]
         plots.plt.close(fig)
         return out / f'{name}.png'
     monkeypatch.setattr(plots, '_save', record)
