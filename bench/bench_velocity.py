@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -52,7 +53,6 @@ def one_session(install: Path, speed: float, domain: int) -> dict:
     import rclpy
     import rclpy.executors
     from geometry_msgs.msg import Twist
-    from rosgraph_msgs.msg import Clock
     from swarm_bringup.processes import ros_environment
     from swarm_bringup.rundata import load_recorded_run
     with tempfile.TemporaryDirectory() as tmp:
@@ -61,9 +61,6 @@ def one_session(install: Path, speed: float, domain: int) -> dict:
         rclpy.init(context=context, domain_id=domain)
         node = rclpy.create_node('bench_velocity', context=context)
         command = node.create_publisher(Twist, '/cmd_vel', 10)
-        sim = [0.0]
-        node.create_subscription(Clock, '/clock', lambda m: sim.__setitem__(
-            0, m.clock.sec + m.clock.nanosec * 1e-9), 10)
         msg = Twist()
         msg.linear.x = speed
         node.create_timer(0.05, lambda: command.publish(msg))
@@ -71,22 +68,47 @@ def one_session(install: Path, speed: float, domain: int) -> dict:
         executor.add_node(node)
         spinning = threading.Thread(target=executor.spin, daemon=True)
         spinning.start()
+        # the domain must hold no other swarm (another checkout's tests pick domains by
+        # offsets): wait until nobody publishes slave 1's odometry, and watch it during the run
+        quiet_since = time.monotonic()
+        while time.monotonic() - quiet_since < 3.0:
+            if node.count_publishers('/slave_1/odom'):
+                quiet_since = time.monotonic()
+            time.sleep(0.2)
+        shared = [0]
         runner = (f'source {install}/setup.bash && exec {install}/swarm_bringup/lib/'
                   f'swarm_bringup/experiment {SCENARIO} --out {out} --no-plots --drive twist '
                   f'--domain-id {domain}')
         proc = subprocess.Popen(['bash', '-c', runner], stdin=subprocess.DEVNULL,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 env=ros_environment(domain), start_new_session=True)
-        deadline = time.monotonic() + 600
+        # sim time from the runner's own status line (a /clock of this domain could be
+        # another run's: the tests of other checkouts pick domains by offsets)
+        sim, lines = [0.0], []
+
+        def read() -> None:
+            for line in proc.stdout:
+                lines.append(line)
+                found = re.match(r't =\s+([0-9.]+) /', line)
+                if found:
+                    sim[0] = float(found.group(1))
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        deadline = time.monotonic() + 900
         while sim[0] < END + 0.2 and proc.poll() is None and time.monotonic() < deadline:
+            shared[0] = max(shared[0], node.count_publishers('/slave_1/odom'))
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
-        log, _ = proc.communicate(timeout=300)
+        proc.wait(timeout=300)
+        reader.join(timeout=30)
+        log = ''.join(lines)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         if proc.returncode != 0:
             raise SystemExit(f'{install}: session failed:\n{log[-2000:]}')
+        if shared[0] > 1:
+            return {}  # another swarm in the domain: run it again
         scenario, _design, data = load_recorded_run(out / 'run.mcap')
         series = data.series()
         t, centroid = series['t'], series['x'].mean(axis=1)
@@ -117,7 +139,12 @@ def main() -> int:
 
     def run_one(name: str, _round: int) -> dict:
         label, speed = name.split('|')
-        return {'build': label, **one_session(builds[label], float(speed), domain)}
+        for _attempt in range(5):
+            row = one_session(builds[label], float(speed), domain)
+            if row:
+                return {'build': label, **row}
+            print(f'{name}: another swarm shared the domain; again', flush=True)
+        raise SystemExit(f'{name}: the domain {domain} was never free of another swarm')
     rows = alternated(rounds, names, run_one)
     save('velocity', rows, tables(rows), 'source install/setup.bash && .venv/bin/python '
          f'bench/bench_velocity.py {rounds}  (machine loaded by other engineers)')

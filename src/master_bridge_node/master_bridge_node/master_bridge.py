@@ -179,7 +179,8 @@ class MasterBridge(Node):
     def _input_summary(self) -> str:
         tracking = (f", tracked with slave 1's velocity: k_v = {self.velocity_gain:g} N s/m, "
                     f'c = {self.feedforward:.4g} N s/m'
-                    + (f', limit {self.speed_limit:.3g}/s' if math.isfinite(self.speed_limit)
+                    + (f', limit {self.speed_limit:.3g} {self.scenario.unit}/s'
+                       if math.isfinite(self.speed_limit)
                        else '')) if self.mode in ('twist', 'joy') else ''
         if self.mode == 'twist':
             return f', {self.twist_type} on {self.twist_topic}{tracking}'
