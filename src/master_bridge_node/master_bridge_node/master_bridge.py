@@ -122,6 +122,7 @@ class MasterBridge(Node):
         self.input: tuple[float, np.ndarray] | None = None  # (wall receipt time, vector)
         self.slave1: tuple[np.ndarray, np.ndarray] | None = None
         self.slave1_velocity = np.array(s.velocities[0], dtype=float)  # until its state comes
+        self.slave1_received: float | None = None  # wall time of slave 1's last state
         self.last_tick = -1
         self.last_force: np.ndarray | None = None
 
@@ -245,6 +246,7 @@ class MasterBridge(Node):
         v = np.asarray(v, dtype=float)[:self.scenario.dim]
         if v.shape == (self.scenario.dim,) and np.all(np.isfinite(v)):
             self.slave1_velocity = v
+            self.slave1_received = time.monotonic()
 
     def _on_slave1(self, msg: Odometry) -> None:
         d = self.scenario.dim
@@ -266,6 +268,12 @@ class MasterBridge(Node):
         if self.mode == 'topic':
             return value
         if self.mode in ('twist', 'joy'):
+            if self.slave1_received is not None and \
+                    time.monotonic() - self.slave1_received > self.input_timeout:
+                self.get_logger().warning(  # tracking a stale velocity would run away
+                    f"no state of slave 1 for {self.input_timeout:g} s: f = 0 until it "
+                    'comes back', throttle_duration_sec=5.0)
+                return zero
             return tracking_force(value, self.slave1_velocity, self.velocity_gain,
                                   self.feedforward, np.inf)  # saturated by _publish
         if self.slave1 is None:
