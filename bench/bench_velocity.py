@@ -124,7 +124,7 @@ def one_session(install: Path, speed: float, domain: int) -> dict:
 
 
 def tables(rows: list[dict]) -> str:
-    return markdown(['build', 'commanded [m/s]', 'centroid [m/s]', 'ratio', 'max |f| [N]',
+    return markdown(['build', 'commanded [m/s]', 'centroid [m/s]', 'ratio', 'max \\|f\\| [N]',
                      'links kept'],
                     [[r['build'], r['commanded_m_s'], r['centroid_m_s'], r['ratio'],
                       r['f_max_N'], r['links_kept']] for r in rows])
