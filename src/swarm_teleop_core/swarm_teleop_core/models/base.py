@@ -27,6 +27,7 @@ class SlaveModel(Protocol):
 
     def law_position(self, position: np.ndarray) -> np.ndarray:
         """The law's state x_i(0) from the scenario entry's ``position``."""
+    unit: str  # of a coordinate x_i (and of r, link lengths, margins): 'm', or 'rad'
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:

@@ -20,6 +20,7 @@ class PointMass:
     name: str = 'point_mass'
     constant_inertia: bool = True
     joint_space = False  # its port: Odometry / PoseStamped / WrenchStamped (ports.py)
+    unit: str = 'm'  # positions in metres (REP 103)
 
     @property
     def inertia_bounds(self) -> tuple[float, float]:
