@@ -22,9 +22,11 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from . import certificate as cert
+from . import safe_set
 from .design import Design
 from .law import potential_energy, swarm_theta
-from .models import model_bounds
+from .interval import Interval
+from .models import model_bounds, PointMass
 from .scenario import Scenario
 
 REACH = 0.999  # the stretched samples: every link at this fraction of r
@@ -109,23 +111,12 @@ def _scaled_supremum(quadratic: cert.Quadratic) -> float:
     return sup / (abs(quadratic.c) + abs(sup - quadratic.c) + 1e-300)
 
 
-def certify(scenario: Scenario, design: Design, models: Sequence[Any] | None = None,
-            samples: int = 64, seed: int = 0) -> dict[str, Any]:
-    """Every check of the module docstring; ``ok`` is True when all pass. ``models`` default
-    to the scenario's (the truth the design must cover)."""
-    models = list(models or scenario.slave_models)
-    checks: dict[str, dict[str, Any]] = {}
-    lam1, lam2, c = model_bounds(models)
-    checks['P.1, P.3 bounds'] = {
-        'ok': bool(np.all(design.lambda1 <= lam1) and np.all(design.lambda2 >= lam2)
-                   and np.all(design.c >= c)),
-        'model_lambda1': lam1, 'model_lambda2': lam2, 'model_c': c}
-    dbar = corrected_damping_margin(scenario, design)
-    checks['(22) Dbar >= 0'] = {'Dbar': dbar, 'ok': bool(np.all(dbar >= -1e-12 * design.D))}
-    checks.update(proposition1_chain(scenario, design))
+def _sampled_checks(scenario: Scenario, design: Design, models: Sequence[Any],
+                    configurations: Iterator[np.ndarray], count: int) -> dict[str, Any]:
+    """The exact pointwise worst cases of (25), (19) and (18) at the given configurations."""
     worst25, worst19, worst18, where = -math.inf, -math.inf, math.inf, {}
     tree = scenario.tree
-    for x in sample_configurations(scenario, samples, seed):
+    for x in configurations:
         m25 = _scaled_supremum(cert.margin_quadratic(x, design, tree, models))
         m19 = _scaled_supremum(cert.mismatch_quadratic(x, design, tree, models))
         gap = cert.coriolis_bound_gap(x, design, tree, models)
@@ -136,15 +127,180 @@ def certify(scenario: Scenario, design: Design, models: Sequence[Any] | None = N
             worst19, where['(19)'] = m19, x
         if m18 < worst18:
             worst18, where['(18)'] = m18, x
+    return {
+        '(25) sampled': {'worst_scaled_margin': worst25, 'configurations': count,
+                         'ok': bool(worst25 <= TOLERANCE), 'at': where.get('(25)')},
+        '(19) sampled': {'worst_scaled_residual': worst19, 'configurations': count,
+                         'ok': bool(worst19 <= TOLERANCE), 'at': where.get('(19)')},
+        '(18) sampled': {'smallest_scaled_gap': worst18, 'configurations': count,
+                         'ok': bool(worst18 >= -TOLERANCE), 'at': where.get('(18)')}}
+
+
+def certify(scenario: Scenario, design: Design, models: Sequence[Any] | None = None,
+            samples: int = 64, seed: int = 0, budget: int = safe_set.BUDGET,
+            search: int = 256, mujoco: bool = True) -> dict[str, Any]:
+    """Every check of the module docstring; ``ok`` is True when every entry of
+    ``conditions`` is ``proven`` and no model check is violated. ``models`` default to the
+    scenario's (the truth the design must cover).
+
+    ``conditions``: a list of ``{name, status, method}`` with status ``proven`` (the method
+    names the proof), ``violated`` (``at`` holds the counterexample configuration) or
+    ``sampled`` (not proven within ``budget`` boxes, no counterexample among the sampled
+    configurations). The sampled checks (``checks``) run first, as a pre-check; when a proof
+    fails, ``search`` more configurations are sampled for a counterexample."""
+    import time
+    start = time.monotonic()
+    models = list(models or scenario.slave_models)
+    checks: dict[str, dict[str, Any]] = {}
+    lam1, lam2, c = model_bounds(models)
+    checks['P.1, P.3 bounds'] = {
+        'ok': bool(np.all(design.lambda1 <= lam1) and np.all(design.lambda2 >= lam2)
+                   and np.all(design.c >= c)),
+        'model_lambda1': lam1, 'model_lambda2': lam2, 'model_c': c}
+    dbar = corrected_damping_margin(scenario, design)
+    checks['(22) Dbar >= 0'] = {'Dbar': dbar, 'ok': bool(np.all(dbar >= -1e-12 * design.D))}
+    checks.update(proposition1_chain(scenario, design))
     count = samples + 2
-    checks['(25) sampled'] = {'worst_scaled_margin': worst25, 'configurations': count,
-                              'ok': bool(worst25 <= TOLERANCE), 'at': where.get('(25)')}
-    checks['(19) sampled'] = {'worst_scaled_residual': worst19, 'configurations': count,
-                              'ok': bool(worst19 <= TOLERANCE), 'at': where.get('(19)')}
-    checks['(18) sampled'] = {'smallest_scaled_gap': worst18, 'configurations': count,
-                              'ok': bool(worst18 >= -TOLERANCE), 'at': where.get('(18)')}
-    failed = [name for name, check in checks.items() if not check['ok']]
-    return {'ok': not failed, 'failed': failed, 'checks': checks,
+    checks.update(_sampled_checks(scenario, design, models,
+                                  sample_configurations(scenario, samples, seed), count))
+    conditions = _proven_conditions(scenario, design, models, checks, budget, search, seed)
+    model = safe_set.model_checks(scenario, models) if mujoco else None
+    model_list = []
+    if model is not None:
+        model_list = [
+            {'name': "the proof's M(x), C(x, v) v = MuJoCo's", 'status':
+             'sampled' if model['ok_own'] else 'violated',
+             'method': f"mj_fullM and qfrc_bias at {model['samples']} random states, largest "
+                       f"relative difference {model['own_vs_mujoco']:.2g} (limit 1e-9)",
+             'at': None if model['ok_own'] else model['at'].get('own')},
+            {'name': "the slave models' M(x), C(x, v) v = MuJoCo's", 'status':
+             'sampled' if model['ok_model'] else 'violated',
+             'method': f"mj_fullM and qfrc_bias at {model['samples']} random states, largest "
+                       f"relative difference {model['model_vs_mujoco']:.2g} (limit 1e-9)",
+             'at': None if model['ok_model'] else model['at'].get('model')}]
+    failed = [k['name'] for k in conditions if k['status'] != 'proven']
+    failed += [k['name'] for k in model_list if k['status'] == 'violated']
+    verdict = 'CERTIFIED' if not failed else (
+        'VIOLATED' if any(k['status'] == 'violated' for k in conditions + model_list)
+        else 'NOT PROVEN')
+    return {'ok': not failed, 'failed': failed, 'verdict': verdict, 'conditions': conditions,
+            'model_checks': model_list, 'checks': checks,
+            'seconds': time.monotonic() - start,
             'sampling': f'x(0), 0.05 x(0) and {samples} random configurations: slave 1 over '
                         f'the circle, links in random directions up to {REACH} r (every '
                         f'fourth at {REACH} r)'}
+
+
+def _condition(name: str, status: str, method: str, at: Any = None, **extra: Any
+               ) -> dict[str, Any]:
+    out = {'name': name, 'status': status, 'method': method}
+    if at is not None:
+        out['at'] = at
+    out.update(extra)
+    return out
+
+
+def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any],
+                       checks: dict[str, dict[str, Any]], budget: int, search: int,
+                       seed: int) -> list[dict[str, Any]]:
+    """The conditions of the proof over the safe set (``safe_set``), each proven, violated
+    (with a configuration) or only sampled."""
+    gains = design.gains()
+    lam2 = np.asarray(design.lambda2, dtype=float)
+    c = np.asarray(design.c, dtype=float)
+    lam1 = np.asarray(design.lambda1, dtype=float)
+    out: list[dict[str, Any]] = []
+    # P.1 and P.3 for the certificate's own dynamics of each slave
+    p1_ok, p3_ok, p1_at, p3_at, boxes1, boxes3 = True, True, None, None, 0, 0
+    for i, m in enumerate(models):
+        if isinstance(m, PointMass):
+            mass = float(m.mass)
+            if not lam1[i] <= mass <= lam2[i]:
+                p1_ok, p1_at = False, {'slave': i + 1, 'M': mass}
+            if not c[i] >= 0.0:
+                p3_ok, p3_at = False, {'slave': i + 1}
+            continue
+        proof = safe_set.prove_arm_bounds(m.links, float(lam1[i]), float(lam2[i]),
+                                          float(c[i]), budget)
+        boxes1 += proof['P.1'].boxes
+        boxes3 += proof['P.3'].boxes
+        if not proof['P.1'].proven:
+            p1_ok = False
+            if proof['P.1'].counterexample is not None:
+                p1_at = {'slave': i + 1, 'relative_joint_angles': proof['P.1'].counterexample}
+        if not proof['P.3'].proven:
+            p3_ok = False
+            if proof['P.3'].counterexample is not None:
+                p3_at = {'slave': i + 1, 'relative_joint_angles': proof['P.3'].counterexample}
+    arms = not all(isinstance(m, PointMass) for m in models)
+    how1 = (f'interval branch-and-bound over the torus of relative joint angles ({boxes1} '
+            'boxes), Sylvester minors of M - lambda_1 I and lambda_2 I - M, the certificate\'s '
+            'rigid-body M' if arms else 'exact: M = m I')
+    how3 = (f'interval branch-and-bound of ||Gamma(q)||_F <= c ({boxes3} boxes), '
+            'Cauchy-Schwarz' if arms else 'exact: C = 0')
+    out.append(_condition('P.1', 'proven' if p1_ok else ('violated' if p1_at else 'sampled'),
+                          how1, p1_at))
+    out.append(_condition('P.3', 'proven' if p3_ok else ('violated' if p3_at else 'sampled'),
+                          how3, p3_at))
+    # the closed-form chain
+    b_1 = Interval(float(gains.B[0])) + Interval(gains.sigma) * float(gains.D[0])
+    chain = safe_set.closed_form_chain(scenario, gains, design, lam2)
+    for name, result in chain.items():
+        status = 'proven' if result['ok'] else 'violated'
+        out.append(_condition(name, status, 'recomputed from the paper in interval arithmetic '
+                              '(outward rounding)',
+                              **{k: v for k, v in result.items() if k not in ('ok', 'refuted')}))
+    # (19) and (24) as the law computes Lambda_ij and K_i
+    law = safe_set.prove_gain_law(gains, scenario.tree.degrees, lam2, c, b_1, budget)
+    consistency = safe_set.law_consistency(
+        list(sample_configurations(scenario, 8, seed + 7)), gains, scenario.tree)
+    per = law['slaves']
+    ok19 = p1_ok and p3_ok and all(s['proven19'] for s in per)
+    ok24 = p1_ok and all(s['proven24'] for s in per) and consistency <= 1e-12
+    kappa = max((s.get('kappa', math.inf) for s in per), default=math.nan)
+    boxes = sum(s.get('boxes19', 0) + s.get('boxes24', 0) for s in per)
+    reasons = [f"slave {s['slave']}: {s['reason']}" for s in per if 'reason' in s]
+    chain_ok = all(k['status'] == 'proven' for k in out if k['name'] in
+                   ('(22) Dbar >= 0', '(23)', 'lambda_L'))
+    ok18 = p3_ok
+    ok25 = ok19 and ok24 and chain_ok
+    sampled = {'(25)': checks['(25) sampled'], '(19)': checks['(19) sampled'],
+               '(18)': checks['(18) sampled']}
+    if not (ok18 and ok19 and ok25) and search > 0:
+        more = _sampled_checks(scenario, design, models,
+                               sample_configurations(scenario, search, seed + 1), search + 2)
+        for key in sampled:
+            if not more[f'{key} sampled']['ok']:
+                sampled[key] = more[f'{key} sampled']
+    total = checks['(25) sampled']['configurations'] + (search + 2 if search else 0)
+
+    def status(key: str, proven: bool, method: str, note: str = '') -> dict[str, Any]:
+        s = sampled[key]
+        if not s['ok']:
+            value = {k: v for k, v in s.items() if k not in ('ok', 'at', 'configurations')}
+            return _condition(key, 'violated', 'counterexample among the sampled '
+                              'configurations (exact worst case over velocities and forces)',
+                              s['at'], **value)
+        if proven:
+            return _condition(key, 'proven', method)
+        return _condition(key, 'sampled', f'not proven within budget ({note}), sampled '
+                          f'{total} configurations without a counterexample')
+
+    out.append(status('(18)', ok18, 'analytic from P.3 (Cauchy-Schwarz, then Young per link; '
+                      'docs/design.md "The proof over the safe set")', 'P.3 not proven'))
+    out.append(status('(19)', ok19, f'analytic bound l_i from P.1, P.3; l_i <= {kappa:.3g} '
+                      f'Lambda_ij by interval branch-and-bound on every |x_ij|^2 in [0, r^2] '
+                      f'(the law\'s own code)', '; '.join(reasons) or 'l_i > Lambda_ij'))
+    out.append(_condition('(24)', 'proven' if ok24 else 'sampled',
+                          f'K_i = F(sum_j Lambda_ij) >= kappa_i sigma sum_j Lambda_ij + Gamma_i /'
+                          f' b_1 + rho lambda_i2 / 2 by interval branch-and-bound on the sum '
+                          f'(the law\'s own code; swarm and per-slave K agree with it to '
+                          f'{consistency:.1g})' if ok24 else
+                          'not proven within budget: ' + ('; '.join(reasons) or
+                                                          'the law\'s K_i falls below '
+                                                          'sigma sum_j l_i + Gamma_i / b_1 + '
+                                                          'rho lambda_i2 / 2')))
+    out.append(status('(25)', ok25, f'(15) + (19\') + (20) + (24) + (22) + Lemma 1 + (23), each '
+                      f'proven ({boxes} boxes for (19), (24))', 'a link of the chain is not '
+                      'proven'))
+    return out
