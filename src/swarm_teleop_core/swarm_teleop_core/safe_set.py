@@ -37,6 +37,9 @@ from .models import PointMass
 
 BUDGET = 400_000  # boxes per branch-and-bound before giving up ("not proven")
 TORUS_START = 64  # initial boxes per relative joint angle
+# the proof charges this fraction of each velocity budget of (19): (22) then holds strictly for
+# a design whose Dbar_k = 0 up to rounding, and l_i grows by 1 / CHARGE (docs/design.md)
+CHARGE = 1.0 - 1e-9
 
 
 @dataclass(frozen=True)
@@ -259,11 +262,13 @@ def prove_arm_bounds(links: Sequence[Any], lambda1: float, lambda2: float, c: fl
 # (19') and (24) per slave, per link
 
 def link_bound(d2: Any, lam2: float, c: float, eta: float, gamma: float, zeta: float,
-               P: float, Q: float, r: float) -> Any:
+               P: float, Q: float, r: float, charge: float = CHARGE) -> Any:
     """l_i(d^2): what one link of slave i needs in K_i / sigma, from the exact supremum over
     the velocities of s_i^T Delta_i minus the paper's charges 2 deg_i (eta_i + gamma_i +
-    zeta_i) |xdot_i|^2 and 2 (eta_i + gamma_i) |xdot_j|^2 (docs/design.md):
-      l = (lam2 ||J|| + c a d)^2 / (8 (eta + gamma + zeta)) + lam2^2 ||J||^2 / (8 (eta + gamma)),
+    zeta_i) |xdot_i|^2 and 2 (eta_i + gamma_i) |xdot_j|^2, each times ``charge``
+    (docs/design.md):
+      l = [(lam2 ||J|| + c a d)^2 / (8 (eta + gamma + zeta)) + lam2^2 ||J||^2 / (8 (eta + gamma))]
+          / charge,
     a = 2 P (r^2 + Q) / den^2, ||J|| = a + 8 P (r^2 + Q) d^2 / den^3, den = r^2 - d^2 + Q.
     Works on floats, arrays and ``Interval``s (then every constant is an interval too)."""
     if isinstance(d2, Interval):
@@ -277,8 +282,8 @@ def link_bound(d2: Any, lam2: float, c: float, eta: float, gamma: float, zeta: f
     a = 2.0 * P * rq / (den * den)
     jn = a + 8.0 * P * rq * d2 / (den * den * den)
     g = lam2 * jn + c * a * d
-    return g * g / (8.0 * (eta + gamma + zeta)) + (lam2 * lam2) * (jn * jn) \
-        / (8.0 * (eta + gamma))
+    return (g * g / (8.0 * (eta + gamma + zeta)) + (lam2 * lam2) * (jn * jn)
+            / (8.0 * (eta + gamma))) / charge
 
 
 def _law_lambda(d2: Any, gains: Any, i: int) -> Any:
@@ -380,7 +385,7 @@ def lambda_l_enclosure(laplacian: np.ndarray) -> Interval:
 
 def closed_form_chain(scenario: Any, gains: Any, design: Any, lam2: np.ndarray
                       ) -> dict[str, dict[str, Any]]:
-    """(22) Dbar_k >= 0 (corrected), (4) Q, Delta, (4) P, psi_max, V_p(0) + Delta < psi_max,
+    """(22) Dbar_k >= 0 (corrected, with the charges times ``CHARGE``), (4) Q, Delta, (4) P, psi_max, V_p(0) + Delta < psi_max,
     lambda_L and (23), each recomputed from the paper in interval arithmetic from the gains
     the controller runs; the design's own Delta, psi_max, V_p(0), lambda_L must match."""
     g = gains
@@ -397,7 +402,7 @@ def closed_form_chain(scenario: Any, gains: Any, design: Any, lam2: np.ndarray
         for i in nbrs:
             need = need + 2.0 * sigma * b[k] * ((Interval(float(g.eta[i])) + float(g.gamma[i]))
                                                 / b[i])
-        dbar.append(D[k] - need)
+        dbar.append(D[k] - CHARGE * need)
     out['(22) Dbar >= 0'] = {'ok': all(bool(v.lo >= 0.0) for v in dbar),
                              'refuted': any(bool(v.hi < 0.0) for v in dbar),
                              'Dbar_lo': [float(v.lo) for v in dbar]}
