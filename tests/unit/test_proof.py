@@ -90,8 +90,11 @@ def test_lambda2_underestimated_as_lambda1_fails_25_over_sampled_arm_configurati
     d = theorem1_design(s, pick, wrong)
     assert d.feasible  # the design itself sees nothing wrong
     report = proof.certify(s, d)
-    assert '(25) sampled' in report['failed'] and '(19) sampled' in report['failed']
-    assert 'P.1, P.3 bounds' in report['failed']
+    assert not report['checks']['(25) sampled']['ok']
+    assert not report['checks']['(19) sampled']['ok']
+    assert not report['checks']['P.1, P.3 bounds']['ok']
+    status = {k['name']: k['status'] for k in report['conditions']}
+    assert status['P.1'] == status['(25)'] == status['(19)'] == 'violated'
 
 
 def test_c_zero_fails_bound_18_directly_where_25_has_slack() -> None:
@@ -101,6 +104,8 @@ def test_c_zero_fails_bound_18_directly_where_25_has_slack() -> None:
     report = proof.certify(s, d)
     assert report['checks']['(25) sampled']['ok']  # slack: (25) alone would pass it
     assert not report['checks']['(18) sampled']['ok']
+    status = {k['name']: k['status'] for k in report['conditions']}
+    assert status['P.3'] == status['(18)'] == 'violated' and not report['ok']
     assert report['checks']['(18) sampled']['smallest_scaled_gap'] < -0.5
     # and with the model's c, bound (18) holds at every sampled configuration
     assert proof.certify(s, theorem1_design(s, pick))['checks']['(18) sampled']['ok']
@@ -113,7 +118,10 @@ def test_gamma_over_b1_squared_in_k1_fails_25_over_sampled_configurations(path) 
     assert d.B[0] + d.sigma * d.D[0] > 1.0  # where the printed K_1 is the smaller one
     mutated = dataclasses.replace(d, gain_form='printed')  # K_1 only: D stays corrected
     report = proof.certify(s, mutated)
-    assert report['failed'] == ['(25) sampled']
+    assert not report['checks']['(25) sampled']['ok']
+    status = {k['name']: k['status'] for k in report['conditions']}
+    assert status['(25)'] == 'violated' and status['(24)'] == 'sampled'  # not proven
+    assert set(report['failed']) == {'(24)', '(25)'}
 
 
 def test_printed_equal_b_damping_used_consistently_fails_22_and_19() -> None:
@@ -125,7 +133,8 @@ def test_printed_equal_b_damping_used_consistently_fails_22_and_19() -> None:
     assert printed.conditions['(22) Dbar_i >= 0']['ok']  # consistent with itself
     mutated = dataclasses.replace(printed, gain_form='corrected')  # the corrected K_1
     report = proof.certify(s, mutated)
-    assert {'(22) Dbar >= 0', '(19) sampled', '(25) sampled'} <= set(report['failed'])
+    assert {'(22) Dbar >= 0', '(19)', '(25)'} <= set(report['failed'])
+    assert not report['checks']['(19) sampled']['ok']
 
 
 def test_delta_without_the_operator_term_fails_proposition_1(monkeypatch) -> None:

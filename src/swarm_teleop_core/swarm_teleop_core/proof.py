@@ -255,7 +255,8 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
     consistency = safe_set.law_consistency(
         list(sample_configurations(scenario, 8, seed + 7)), gains, scenario.tree)
     per = law['slaves']
-    ok19 = p1_ok and p3_ok and all(s['proven19'] for s in per)
+    dbar_ok = any(k['name'] == '(22) Dbar >= 0' and k['status'] == 'proven' for k in out)
+    ok19 = p1_ok and p3_ok and dbar_ok and all(s['proven19'] for s in per)
     ok24 = p1_ok and all(s['proven24'] for s in per) and consistency <= 1e-12
     kappa = max((s.get('kappa', math.inf) for s in per), default=math.nan)
     boxes = sum(s.get('boxes19', 0) + s.get('boxes24', 0) for s in per)
@@ -288,9 +289,10 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
 
     out.append(status('(18)', ok18, 'analytic from P.3 (Cauchy-Schwarz, then Young per link; '
                       'docs/design.md "The proof over the safe set")', 'P.3 not proven'))
-    out.append(status('(19)', ok19, f'analytic bound l_i from P.1, P.3; l_i <= {kappa:.3g} '
-                      f'Lambda_ij by interval branch-and-bound on every |x_ij|^2 in [0, r^2] '
-                      f'(the law\'s own code)', '; '.join(reasons) or 'l_i > Lambda_ij'))
+    out.append(status('(19)', ok19, f'(19) with the damping of (22): analytic bound l_i from '
+                      f'P.1, P.3; l_i <= {kappa:.3g} Lambda_ij by interval branch-and-bound on '
+                      f'every |x_ij|^2 in [0, r^2] (the law\'s own code); (22) proven',
+                      '; '.join(reasons) or 'l_i > Lambda_ij, or (22) not proven'))
     out.append(_condition('(24)', 'proven' if ok24 else 'sampled',
                           f'K_i = F(sum_j Lambda_ij) >= kappa_i sigma sum_j Lambda_ij + Gamma_i /'
                           f' b_1 + rho lambda_i2 / 2 by interval branch-and-bound on the sum '

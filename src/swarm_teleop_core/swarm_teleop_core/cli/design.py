@@ -87,8 +87,9 @@ def main(argv: list[str] | None = None) -> int:
                         '(docs/design.md, "Realtime")')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--certify', type=int, nargs='?', const=64, default=None,
-                        metavar='SAMPLES', help='also check the whole proof (proof.certify) at '
-                        'SAMPLES random configurations (default 64); exit 2 if it fails')
+                        metavar='SAMPLES', help='also prove the whole proof over the safe set '
+                        '(proof.certify; a pre-check at SAMPLES random configurations, default '
+                        '64); exit 2 unless every condition is proven')
     args = parser.parse_args(argv)
     scenario = load_scenario(installed_config(args.scenario))
     if args.period is not None:
@@ -115,14 +116,18 @@ def main(argv: list[str] | None = None) -> int:
               f'f_bar={scenario.f_bar:g}, period={scenario.period:g} s')
         print(describe(design))
         if report is not None:
-            verdict = 'CERTIFIED' if report['ok'] else 'FAILED: ' + ', '.join(report['failed'])
-            print(f'  proof      {verdict} ({report["sampling"]})')
+            for entry in report['conditions'] + report['model_checks']:
+                print(f'  proof      {entry["name"]}: {entry["status"]} ({entry["method"]})')
+            verdict = report['verdict'] + ('' if report['ok'] else
+                                           ': ' + ', '.join(report['failed']))
+            print(f'  proof      {verdict} in {report["seconds"]:.1f} s (pre-check: '
+                  f'{report["sampling"]})')
     if not design.feasible:
         print(f'design: infeasible: {design.failure}', file=sys.stderr)
         return EXIT_USAGE
     if report is not None and not report['ok']:
-        print(f'design: the whole-proof certificate fails: {", ".join(report["failed"])}',
-              file=sys.stderr)
+        print(f'design: the whole-proof certificate is {report["verdict"].lower()}: '
+              f'{", ".join(report["failed"])}', file=sys.stderr)
         return EXIT_USAGE
     return 0
 
