@@ -91,3 +91,40 @@ def test_bad_policies_are_refused():
         OverloadPacer('faster', 1.0)
     with pytest.raises(ValueError, match='real_time_factor: must be positive'):
         OverloadPacer('slow', 0.0)
+
+
+def _machine(pacer: OverloadPacer, steps: int, capacity: float) -> list[bool]:
+    """A host that keeps up only below ``capacity`` times the nominal real-time factor: every
+    answer is a period late while the factor is above it."""
+    late = []
+    for k in range(steps):
+        lateness = 1 if pacer.factor > capacity * pacer.nominal else 0
+        late.append(bool(lateness))
+        pacer.observe(k, lateness)
+    return late
+
+
+def test_slow_does_not_settle_into_a_late_window_on_time_window_cycle():
+    """The nominal factor is too fast for the host, 0.7 of it is not: the pacer slows, and
+    each recovery to the nominal factor fails. Without hysteresis that is a cycle of 25 late
+    and 25 on-time steps (half the steps late, forever); with it, every failed recovery doubles
+    the wait, so the late steps thin out."""
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1)
+    late = _machine(pacer, 6000, capacity=0.8)
+    assert sum(late[:100]) >= 25  # it was overloaded, and acted
+    assert sum(late[3000:]) <= 0.05 * 3000
+    recoveries = [c.step for c in pacer.changes if c.action == 'recover']
+    gaps = np.diff(recoveries)
+    # each wait longer than the last, up to the cap
+    assert len(gaps) >= 3 and np.all(np.diff(gaps) >= 0) and gaps[-1] >= 16 * gaps[0]
+    assert pacer.recover_wait <= pacer.max_wait
+
+
+def test_a_recovery_that_holds_resets_the_wait():
+    """Hysteresis does not keep a recovered world slow: once the load is gone, a recovery
+    holds and the next one waits the nominal ``recover_after`` again."""
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1)
+    _machine(pacer, 800, capacity=0.8)
+    assert pacer.recover_wait > pacer.recover_after
+    _machine(pacer, 3000, capacity=2.0)  # the host is free again
+    assert pacer.factor == 1.0 and pacer.recover_wait == pacer.recover_after

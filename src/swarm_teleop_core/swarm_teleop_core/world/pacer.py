@@ -50,12 +50,18 @@ class OverloadPacer:
     ``min_factor``); after ``recover_after`` steps without a late answer it divides it by
     ``recover_by`` (not above the nominal factor). By default recovery mirrors slowing: the
     same factor, once per window of on-time steps.
+
+    Hysteresis: a recovery that is overloaded again within two windows doubles the on-time
+    run the next recovery waits for (up to ``max_backoff`` times ``recover_after``); a
+    recovery that holds for two windows resets it. So a load the nominal factor cannot carry
+    does not settle into a cycle of a late window and an on-time window: the late steps
+    become rarer at every failed recovery.
     """
 
     def __init__(self, policy: str, nominal_factor: float, covered_delay: int = 1,
                  window: int = 25, late_fraction: float = 0.1, slow_by: float = 0.7,
                  recover_by: float = 0.7, recover_after: int = 25,
-                 min_factor: float = 0.02) -> None:
+                 min_factor: float = 0.02, max_backoff: int = 64) -> None:
         if policy not in OVERLOAD_POLICIES:
             raise ValueError(f'on_overload: must be one of {", ".join(OVERLOAD_POLICIES)}, '
                              f'got {policy!r}')
@@ -68,6 +74,9 @@ class OverloadPacer:
         self.late_fraction = late_fraction
         self.slow_by, self.recover_by = slow_by, recover_by
         self.recover_after = recover_after
+        self.recover_wait = recover_after  # grows after failed recoveries (hysteresis)
+        self.max_wait = recover_after * max_backoff
+        self.last_recover: int | None = None  # step of the last recovery still on probation
         self.min_factor = min(min_factor, nominal_factor)
         self.recent: deque[bool] = deque(maxlen=window)
         self.on_time_run = 0
@@ -105,6 +114,8 @@ class OverloadPacer:
         self.since_change += 1
         if self.stopped:
             return None
+        if self.last_recover is not None and step - self.last_recover > 2 * self.window:
+            self.last_recover, self.recover_wait = None, self.recover_after  # it held
         beyond = lateness > self.covered_delay
         overloaded = beyond or (len(self.recent) == self.window and
                                 sum(self.recent) > self.late_fraction * self.window)
@@ -118,7 +129,7 @@ class OverloadPacer:
                    + (f' (the latest{from_whom})' if who else ''))
             return self._decide(step, why)
         if self.policy == 'slow' and self.factor < self.nominal and \
-                self.on_time_run >= self.recover_after and self.since_change >= self.window:
+                self.on_time_run >= self.recover_wait and self.since_change >= self.window:
             return self._change(step, min(self.nominal, self.factor / self.recover_by),
                                 'recover', f'{self.on_time_run} steps with every force in time')
         return None
@@ -135,6 +146,9 @@ class OverloadPacer:
             return change
         if self.factor <= self.min_factor:
             return None
+        if self.last_recover is not None:  # the last recovery did not hold: wait longer
+            self.recover_wait = min(self.max_wait, 2 * self.recover_wait)
+            self.last_recover = None
         return self._change(step, max(self.min_factor, self.factor * self.slow_by), 'slow', why)
 
     def _change(self, step: int, factor: float, action: str, reason: str) -> PaceChange:
@@ -143,4 +157,6 @@ class OverloadPacer:
         self.recent.clear()
         change = PaceChange(step, factor, action, reason)
         self.changes.append(change)
+        if action == 'recover':
+            self.last_recover = step
         return change
