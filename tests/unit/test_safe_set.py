@@ -287,7 +287,8 @@ def test_mutant_constant_of_23_is_refused(shipped, monkeypatch) -> None:
     s, d = shipped['default']
     pick = dataclasses.replace(_pick(d), rho=d.rho * 1.5)
     right = theorem1_design(s, pick)
-    assert right.feasible and math.isclose(right.P, right.conditions['(23)']['P_min'])
+    assert right.feasible
+    assert math.isclose(right.P, right.conditions['(23)']['P_min'], rel_tol=1e-8)
     original = design_module.condition23_p
     monkeypatch.setattr(design_module, 'condition23_p', lambda *a: 0.5 * original(*a))
     wrong = theorem1_design(s, pick)

@@ -16,6 +16,7 @@ from .scenario import Scenario, per_slave
 
 DEFAULT_Q_FRACTION = 0.3
 P_LOWER_MARGIN = 1.01  # P sits 1 % above the strict lower bound of (4)
+P23_MARGIN = 1.0 + 1e-9  # and above (23)'s bound by more than its rounding (proof.certify)
 
 
 @dataclass(frozen=True)
@@ -373,7 +374,7 @@ def theorem1_design(scenario: Scenario, params: HeuristicParameters,
             return _fail(design, '(4)', f'P = {P:.6g} is outside the admissible interval '
                          f'({p_lo:.6g}, {p_hi:.6g}) of condition (4)')
     else:
-        P = max(p_23, p_lo * P_LOWER_MARGIN)
+        P = max(p_23 * P23_MARGIN, p_lo * P_LOWER_MARGIN)
         if not P < p_hi:
             return _fail(design, '(23)' if p_23 >= p_hi else '(4)',
                          f'(23) needs P >= {p_23:.6g} and (4) needs {p_lo:.6g} < P < '
