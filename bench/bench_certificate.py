@@ -84,8 +84,8 @@ def mutants(s: Any, d: Any) -> list[tuple[str, Any, Any]]:
     """(name, context manager, design) for each mutant applicable to this scenario."""
     out: list[tuple[str, Any, Any]] = []
     null = contextlib.nullcontext
-    out.append(('Lambda_ij 16 -> 4 (gain law)', lambda: patched(law, '_mismatch_gain',
-                                                              _lambda_16_to_4), d))
+    out.append(('Lambda_ij 16 -> 4 (gain law)',
+                lambda: patched(law, '_mismatch_gain', _lambda_16_to_4), d))
     base = law.coupling_gain
     out.append(('(24) floor rho lambda_2 / 2 removed', lambda: patched(
         law, 'coupling_gain', lambda L, sg, rho, l2, *a, **k: base(L, sg, rho, l2, *a, **k)

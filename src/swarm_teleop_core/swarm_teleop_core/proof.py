@@ -246,8 +246,8 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
     b_1 = Interval(float(gains.B[0])) + Interval(gains.sigma) * float(gains.D[0])
     chain = safe_set.closed_form_chain(scenario, gains, design, lam2)
     for name, result in chain.items():
-        status = 'proven' if result['ok'] else 'violated'
-        out.append(_condition(name, status, 'recomputed from the paper in interval arithmetic '
+        verdict = 'proven' if result['ok'] else 'violated'
+        out.append(_condition(name, verdict, 'recomputed from the paper in interval arithmetic '
                               '(outward rounding)',
                               **{k: v for k, v in result.items() if k not in ('ok', 'refuted')}))
     # (19) and (24) as the law computes Lambda_ij and K_i

@@ -261,8 +261,8 @@ def prove_arm_bounds(links: Sequence[Any], lambda1: float, lambda2: float, c: fl
 # ---------------------------------------------------------------------------------------------
 # (19') and (24) per slave, per link
 
-def link_bound(d2: Any, lam2: float, c: float, eta: float, gamma: float, zeta: float,
-               P: float, Q: float, r: float, charge: float = CHARGE) -> Any:
+def link_bound(d2: Any, lam2: Any, c: Any, eta: Any, gamma: Any, zeta: Any,
+               P: Any, Q: Any, r: Any, charge: float = CHARGE) -> Any:
     """l_i(d^2): what one link of slave i needs in K_i / sigma, from the exact supremum over
     the velocities of s_i^T Delta_i minus the paper's charges 2 deg_i (eta_i + gamma_i +
     zeta_i) |xdot_i|^2 and 2 (eta_i + gamma_i) |xdot_j|^2, each times ``charge``
@@ -385,9 +385,10 @@ def lambda_l_enclosure(laplacian: np.ndarray) -> Interval:
 
 def closed_form_chain(scenario: Any, gains: Any, design: Any, lam2: np.ndarray
                       ) -> dict[str, dict[str, Any]]:
-    """(22) Dbar_k >= 0 (corrected, with the charges times ``CHARGE``), (4) Q, Delta, (4) P, psi_max, V_p(0) + Delta < psi_max,
-    lambda_L and (23), each recomputed from the paper in interval arithmetic from the gains
-    the controller runs; the design's own Delta, psi_max, V_p(0), lambda_L must match."""
+    """(22) Dbar_k >= 0 (corrected, with the charges times ``CHARGE``), (4) Q, Delta, (4) P,
+    psi_max, V_p(0) + Delta < psi_max, lambda_L and (23), each recomputed from the paper in
+    interval arithmetic from the gains the controller runs; the design's own Delta, psi_max,
+    V_p(0) and lambda_L must match."""
     g = gains
     tree, N = scenario.tree, scenario.n_slaves
     r, eps, P, Q, sigma = Interval(g.r), Interval(scenario.epsilon), Interval(g.P), \
@@ -494,11 +495,12 @@ def model_checks(scenario: Any, models: Sequence[Any], samples: int = 32, seed: 
         for i, model in enumerate(models):
             scale = 1.0 + float(np.max(np.abs(M_mj[i])))
             bscale = scale * (1.0 + float(np.dot(v[i], v[i])))
-            if own[i] is None:
+            dyn = own[i]
+            if dyn is None:
                 M_own, bias_own = float(model.mass) * np.eye(dim), np.zeros(dim)
             else:
-                M_own = own[i].mass_matrix(x[i])
-                bias_own = np.einsum('kjm,j,m->k', own[i].christoffel(x[i]), v[i], v[i])
+                M_own = dyn.mass_matrix(x[i])
+                bias_own = np.einsum('kjm,j,m->k', dyn.christoffel(x[i]), v[i], v[i])
             M_mod = model.mass_matrix(x[i])
             bias_mod = np.einsum('kjm,j,m->k', model.christoffel(x[i]), v[i], v[i])
             e_own = max(float(np.max(np.abs(M_own - M_mj[i]))) / scale,
