@@ -201,6 +201,24 @@ def _leading_minors(A: list[list[Interval]]) -> list[Interval]:
     return minors
 
 
+def _centred_p1(M: list[list[Interval]], lambda1: float, lambda2: float) -> np.ndarray:
+    """P.1 on boxes by the centred form: M(q) = M_c + E with |E_ij| <= R_ij (the entries'
+    midpoints and radii), so by Weyl every eigenvalue of M(q) is within ||R||_F of one of M_c;
+    M_c's eigenvalues are computed by LAPACK (backward stable: error <= 100 n u ||M_c||_F)."""
+    n = len(M)
+    shape = np.broadcast_shapes(*(M[i][j].lo.shape for i in range(n) for j in range(n)))
+    lo = np.stack([np.stack([np.broadcast_to(M[i][j].lo, shape) for j in range(n)], -1)
+                   for i in range(n)], -2)
+    hi = np.stack([np.stack([np.broadcast_to(M[i][j].hi, shape) for j in range(n)], -1)
+                   for i in range(n)], -2)
+    mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    mid = 0.5 * (mid + np.swapaxes(mid, -1, -2))
+    eig = np.linalg.eigvalsh(mid)
+    spread = (np.sqrt(np.sum(rad * rad, axis=(-2, -1))) * (1.0 + 1e-12)
+              + 100.0 * n * np.finfo(float).eps * np.sqrt(np.sum(mid * mid, axis=(-2, -1))))
+    return (eig[:, 0] - spread > lambda1) & (eig[:, -1] + spread < lambda2)
+
+
 def _shifted(M: list[list[Interval]], shift: float, sign: float) -> list[list[Interval]]:
     """sign (M - shift I): sign = +1 for M - lambda_1 I, -1 for lambda_2 I - M."""
     n = len(M)
@@ -230,7 +248,7 @@ def prove_arm_bounds(links: Sequence[Any], lambda1: float, lambda2: float, c: fl
         for shift, sign in ((lambda1, 1.0), (lambda2, -1.0)):
             for minor in _leading_minors(_shifted(M, shift, sign)):
                 ok &= minor.certainly_positive()
-        return ok
+        return ok | _centred_p1(M, lambda1, lambda2)
 
     def p1_false(points: np.ndarray) -> np.ndarray:
         q = np.concatenate([np.zeros((points.shape[0], 1)), points], axis=1)
