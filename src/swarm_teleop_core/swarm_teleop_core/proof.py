@@ -257,7 +257,8 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
     per = law['slaves']
     dbar_ok = any(k['name'] == '(22) Dbar >= 0' and k['status'] == 'proven' for k in out)
     ok19 = p1_ok and p3_ok and dbar_ok and all(s['proven19'] for s in per)
-    ok24 = p1_ok and all(s['proven24'] for s in per) and consistency <= 1e-12
+    ok24 = p1_ok and p3_ok and all(s['proven24'] and s['proven19'] for s in per) \
+        and consistency <= 1e-12
     kappa = max((s.get('kappa', math.inf) for s in per), default=math.nan)
     boxes = sum(s.get('boxes19', 0) + s.get('boxes24', 0) for s in per)
     reasons = [f"slave {s['slave']}: {s['reason']}" for s in per if 'reason' in s]
@@ -294,8 +295,9 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
                       f'every |x_ij|^2 in [0, r^2] (the law\'s own code); (22) proven',
                       '; '.join(reasons) or 'l_i > Lambda_ij, or (22) not proven'))
     out.append(_condition('(24)', 'proven' if ok24 else 'sampled',
-                          f'K_i = F(sum_j Lambda_ij) >= kappa_i sigma sum_j Lambda_ij + Gamma_i /'
-                          f' b_1 + rho lambda_i2 / 2 by interval branch-and-bound on the sum '
+                          f'(24) with l_i for Lambda_ij: K_i = F(sum_j Lambda_ij) >= kappa_i '
+                          f'sigma sum_j Lambda_ij + Gamma_i / b_1 + rho lambda_i2 / 2 >= sigma '
+                          f'sum_j l_i + ... by interval branch-and-bound on the sum '
                           f'(the law\'s own code; swarm and per-slave K agree with it to '
                           f'{consistency:.1g})' if ok24 else
                           'not proven within budget: ' + ('; '.join(reasons) or
