@@ -8,7 +8,8 @@ docs/design.md's mutation table on ``arms_2link`` and ``default``: sampled verdi
 proof's. Then the hand-checked example: a configuration where the Lambda 16 -> 4 mutant
 violates (25), with dV/dt + rho V - |f|^2 / (4 Gamma) at the worst velocity and force computed
 from the plain time derivative (``certificate.certificate_margin``).
-Writes bench/results/certificate.{json,md}.
+Writes bench/results/certificate.{json,md} and the generated blocks of docs/design.md
+(``--docs``: only the docs, from the saved results).
 Run: source install/setup.bash && .venv/bin/python bench/bench_certificate.py
 """
 
@@ -203,5 +204,44 @@ def main() -> None:
          'source install/setup.bash && .venv/bin/python bench/bench_certificate.py')
 
 
+def _example_text(ex: dict[str, Any]) -> str:
+    x = np.asarray(ex['x'])
+    rows = '; '.join(f'x_{i + 1} = ({a:.4f}, {b:.4f})' for i, (a, b) in enumerate(x))
+    links = ', '.join(f'{v:.3f}' for v in ex['link_over_r'])
+    return (f"At {rows} [rad] (tree links at {links} r), the worst velocity and force of the "
+            f"exact quadratic give, from the plain time derivative of (14) "
+            f"(`certificate.certificate_margin`, Mdot from the model, not P.2): "
+            f"dV/dt + rho V - |f|^2 / (4 Gamma) = {ex['margin_mutant']:+.4g} with the mutant "
+            f"(K_1 = {ex['K_mutant'][0]:.4g}), against {ex['margin_right']:+.4g} with the right "
+            f"law at the same state (K_1 = {ex['K_right'][0]:.4g}); the quadratic's supremum is "
+            f"{ex['supremum_mutant']:+.4g}. (25) holds for every f, and this f has "
+            f"|f| = {ex['f_norm']:.3g} (f_bar = {ex['f_bar']:g}). The state is in "
+            f"`bench/results/certificate.json`.")
+
+
+def write_docs() -> None:
+    """Rewrite the generated blocks of docs/design.md from bench/results/certificate.json."""
+    import json
+    data = json.loads((ROOT / 'bench' / 'results' / 'certificate.json').read_text())
+    rows = data['rows']
+    shipped = [r for r in rows if 'N x n' in r]
+    mutated = [r for r in rows if 'mutant' in r]
+    ex = next(r for r in rows if 'margin_mutant' in r)
+    blocks = {'shipped': markdown(list(shipped[0]), [list(r.values()) for r in shipped]),
+              'mutants': markdown(list(mutated[0]), [list(r.values()) for r in mutated]),
+              'example': _example_text(ex)}
+    path = ROOT / 'docs' / 'design.md'
+    text = path.read_text()
+    for key, block in blocks.items():
+        start = f'<!-- bench_certificate.py: {key} -->'
+        head, rest = text.split(start, 1)
+        _, tail = rest.split('<!-- end -->', 1)
+        text = f'{head}{start}\n{block}\n<!-- end -->{tail}'
+    path.write_text(text)
+
+
 if __name__ == '__main__':
-    main()
+    import sys
+    if '--docs' not in sys.argv[1:]:
+        main()
+    write_docs()
