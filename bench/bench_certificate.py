@@ -9,7 +9,8 @@ proof's. Then the hand-checked example: a configuration where the Lambda 16 -> 4
 violates (25), with dV/dt + rho V - |f|^2 / (4 Gamma) at the worst velocity and force computed
 from the plain time derivative (``certificate.certificate_margin``).
 Writes bench/results/certificate.{json,md} and the generated blocks of docs/design.md
-(``--docs``: only the docs, from the saved results).
+(``--docs``: only the docs, from the saved results; ``--example``: the example again, from
+the saved arms_2link design).
 Run: source install/setup.bash && .venv/bin/python bench/bench_certificate.py
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import time
 from typing import Any, Iterator
 
@@ -141,7 +143,15 @@ def example(s: Any, d: Any) -> dict[str, Any]:
         entry = next(k for k in report['conditions'] if k['name'] == '(25)')
         x = np.asarray(entry['at'])
         q = cert.margin_quadratic(x, d, s.tree, s.slave_models)
-        s_star = -0.5 * np.linalg.solve(q.A, q.b)  # the worst sliding variables
+        eig, vec = np.linalg.eigh(q.A)
+        if eig[-1] >= 0.0:  # unbounded: far enough along the direction of positive curvature
+            e, lam = vec[:, -1], float(eig[-1])
+            be = float(q.b @ e)
+            t = 2.0 * (abs(be) + np.sqrt(be * be + 4.0 * max(lam, 1e-300) * abs(q.c))) \
+                / max(lam, 1e-300)
+            s_star = t * e * (1.0 if be >= 0 else -1.0)
+        else:
+            s_star = -0.5 * np.linalg.solve(q.A, q.b)  # the worst sliding variables
         th = swarm_theta(x, s.tree, d.P, d.Q, d.r)
         v = (s_star.reshape(x.shape) - d.sigma * th)
         f = cert.worst_force(x, v, d, s.tree)
@@ -154,7 +164,8 @@ def example(s: Any, d: Any) -> dict[str, Any]:
             'link_over_r': (s.tree.link_lengths(x) / d.r).tolist(),
             'K_mutant': K_mutant.tolist(), 'K_right': K_right.tolist(),
             'margin_mutant': margin_mutant, 'margin_right': margin_right,
-            'supremum_mutant': q.supremum(), 's1': s1.tolist(),
+            'supremum_mutant': q.supremum(), 'largest_curvature': float(eig[-1]),
+            's1': s1.tolist(),
             'f_norm': float(np.linalg.norm(f)), 'f_bar': s.f_bar}
 
 
@@ -195,6 +206,8 @@ def main() -> None:
                                   else 'refused', 'now': report['verdict'],
                                   'not proven': ', '.join(bad)})
     ex = example(*designs['arms_2link'])
+    (ROOT / 'bench' / 'results' / 'certificate_arms_2link_design.json').write_text(
+        json.dumps(designs['arms_2link'][1].to_dict()))
     table = (markdown(list(rows[0]), [list(r.values()) for r in rows])
              + '\n\nMutants (each alone):\n\n'
              + markdown(list(mutation_rows[0]), [list(r.values()) for r in mutation_rows])
@@ -208,13 +221,17 @@ def _example_text(ex: dict[str, Any]) -> str:
     x = np.asarray(ex['x'])
     rows = '; '.join(f'x_{i + 1} = ({a:.4f}, {b:.4f})' for i, (a, b) in enumerate(x))
     links = ', '.join(f'{v:.3f}' for v in ex['link_over_r'])
-    return (f"At {rows} [rad] (tree links at {links} r), the worst velocity and force of the "
-            f"exact quadratic give, from the plain time derivative of (14) "
-            f"(`certificate.certificate_margin`, Mdot from the model, not P.2): "
+    sup = ex['supremum_mutant']
+    how = (f"the margin of (25) is a quadratic in the sliding variables that is unbounded "
+           f"above (largest curvature {ex['largest_curvature']:.3g}); along that direction, "
+           if sup is None or not np.isfinite(sup) else
+           "at the worst velocity and force of the exact quadratic, ")
+    return (f"At {rows} [rad] (tree links at {links} r), {how}the plain time derivative of "
+            f"(14) (`certificate.certificate_margin`, Mdot from the model, not P.2) gives "
             f"dV/dt + rho V - |f|^2 / (4 Gamma) = {ex['margin_mutant']:+.4g} with the mutant "
             f"(K_1 = {ex['K_mutant'][0]:.4g}), against {ex['margin_right']:+.4g} with the right "
-            f"law at the same state (K_1 = {ex['K_right'][0]:.4g}); the quadratic's supremum is "
-            f"{ex['supremum_mutant']:+.4g}. (25) holds for every f, and this f has "
+            f"law at the same state (K_1 = {ex['K_right'][0]:.4g}). (25) is claimed for every "
+            f"f; this f has "
             f"|f| = {ex['f_norm']:.3g} (f_bar = {ex['f_bar']:g}). The state is in "
             f"`bench/results/certificate.json`.")
 
@@ -240,8 +257,28 @@ def write_docs() -> None:
     path.write_text(text)
 
 
+def redo_example() -> None:
+    """The example again, from the saved arms_2link design (results file updated)."""
+    from swarm_teleop_core.design import load_design_file
+    s = load_scenario(ROOT / 'config' / 'scenarios' / 'arms_2link.yaml')
+    d = load_design_file(str(ROOT / 'bench' / 'results' / 'certificate_arms_2link_design.json'))
+    path = ROOT / 'bench' / 'results' / 'certificate.json'
+    data = json.loads(path.read_text())
+    data['rows'] = [r for r in data['rows'] if 'margin_mutant' not in r] + [example(s, d)]
+    data['example_command'] = ('source install/setup.bash && .venv/bin/python '
+                               'bench/bench_certificate.py --example')
+    path.write_text(json.dumps(data, indent=1))
+    md = ROOT / 'bench' / 'results' / 'certificate.md'
+    head = md.read_text().split('The Lambda 16 -> 4 counterexample', 1)[0]
+    ex = data['rows'][-1]
+    md.write_text(head + 'The Lambda 16 -> 4 counterexample (arms_2link; `--example`):\n\n'
+                  '```\n' + '\n'.join(f'{k}: {v}' for k, v in ex.items()) + '\n```\n')
+
+
 if __name__ == '__main__':
     import sys
-    if '--docs' not in sys.argv[1:]:
+    if '--example' in sys.argv[1:]:
+        redo_example()
+    elif '--docs' not in sys.argv[1:]:
         main()
     write_docs()
