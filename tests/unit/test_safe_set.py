@@ -40,7 +40,7 @@ bounds = st.floats(-50.0, 50.0, allow_nan=False)
 def boxes(draw):
     a, b = sorted((draw(bounds), draw(bounds)))
     t = draw(st.floats(0.0, 1.0))
-    return a, b, a + t * (b - a)
+    return a, b, min(max(a + t * (b - a), a), b)  # the point inside the box, after rounding
 
 
 @settings(max_examples=300, deadline=None)
