@@ -34,6 +34,14 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 60))
 # the Fast DDS profile the runner gives its processes (a 250 ms writer heartbeat), for the
 # tests' own probe participants too
+# the design cache ($XDG_CACHE_HOME/swarm_teleop/designs) of this test run only: never the
+# user's, and shared by the run's processes (a design is made once per test run)
+import atexit  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+_cache_home = tempfile.mkdtemp(prefix='swarm_test_cache_')
+os.environ['XDG_CACHE_HOME'] = _cache_home
+atexit.register(shutil.rmtree, _cache_home, True)
 _profiles = ROOT / 'config' / 'dds' / 'fastdds_profiles.xml'
 if _profiles.is_file():
     os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(_profiles))

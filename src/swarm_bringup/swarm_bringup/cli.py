@@ -6,6 +6,7 @@ import argparse
 
 from swarm_ros_common import EXECUTORS
 from swarm_teleop_core import topics
+from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.controllers import CONTROLLERS
 from swarm_teleop_core.world.pacer import OVERLOAD_POLICIES
 
@@ -54,7 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--duration', type=float, default=None,
                         help='override the scenario\'s sim.duration [s]; the design is made '
                         'for it (design: auto wants the swarm settled within the time left '
-                        'after the last push, so a shorter run can get a slower design)')
+                        'after the last push, so a shorter run can get a slower design), '
+                        'except with --drive, whose design never depends on it')
+    parser.add_argument('--budget', type=float, default=DEFAULT_BUDGET, metavar='SECONDS',
+                        help='wall seconds the design search may take (default '
+                        f'{DEFAULT_BUDGET:g}); a design in the design cache costs none')
     parser.add_argument('--namespace', default=topics.ROOT, metavar='NS',
                         help='the swarm namespace: every node, topic and the clock under NS '
                         '(e.g. /fleet_a, so that two swarms share a domain; default: /)')

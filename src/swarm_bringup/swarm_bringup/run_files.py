@@ -8,9 +8,11 @@ import json
 import math
 from pathlib import Path
 import shutil
+import sys
 
 from swarm_teleop_core import topics
-from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.anytime import DEFAULT_BUDGET
+from swarm_teleop_core.autodesign import design_for
 from swarm_teleop_core.design import Design, jsonable
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
@@ -18,12 +20,23 @@ from swarm_teleop_core.validation import Lateness
 
 
 def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
-                   lateness: Lateness | None = None) -> Design:
+                   lateness: Lateness | None = None, driven: bool = False,
+                   budget: float = DEFAULT_BUDGET) -> Design:
     """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and
-    the force ``compute_delay`` periods late. Refused unless ``force``: a design whose sampled
-    run at the period lost a link (explicit parameters, or an auto search that found no stable
-    pick). A design Theorem 1 rejects has no gains and cannot run at all."""
-    design = make_design(scenario, compute_delay=compute_delay, lateness=lateness)
+    the force ``compute_delay`` periods late (from the design cache when it holds it; a driven
+    session's design does not depend on the profile or duration: ``autodesign.driven_scenario``).
+    Refused unless ``force``: a design whose sampled run at the period lost a link (explicit
+    parameters, or an auto search that found no stable pick). A design Theorem 1 rejects has
+    no gains and cannot run at all."""
+    design, where = design_for(scenario, compute_delay=compute_delay, lateness=lateness,
+                               budget=budget, driven=driven, progress=sys.stderr)
+    follow = (design.following or {}).get('follow_speed')
+    print(f'design: {where}', flush=True)
+    if design.feasible:
+        print(f'design: follow speed {follow:.3g} m/s at f_bar'
+              + (' (designed for a driven session: whatever the profile and --duration)'
+                 if driven else '') if follow is not None and math.isfinite(follow) else
+              'design: follow speed: none measured', flush=True)
     validated = design.validation is not None and design.validation.get('links_kept', False)
     if design.feasible and validated:
         return design

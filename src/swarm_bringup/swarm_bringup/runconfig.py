@@ -14,6 +14,7 @@ from typing import Mapping
 
 from swarm_ros_common import installed_config
 from swarm_teleop_core import topics
+from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.validation import Lateness, realtime_timing
@@ -40,6 +41,9 @@ def usage_problem(args: argparse.Namespace) -> str | None:
                 '--mode out or give --mode realtime')
     if not args.speed > 0:
         return '--speed must be positive'
+    budget = getattr(args, 'budget', DEFAULT_BUDGET)
+    if not (math.isfinite(budget) and budget > 0):
+        return f'--budget must be a positive number of seconds, got {budget:g}'
     if args.drive and args.hosts:
         return '--drive cannot be combined with --hosts yet'
     if args.hosts is not None and args.hosts < 2:
@@ -99,6 +103,7 @@ class RunConfig:
     hosts: int | None = None
     host_map: str | None = None
     namespace: str = '/'  # the swarm namespace every node and topic is placed under
+    budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -141,6 +146,7 @@ class RunConfig:
                    on_overload=args.on_overload, live=args.live,
                    tolerate_slave_death=args.tolerate_slave_death, hosts=hosts,
                    host_map=args.host_map, namespace=topics.namespace(args.namespace),
+                   budget=getattr(args, 'budget', DEFAULT_BUDGET),
                    command=tuple(sys.argv))
 
     @property

@@ -71,7 +71,8 @@ def run(config: RunConfig) -> int:
           f'{f", forces {compute_delay} period(s) late" if compute_delay else ""}'
           f'{", some forces a period late (realtime)" if config.lateness else ""} ...',
           flush=True)
-    design = prepare_design(scenario, config.force, compute_delay, config.lateness)
+    design = prepare_design(scenario, config.force, compute_delay, config.lateness,
+                            driven=config.drive is not None, budget=config.budget)
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
         print(f'the design shortened the period to h = {design.period:g} s', flush=True)
         scenario = scenario.with_period(design.period)

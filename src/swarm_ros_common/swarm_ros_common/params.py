@@ -7,8 +7,9 @@ from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from swarm_teleop_core.autodesign import make_design
+from swarm_teleop_core.autodesign import design_for
 from swarm_teleop_core.design import Design, load_design_file
+from swarm_teleop_core.design_cache import check_design_matches
 from swarm_teleop_core.errors import ScenarioError, SwarmTeleopError
 from swarm_teleop_core.scenario import installed_config, load_scenario, Scenario
 
@@ -33,19 +34,21 @@ _DESIGNS: dict[tuple[str, bytes], Design] = {}
 
 
 def load_design_param(node: Node, scenario: Scenario) -> Design:
-    """The design from ``design_file`` (``design --json`` output), else from the scenario."""
+    """The design from ``design_file`` (``design --json`` output; refused when it was made for
+    another scenario: radius, epsilon, tree, masses), else the scenario's from the design cache
+    (the first process on the machine designs, the others wait for it and read it)."""
     path = declare(node, 'design_file', '',
-                   'Design JSON written by `design --json`; empty: design from the scenario')
+                   'Design JSON written by `design --json`; empty: the scenario\'s design '
+                   '(from the design cache, $XDG_CACHE_HOME/swarm_teleop/designs)')
     if path:
         design = load_design_file(path)
-        if len(design.B) != scenario.n_slaves:
-            raise ScenarioError(path, 'B', f'design is for {len(design.B)} slaves, the '
-                                f'scenario has {scenario.n_slaves}')
-    else:  # slaves composed in one process share the (slow) automatic design
+        check_design_matches(design, scenario, path)
+    else:  # slaves composed in one process share the automatic design
         key = (str(scenario.source), Path(scenario.source).read_bytes()
                if Path(str(scenario.source)).is_file() else b'')
         if key not in _DESIGNS:
-            _DESIGNS[key] = make_design(scenario)
+            _DESIGNS[key], where = design_for(scenario)
+            node.get_logger().info(f'design: {where}')
         design = _DESIGNS[key]
     if not design.runnable:
         raise SwarmTeleopError(f'{Path(path).name if path else scenario.source}: '

@@ -27,23 +27,27 @@ delayed states and the nonlinear runs use the same delays.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import dataclasses
+from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Sequence
+from typing import Any, IO, Sequence
 
 import numpy as np
 from scipy.stats import qmc
 
 from .analysis import law_spectral_radius
+from .anytime import Budget, chunks, DEFAULT_BUDGET, EXPLORE_SHARE, SearchProgress, \
+    Workers
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .el_plant import plant_for
-from .following import follow_speed as follow_speed_run, following_figure
+from .following import FOLLOW_PUSH_TIME, follow_speed as follow_speed_run, \
+    following_figure
 from .metrics import displacement_along, link_report, potential_series, push_direction
-from .optimiser import Evaluator, Limits, objective, optimise
+from .optimiser import Evaluated, Evaluator, Limits, objective, optimise
 from .period import shorter_period_design
 from .robot import RobotModel
-from .scenario import Scenario
+from .scenario import ForceSegment, Scenario
 from .simulate import simulate
 from .validation import Lateness, validate_lateness, validate_profiles, validation_delays
 
@@ -142,33 +146,68 @@ def drift_speed_proxy(design: Design, f_bar: float) -> float:
     return f_bar / float(np.sum(design.K0 + design.D))
 
 
+@dataclass
+class SearchContext:
+    """What one design search shares across its stages: the budget, the progress line and the
+    worker processes (``anytime``)."""
+
+    budget: Budget = field(default_factory=Budget)
+    progress: SearchProgress = field(default_factory=lambda: SearchProgress(None))
+    workers: Workers = field(default_factory=Workers)
+
+    def stats(self) -> dict[str, Any]:
+        """What ``search['budget']`` reports."""
+        return {'seconds': self.budget.seconds if math.isfinite(self.budget.seconds) else None,
+                'used': round(self.budget.used(), 3), 'exhausted': self.budget.expired(),
+                'workers': self.workers.parallel, 'workers_note': self.workers.fallback}
+
+
 def auto_design(scenario: Scenario, period: float | None = None,
                 options: AutoOptions | None = None,
                 models: Sequence[RobotModel] | None = None, compute_delay: int = 0,
-                lateness: Lateness | None = None) -> Design:
+                lateness: Lateness | None = None,
+                context: SearchContext | None = None) -> Design:
     """Search the heuristic parameters; returns the chosen (validated) design or an infeasible
     design whose ``failure`` says which stage eliminated every candidate. Relays are taken
     ``scenario.relay_delay_steps`` periods late.
 
     Delays leave few stable picks (realtime's compute delay at N = 48: none of 256), so when
-    nothing is confirmed the search runs once more with ``escalate`` times the candidates."""
+    nothing is confirmed the search runs once more with ``escalate`` times the candidates
+    (unless the budget is spent)."""
     opts = options or AutoOptions()
     if opts.strategy not in STRATEGIES:
         raise ValueError(f'strategy must be one of {STRATEGIES}, got {opts.strategy!r}')
-    search = _search if opts.strategy == 'ranking' else _search_following
-    design = search(scenario, period, opts, models, compute_delay, lateness)
+    own = context is None
+    ctx = context or SearchContext()
+    try:
+        design = _auto_design(scenario, period, opts, models, compute_delay, lateness, ctx)
+    finally:
+        if own:
+            ctx.workers.close()
+    return design
+
+
+def _auto_design(scenario: Scenario, period: float | None, opts: AutoOptions,
+                 models: Sequence[RobotModel] | None, compute_delay: int,
+                 lateness: Lateness | None, ctx: SearchContext) -> Design:
+    def search(o: AutoOptions) -> Design:
+        if o.strategy == 'ranking':
+            return _search(scenario, period, o, models, compute_delay, lateness)
+        return _search_following(scenario, period, o, models, compute_delay, lateness, ctx)
+    design = search(opts)
     delay = scenario.relay_delay_steps
     if not design.feasible and math.isfinite(design.P) and opts.strategy == 'optimise' and \
-            delay > 0 and opts.predictor_delay is None:
+            delay > 0 and opts.predictor_delay is None and not ctx.budget.expired():
         # the optimiser ran to the edge of what D allows and D + 2 or 2 D broke it: predict
         # at the longest delay the validation runs
         opts = replace(opts, predictor_delay=max(validation_delays(delay)))
-        design = search(scenario, period, opts, models, compute_delay, lateness)
+        design = search(opts)
         design.search = dict(design.search or {}, predictor_delay=opts.predictor_delay)
-    if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
+    if not design.feasible and math.isfinite(design.P) and opts.escalate > 1 and \
+            not ctx.budget.expired():
         wider = replace(opts, candidates=opts.candidates * opts.escalate,
                         samples=opts.samples * opts.escalate, escalate=1)
-        retry = search(scenario, period, wider, models, compute_delay, lateness)
+        retry = search(wider)
         retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
         design = retry
     _add_following(scenario, design)
@@ -176,19 +215,81 @@ def auto_design(scenario: Scenario, period: float | None = None,
 
 
 def _add_following(scenario: Scenario, design: Design) -> None:
-    """The following figure of a validated design (README, "Following")."""
+    """The following figure of a validated design (README, "Following"), reusing the follow
+    run of its confirmation when it made one."""
     if design.feasible and design.period is not None:
-        design.following = following_figure(scenario, design)
+        run = (design.validation or {}).get('follow_run')
+        design.following = following_figure(scenario, design, measured=run)
 
 
 STRATEGIES = ('optimise', 'ranking')
+CHUNK = 32  # samples per task of the sample stage
+
+
+def _evaluate_picks(scenario: Scenario, h: float, predictor_delay: int, compute_delay: int,
+                    models: Sequence[RobotModel] | None, gain_form: str,
+                    picks: Sequence[dict[str, float]], with_radius: bool) -> list[Evaluated]:
+    """Evaluated candidates of ``picks`` (a worker's task)."""
+    evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, gain_form)
+    return [evaluator(pick, with_radius=with_radius) for pick in picks]
+
+
+def _nelder_mead(scenario: Scenario, h: float, predictor_delay: int, compute_delay: int,
+                 models: Sequence[RobotModel] | None, gain_form: str,
+                 known: list[Evaluated], start: dict[str, float], limits: Limits,
+                 max_evaluations: int, deadline: float) -> list[Evaluated]:
+    """One Nelder-Mead start (a worker's task): every candidate it evaluated, in order."""
+    evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, gain_form)
+    evaluator.adopt(known, record=False)
+    optimise(evaluator, [start], limits, SEARCH_SPACE, Q_FRACTION_RANGE, max_evaluations,
+             deadline=deadline)
+    return evaluator.evaluated
+
+
+def _confirm(scenario: Scenario, design: Design, h: float, delay: int, compute_delay: int,
+             lateness: Lateness | None, margin: float, radii: tuple[float, float, float],
+             threshold: float) -> dict[str, Any]:
+    """The nonlinear confirmation of one candidate, cheapest run first (a worker's task): the
+    follow run (its speed ranks the candidates; below ``threshold``, the fastest confirmed so
+    far, the candidate cannot win and is not validated further: ``pruned``), the scenario at
+    f_bar, and with late data every profile of ``validation``, with lateness its patterns."""
+    follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
+                              compute_delay=compute_delay)
+    check: dict[str, Any] = {'spectral_radius': radii[0], 'settle_spectral_radius': radii[1],
+                             'steady_follow_speed': radii[2],
+                             'follow_speed': follow['follow_speed'], 'follow_run': follow,
+                             'period': h, 'pruned': False}
+    if not follow['links_kept']:
+        check.update({'links_kept': False, 'failed_run': 'the follow run (f_bar push)'})
+        return check
+    if follow['follow_speed'] < threshold:
+        check.update({'links_kept': False, 'pruned': True})
+        return check
+    check.update(validate(scenario, design, h, margin=margin, relay_delay=delay,
+                          compute_delay=compute_delay))
+    check['spectral_radius'] = radii[0]
+    ok = check['links_kept']
+    if ok and (delay or compute_delay):
+        check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
+                                              margin=margin)
+        ok = check['profiles']['links_kept']
+    ok = ok and _covers_lateness(scenario, design, h, lateness, check, margin)
+    check['links_kept'] = bool(ok)
+    return check
 
 
 def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
                       models: Sequence[RobotModel] | None, compute_delay: int,
-                      lateness: Lateness | None = None) -> Design:
+                      lateness: Lateness | None = None,
+                      ctx: SearchContext | None = None) -> Design:
     """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
-    (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs."""
+    (``optimiser``), then confirm the fastest candidates by sampled nonlinear runs.
+
+    Spread over ``ctx.workers``: the samples in chunks, the Nelder-Mead starts side by side,
+    the confirmations ahead of time in order (a result is used only where the one-process
+    search would have used it, so the design does not depend on the number of workers)."""
+    ctx = ctx or SearchContext()
+    workers, budget, progress = ctx.workers, ctx.budget, ctx.progress
     delay = scenario.relay_delay_steps
     if delay or compute_delay:
         opts = replace(opts, starts=opts.late_starts, max_evaluations=opts.late_evaluations)
@@ -197,32 +298,59 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     radius_limit = math.exp(-h / settle)
     predictor_delay = delay if opts.predictor_delay is None else opts.predictor_delay
     evaluator = Evaluator(scenario, h, predictor_delay, compute_delay, models, opts.gain_form)
+    common = (scenario, h, predictor_delay, compute_delay, models, opts.gain_form)
     picks = candidate_picks(replace(opts, candidates=opts.samples))
     first_failure, feasible = None, []
-    for pick in picks:
-        item = evaluator(pick, with_radius=False)
-        if item.design.feasible and math.isfinite(item.speed):
-            feasible.append(item)
-        elif first_failure is None:
-            first_failure = item.design
-    stats: dict[str, Any] = {'strategy': 'optimise', 'candidates': len(picks),
+    done = 0
+    progress.update(stage='sampling')
+    for chunk_start in range(0, len(picks), CHUNK * workers.parallel):
+        if done and budget.expired(0.25 * EXPLORE_SHARE):
+            break  # the budget is short: the samples so far give the starts
+        batch = picks[chunk_start:chunk_start + CHUNK * workers.parallel]
+        results = workers.map(_evaluate_picks, [(*common, part, False)
+                                                for part in chunks(batch, workers.parallel)])
+        items = [item for part in results for item in part]
+        evaluator.adopt(items, record=False)
+        for item in items:
+            if item.design.feasible and math.isfinite(item.speed):
+                feasible.append(item)
+            elif first_failure is None:
+                first_failure = item.design
+        done += len(items)
+        progress.update(tried=len(items),
+                        feasible=sum(i.design.feasible and math.isfinite(i.speed)
+                                     for i in items),
+                        predicted=max((i.speed for i in feasible), default=math.nan))
+    stats: dict[str, Any] = {'strategy': 'optimise', 'candidates': done,
                              'theorem1_feasible': len(feasible),
                              'spectral_radius_limit': radius_limit, 'settle_time': settle,
                              'period': h}
     if not feasible:
         failed = first_failure or evaluator.design(picks[0])
         failed.search = stats
-        failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
+        failed.failure = (f'auto design: none of {done} candidate picks satisfies '
                           f'Theorem 1; first failure: {failed.failure}')
         return failed
     feasible.sort(key=lambda item: -item.speed)
     limits = Limits(start=1.0, settle=radius_limit)
     settles = []
-    for item in feasible:  # the predictor, fastest first, until enough starts meet it
-        if evaluator(item.pick).meets(limits):
-            settles.append(item)
-            if len(settles) >= opts.starts:
-                break
+    progress.update(stage='predicting')
+    step = max(1, 4 * workers.parallel)
+    for k in range(0, len(feasible), step):  # the predictor, fastest first, until enough
+        batch = feasible[k:k + step]       # starts meet it (in order, as one process would)
+        results = workers.map(_evaluate_picks, [(*common, [i.pick for i in part], True)
+                                                for part in chunks(batch, workers.parallel)])
+        enough = False
+        for item in (i for part in results for i in part):
+            evaluator.adopt([item], record=True)
+            if item.meets(limits):
+                settles.append(item)
+                if len(settles) >= opts.starts:
+                    enough = True
+                    break
+        progress.update()
+        if enough or budget.expired(0.5 * EXPLORE_SHARE):
+            break
     samples = list(evaluator.evaluated)
     best_radius = min(item.radius for item in samples)
     if not settles:  # no sample settles in time (large, slowly mixing trees): stable ones
@@ -236,39 +364,24 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     stats.update({'stable': sum(item.radius < 1.0 for item in samples),
                   'best_spectral_radius': best_radius,
                   'best_sample_speed': meeting[0].speed if meeting else math.nan})
-    good = optimise(evaluator, [item.pick for item in starts], limits, SEARCH_SPACE,
-                    Q_FRACTION_RANGE, opts.max_evaluations)
+    progress.update(stage='optimising')
+    deadline = budget.start + EXPLORE_SHARE * budget.seconds
+    if not budget.expired(EXPLORE_SHARE):
+        runs = workers.map(_nelder_mead, [(*common, samples, item.pick, limits,
+                                           opts.max_evaluations, deadline)
+                                          for item in starts])
+        for run in runs:
+            evaluator.adopt(run, record=True)
+            progress.update(tried=len(run))
+    good = [item for item in evaluator.evaluated if item.meets(limits)]
+    good.sort(key=lambda item: -item.speed)
     stats['settle_requirement_met'] = bool(settles)
     stats.update({'evaluations': len(evaluator.evaluated), 'meeting_predictor': len(good)})
-    confirmed: list[tuple[float, Design]] = []
-    tried, rejected_below = 0, math.inf
-    for item in good:
-        if item.speed >= rejected_below:
-            continue  # a near copy of a candidate that failed
-        tried += 1
-        design = item.design
-        check = validate(scenario, design, h, margin=opts.link_margin, relay_delay=delay,
-                         compute_delay=compute_delay)
-        check.update({'spectral_radius': item.radius, 'settle_spectral_radius': item.settle_radius,
-                      'steady_follow_speed': item.speed})
-        follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
-                                  compute_delay=compute_delay)
-        check['follow_speed'] = follow['follow_speed']
-        ok = check['links_kept'] and follow['links_kept']
-        if ok and (delay or compute_delay):
-            check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
-                                                  margin=opts.link_margin)
-            ok = check['profiles']['links_kept']
-        ok = ok and _covers_lateness(scenario, design, h, lateness, check, opts.link_margin)
-        check['links_kept'] = bool(ok)
-        design.validation = check
-        if ok:
-            confirmed.append((follow['follow_speed'], design))
-        else:
-            rejected_below = 0.93 * item.speed  # walk down the speeds: sturdier designs
-        if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
-            break
-    stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
+    progress.update(stage='confirming', predicted=good[0].speed if good else None)
+    confirmed, tried, pruned = _confirm_in_order(scenario, good, h, delay, compute_delay,
+                                                 lateness, opts, ctx)
+    stats.update({'validation_runs': tried, 'confirmed': len(confirmed),
+                  'pruned_slower_than_confirmed': pruned, 'budget': ctx.stats()})
     if not confirmed:
         worst = feasible[0].design
         worst.feasible = False
@@ -276,7 +389,8 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
         worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
                          f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
                          f' (best spectral radius {best_radius:.6g}, {stats["stable"]} below 1, '
-                         f'{tried} nonlinear runs)')
+                         f'{tried} nonlinear runs'
+                         + (', the budget ran out' if budget.expired() else '') + ')')
         worst.search = stats
         return worst
     confirmed.sort(key=lambda item: -item[0])
@@ -286,6 +400,64 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
     _mark_lateness(chosen, lateness)
     return chosen
+
+
+def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay: int,
+                      compute_delay: int, lateness: Lateness | None, opts: AutoOptions,
+                      ctx: SearchContext) -> tuple[list[tuple[float, Design]], int, int]:
+    """Confirm ``good`` fastest first until ``opts.confirm`` candidates passed (confirmed, or
+    kept every link of the follow run but slower than one confirmed), ``opts.max_runs`` were
+    tried, or the budget is spent with one confirmed. A candidate within 7 % of one that failed
+    is skipped (walk down the speeds: sturdier designs). Confirmations run ahead on the
+    workers; results are taken in order: (confirmed (speed, design), tried, pruned)."""
+    workers, budget, progress = ctx.workers, ctx.budget, ctx.progress
+    confirmed: list[tuple[float, Design]] = []
+    tried = passed = pruned = 0
+    rejected_below, best = math.inf, -math.inf
+    pending: dict[int, tuple[Any, tuple]] = {}
+    upcoming = 0
+
+    def args(i: int) -> tuple:
+        item = good[i]
+        return (scenario, item.design, h, delay, compute_delay, lateness, opts.link_margin,
+                (item.radius, item.settle_radius, item.speed), best)
+
+    def finished() -> bool:
+        return passed >= opts.confirm or tried >= opts.max_runs or \
+            (bool(confirmed) and budget.expired())
+    while not finished():
+        while len(pending) < workers.parallel and upcoming < len(good) and \
+                tried + len(pending) < opts.max_runs:
+            i = upcoming
+            upcoming += 1
+            if good[i].speed < rejected_below:
+                task = args(i)
+                pending[i] = (workers.submit(_confirm, *task), task)
+        if not pending:
+            break
+        i = min(pending)
+        future, task = pending.pop(i)
+        check = workers.result(future, _confirm, *task)
+        item = good[i]
+        if item.speed >= rejected_below:
+            continue  # a near copy of a candidate that failed (known once it had failed)
+        tried += 1
+        if check['pruned'] or (check['follow_run']['links_kept'] and
+                               check['follow_speed'] < best):
+            pruned += 1
+            passed += 1
+            continue
+        item.design.validation = check
+        if check['links_kept']:
+            confirmed.append((check['follow_speed'], item.design))
+            best = max(best, check['follow_speed'])
+            passed += 1
+        else:
+            rejected_below = 0.93 * item.speed
+        progress.update(tried=0, best=best if confirmed else None)
+    for future, _ in pending.values():
+        future.cancel()
+    return confirmed, tried, pruned
 
 
 def _covers_lateness(scenario: Scenario, design: Design, h: float, lateness: Lateness | None,
@@ -391,28 +563,82 @@ def _delays(relay_delay: int, compute_delay: int) -> str:
     return f' with {" and ".join(parts)}' if parts else ''
 
 
+DRIVEN_SETTLE_TIME = 5.0  # s: a driven session's swarm settles as exp(-t / 5 s) once let go
+DRIVEN_REST_TIME = 4.0 * DRIVEN_SETTLE_TIME  # its speed is down to e^-4 (2 %) within 20 s
+
+
+def driven_scenario(scenario: Scenario) -> Scenario:
+    """What a driven session (``experiment --drive``) is designed for, whatever the scenario's
+    push profile and duration: an operator who pushes slave 1 at f_bar along the first axis
+    for ``FOLLOW_PUSH_TIME`` and lets go, then ``DRIVEN_REST_TIME`` to rest; so the settle
+    requirement binds with settle = ``DRIVEN_SETTLE_TIME`` (docs/design.md, "Driven
+    sessions")."""
+    push = np.zeros(scenario.dim)
+    push[0] = scenario.f_bar
+    profile = (ForceSegment(FOLLOW_PUSH_TIME, push),
+               ForceSegment(FOLLOW_PUSH_TIME + DRIVEN_REST_TIME, np.zeros(scenario.dim)))
+    duration = FOLLOW_PUSH_TIME + DRIVEN_REST_TIME
+    raw = dict(scenario.raw)
+    raw['operator'] = dict(raw.get('operator', {}), profile=[
+        {'until': seg.until, 'force': seg.force.tolist()} for seg in profile])
+    raw['sim'] = dict(raw.get('sim', {}), duration=duration)
+    return dataclasses.replace(scenario, profile=profile, duration=duration, raw=raw)
+
+
 def make_design(scenario: Scenario, period: float | None = None,
                 models: Sequence[RobotModel] | None = None,
                 options: AutoOptions | None = None, compute_delay: int = 0,
-                lateness: Lateness | None = None) -> Design:
+                lateness: Lateness | None = None, budget: float = math.inf,
+                progress: IO[str] | None = None, workers: int | None = None,
+                driven: bool = False) -> Design:
     """The scenario's design: ``auto`` search, or its explicit parameters (then validated at
     the period so the report says whether the sampled loop keeps the links), both for relays
     ``scenario.relay_delay_steps`` periods late and the force ``compute_delay`` periods late;
     with ``lateness``, also under intermittently late forces (a realtime loop).
 
+    ``budget`` [s]: the search returns the best design confirmed within it (``anytime``);
+    ``progress``: a stream for the progress line; ``workers``: processes (default: the
+    cores, at most 2); ``driven``: for a driven session (``driven_scenario``).
+
     When that delay is not met, the design says so (``failed_condition`` 'relay delay') and
     ``search['longest_relay_delay_met']`` gives the longest relay delay that is."""
+    from .design_cache import scenario_signature
+    if driven:
+        scenario = driven_scenario(scenario)
+    ctx = SearchContext(Budget(budget), SearchProgress(progress), Workers(workers))
+    try:
+        design = _make_design(scenario, period, models, options, compute_delay, lateness, ctx)
+    finally:
+        ctx.workers.close()
+    design.made_for = scenario_signature(scenario)
+    if driven:
+        design.search = dict(design.search or {}, driven_session={
+            'settle_time': DRIVEN_SETTLE_TIME, 'rest_within': DRIVEN_REST_TIME,
+            'push_direction': [1.0] + [0.0] * (scenario.dim - 1),
+            'note': 'designed for a driven session: independent of the scenario profile and '
+                    'of --duration'})
+    following = design.following or {}
+    ctx.progress.done(f'{"feasible" if design.feasible else "infeasible"}, follow speed '
+                      f'{following.get("follow_speed", math.nan):.3g} m/s')
+    return design
+
+
+def _make_design(scenario: Scenario, period: float | None,
+                 models: Sequence[RobotModel] | None, options: AutoOptions | None,
+                 compute_delay: int, lateness: Lateness | None,
+                 ctx: SearchContext) -> Design:
     h = scenario.period if period is None else period
-    design = _design_at(scenario, h, models, options, compute_delay, lateness)
-    if not scenario.point_masses_only and not _validated(design) and math.isfinite(design.P):
+    design = _design_at(scenario, h, models, options, compute_delay, lateness, ctx)
+    if not scenario.point_masses_only and not _validated(design) and \
+            math.isfinite(design.P) and not ctx.budget.expired():
         shorter = shorter_period_design(  # arms: a shorter period, reported (period.py)
             scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay,
-                                                   lateness))
+                                                   lateness, ctx))
         design = shorter or design
     delay = scenario.relay_delay_steps
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
         met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay,
-                                 lateness)
+                                 lateness, ctx)
         design.feasible = False
         design.failed_condition = 'relay delay'
         longest = ('no relay delay is met, not even 0' if met is None else
@@ -425,14 +651,28 @@ def make_design(scenario: Scenario, period: float | None = None,
     return design
 
 
+def design_for(scenario: Scenario, compute_delay: int = 0, lateness: Lateness | None = None,
+               options: AutoOptions | None = None, budget: float = DEFAULT_BUDGET,
+               driven: bool = False, progress: IO[str] | None = None,
+               use_cache: bool = True) -> tuple[Design, str]:
+    """``make_design`` through the design cache (``design_cache``): what ``design``,
+    ``experiment`` and the nodes use. Returns (design, where it came from)."""
+    from .design_cache import cached, request_of
+    request = request_of(compute_delay, lateness, options, budget, driven)
+    return cached(scenario, request, lambda: make_design(
+        scenario, options=options, compute_delay=compute_delay, lateness=lateness,
+        budget=budget, progress=progress, driven=driven), use_cache)
+
+
 def _longest_delay_met(scenario: Scenario, upper: int, h: float,
                        models: Sequence[RobotModel] | None, options: AutoOptions | None,
-                       compute_delay: int, lateness: Lateness | None = None) -> int | None:
+                       compute_delay: int, lateness: Lateness | None = None,
+                       ctx: SearchContext | None = None) -> int | None:
     """Largest relay delay in [0, upper] with a validated design, by bisection (a design
     that tolerates a delay is taken to tolerate the shorter ones), or None."""
     def met(delay: int) -> bool:
         return _validated(_design_at(scenario.with_relay_delay(delay), h, models, options,
-                                     compute_delay, lateness))
+                                     compute_delay, lateness, ctx))
     if not met(0):
         return None
     lo, hi = 0, upper  # met(lo) holds
@@ -451,9 +691,9 @@ def _validated(design: Design) -> bool:
 
 def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None,
                options: AutoOptions | None, compute_delay: int,
-               lateness: Lateness | None = None) -> Design:
+               lateness: Lateness | None = None, ctx: SearchContext | None = None) -> Design:
     if isinstance(scenario.design, str):  # 'auto', the only word a scenario may give
-        return auto_design(scenario, h, options, models, compute_delay, lateness)
+        return auto_design(scenario, h, options, models, compute_delay, lateness, ctx)
     delay = scenario.relay_delay_steps
     params = HeuristicParameters.from_mapping(scenario.design, scenario.n_slaves)
     design = theorem1_design(scenario, params, models, method='explicit')

@@ -96,6 +96,9 @@ class Design:
     search: dict[str, Any] | None = None
     following: dict[str, Any] | None = None  # following.following_figure (README "Following")
     forced: str | None = None  # why this design runs although it is not feasible (--force)
+    # the scenario it was made for (design_cache.scenario_signature): radius, epsilon, tree,
+    # masses; a node refuses the design for another scenario
+    made_for: dict[str, Any] | None = None
 
     @property
     def covered_lateness_steps(self) -> int:

@@ -18,19 +18,32 @@ from .physics import PointMassBackend, substeps
 
 
 def _groups(models: Sequence[Any]) -> list[tuple[Any, np.ndarray]]:
-    """(model, slave indices) for each distinct model, so equal slaves are evaluated at once."""
+    """(acceleration, slave indices) for each group of slaves evaluated at once: equal models
+    together, and planar arms of one number of joints stacked (``planar_arm.ArmStack``)."""
+    from .models.planar_arm import ArmStack, PlanarArm
     found: dict[Any, list[int]] = {}
     for i, m in enumerate(models):
-        found.setdefault(m, []).append(i)
-    return [(m, np.array(idx)) for m, idx in found.items()]
+        key = ('planar_arm', m.dof) if isinstance(m, PlanarArm) else m
+        found.setdefault(key, []).append(i)
+    out: list[tuple[Any, np.ndarray]] = []
+    for key, idx in found.items():
+        if isinstance(key, tuple) and key[:1] == ('planar_arm',):
+            out.append((ArmStack([models[i] for i in idx]).acceleration, np.array(idx)))
+        else:
+            model = key
+            out.append((lambda x, v, F, m=model: forward_acceleration(m, x, v, F),
+                        np.array(idx)))
+    return out
 
 
 def swarm_acceleration(groups: list[tuple[Any, np.ndarray]], x: np.ndarray, v: np.ndarray,
                        forces: np.ndarray) -> np.ndarray:
     """xddot_i = M_i^-1 (F_i - C_i xdot_i) for every slave, shape (N, n)."""
+    if len(groups) == 1:
+        return groups[0][0](x, v, forces)
     out = np.empty_like(x)
-    for model, idx in groups:
-        out[idx] = forward_acceleration(model, x[idx], v[idx], forces[idx])
+    for acceleration, idx in groups:
+        out[idx] = acceleration(x[idx], v[idx], forces[idx])
     return out
 
 

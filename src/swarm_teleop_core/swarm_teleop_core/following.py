@@ -203,10 +203,13 @@ def follow_speed(scenario: Scenario, design: Design, direction: np.ndarray | Non
             'relay_delay_steps': relay, 'compute_delay_steps': comp}
 
 
-def following_figure(scenario: Scenario, design: Design) -> dict[str, Any]:
+def following_figure(scenario: Scenario, design: Design,
+                     measured: dict[str, Any] | None = None) -> dict[str, Any]:
     """What ``design --json`` reports under ``following``: the measured follow speed along the
-    scenario's push, the steady-state prediction, and the guaranteed margin of Theorem 1."""
-    measured = follow_speed(scenario, design)
+    scenario's push, the steady-state prediction, and the guaranteed margin of Theorem 1.
+    ``measured``: the design's own ``follow_speed`` run when it was already made (the search
+    confirms each candidate with it), else it is run here."""
+    measured = dict(measured) if measured is not None else follow_speed(scenario, design)
     steady = steady_push_state(design, scenario.tree, scenario.f_bar *
                                push_direction_of(scenario))
     measured.update({

@@ -39,3 +39,42 @@ def random_tree_scenario(rng: np.random.Generator, n_slaves: int, dim: int = 2,
         'control': {'period': period, 'design': 'auto'},
         'sim': {'duration': duration, 'timestep': timestep},
     }
+
+
+def random_arm_scenario(rng: np.random.Generator, n_arms: int, n_links: int = 2,
+                        radius: float = 0.6, epsilon: float = 0.15, f_bar: float = 1.0,
+                        push_time: float = 6.0, duration: float = 12.0, period: float = 0.01,
+                        timestep: float = 0.002) -> dict[str, Any]:
+    """A scenario mapping of ``n_arms`` planar arms of ``n_links`` links (joint space) on a
+    random spanning tree, as ``config/scenarios/arms_*.yaml`` (design benchmarks).
+
+    Arm k > 1 hangs off a uniformly chosen earlier arm, its joint angles a random
+    (0.05, 0.9) (r - epsilon) away in a random direction; link masses uniform in (0.4, 1.2),
+    lengths in (0.2, 0.6), armatures in (0.02, 0.1); the operator pushes arm 1 with a
+    torque of f_bar in a random direction for ``push_time``, then lets go.
+    """
+    parents = [int(rng.integers(0, k)) for k in range(1, n_arms)]
+    angles = np.zeros((n_arms, n_links))
+    angles[0] = rng.uniform(-0.3, 0.3, size=n_links)
+    for k, parent in enumerate(parents, start=1):
+        direction = rng.normal(size=n_links)
+        direction /= np.linalg.norm(direction)
+        angles[k] = angles[parent] + rng.uniform(0.05, 0.9) * (radius - epsilon) * direction
+    slaves = []
+    for q in angles:
+        links = [{'mass': float(rng.uniform(0.4, 1.2)), 'length': float(rng.uniform(0.2, 0.6)),
+                  'armature': float(rng.uniform(0.02, 0.1))} for _ in range(n_links)]
+        slaves.append({'model': 'planar_arm', 'position': [float(v) for v in q],
+                       'links': links})
+    push = rng.normal(size=n_links)
+    push *= f_bar / np.linalg.norm(push)
+    return {
+        'name': f'random_arms_{n_arms}x{n_links}', 'dim': n_links, 'radius': radius,
+        'epsilon': epsilon, 'slaves': slaves,
+        'tree': [[parent + 1, k + 1] for k, parent in enumerate(parents, start=1)],
+        'operator': {'f_bar': f_bar,
+                     'profile': [{'until': push_time, 'force': [float(v) for v in push]},
+                                 {'until': duration, 'force': [0.0] * n_links}]},
+        'control': {'period': period, 'design': 'auto'},
+        'sim': {'duration': duration, 'timestep': timestep},
+    }

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import time
 from typing import Sequence
 
 import numpy as np
@@ -85,6 +86,10 @@ def vector_to_pick(z: np.ndarray, box: dict[str, tuple[float, float]],
     return pick
 
 
+class OutOfTime(Exception):
+    """The search's budget ran out during an evaluation."""
+
+
 class Evaluator:
     """Evaluates picks for one scenario, period and delay pair (memoised by pick)."""
 
@@ -98,6 +103,8 @@ class Evaluator:
         self.configurations = [scenario.positions]
         self.evaluated: list[Evaluated] = []
         self._memo: dict[tuple, Evaluated] = {}
+        self._recorded: set[tuple] = set()
+        self.deadline: float | None = None  # time.monotonic() after which __call__ stops
 
     def design(self, pick: dict[str, float]) -> Design:
         """Theorem 1 steps 2-5 for a pick."""
@@ -131,8 +138,30 @@ class Evaluator:
         return start, radius(steady.positions,
                              np.broadcast_to(steady.velocity, s.positions.shape))
 
+    @staticmethod
+    def key(pick: dict[str, float]) -> tuple:
+        """The memo key of a pick."""
+        return tuple(round(pick[k], 12) for k in (*NAMES, 'q_fraction'))
+
+    def adopt(self, items: Sequence[Evaluated], record: bool) -> None:
+        """Take candidates evaluated elsewhere (another process) into the memo; with
+        ``record`` (candidates evaluated with their radii) they go into ``evaluated`` too, in
+        order, each once."""
+        for item in items:
+            key = self.key(item.pick)
+            known = self._memo.get(key)
+            if known is None or (record and not math.isfinite(known.radius)
+                                 and key not in self._recorded):
+                self._memo[key] = item
+                known = item
+            if record and key not in self._recorded:
+                self._recorded.add(key)
+                self.evaluated.append(known)
+
     def __call__(self, pick: dict[str, float], with_radius: bool = True) -> Evaluated:
-        key = tuple(round(pick[k], 12) for k in (*NAMES, 'q_fraction'))
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise OutOfTime()
+        key = self.key(pick)
         if key in self._memo and (not with_radius or math.isfinite(self._memo[key].radius)):
             return self._memo[key]
         if key in self._memo:
@@ -147,7 +176,8 @@ class Evaluator:
             else (math.inf, math.inf)
         item = Evaluated(dict(pick), design, speed, start, settle, steady)
         self._memo[key] = item
-        if with_radius:
+        if with_radius and key not in self._recorded:
+            self._recorded.add(key)
             self.evaluated.append(item)
         return item
 
@@ -162,9 +192,10 @@ def objective(item: Evaluated, limits: Limits) -> float:
 
 def optimise(evaluator: Evaluator, starts: Sequence[dict[str, float]], limits: Limits,
              box: dict[str, tuple[float, float]], q_range: tuple[float, float],
-             max_evaluations: int = 150) -> list[Evaluated]:
+             max_evaluations: int = 150, deadline: float | None = None) -> list[Evaluated]:
     """Nelder-Mead from each start; every evaluated candidate meeting the constraints, best
-    (fastest) first."""
+    (fastest) first. Stops where it is at ``deadline`` (``time.monotonic``)."""
+    evaluator.deadline = deadline
     for start in starts:
         z0 = pick_to_vector(start)
 
@@ -172,9 +203,13 @@ def optimise(evaluator: Evaluator, starts: Sequence[dict[str, float]], limits: L
             return objective(evaluator(vector_to_pick(z, box, q_range)), limits)
         simplex = [z0] + [z0 + np.eye(len(z0))[k] * (0.3 if k < len(NAMES) else 0.1)
                           for k in range(len(z0))]
-        minimize(f, z0, method='Nelder-Mead',
-                 options={'maxfev': max_evaluations, 'xatol': 1e-3, 'fatol': 1e-4,
-                          'initial_simplex': np.array(simplex)})
+        try:
+            minimize(f, z0, method='Nelder-Mead',
+                     options={'maxfev': max_evaluations, 'xatol': 1e-3, 'fatol': 1e-4,
+                              'initial_simplex': np.array(simplex)})
+        except OutOfTime:
+            break
+    evaluator.deadline = None
     good = [item for item in evaluator.evaluated if item.meets(limits)]
     good.sort(key=lambda item: -item.speed)
     return good

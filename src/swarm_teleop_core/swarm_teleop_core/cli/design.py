@@ -1,5 +1,7 @@
-"""``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--json]``: Theorem 1
-design of a scenario, validated for the sampled loop it will run in."""
+"""``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--drive] [--budget S]
+[--no-cache] [--json]``: Theorem 1 design of a scenario, validated for the sampled loop it will
+run in; kept in the design cache (``design_cache``), so the same request later costs
+nothing."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import sys
 
 import numpy as np
 
-from ..autodesign import make_design
+from ..anytime import DEFAULT_BUDGET
+from ..autodesign import design_for
 from ..design import Design, jsonable
 from ..scenario import installed_config, load_scenario
 from ..validation import realtime_timing
@@ -53,15 +56,34 @@ def describe(design: Design) -> str:
                      f'{"^2 as printed" if design.gain_form == "printed" else ", erratum"})')
     v = design.validation
     if v:
-        lines.append(f'  sampled    h={v["period"]:g} s: spectral radius '
-                     f'{v.get("spectral_radius", math.nan):.6g}, links kept: {v["links_kept"]}, '
-                     f'max link {v["max_link_distance"]:.4g} (margin {v["min_margin"]:.4g}), '
-                     f'swarm moved {v["centroid_displacement_along_f"]:.4g} along f')
+        def num(key: str) -> float:
+            value = v.get(key)
+            return math.nan if value is None else float(value)
+        lines.append(f'  sampled    h={num("period"):g} s: spectral radius '
+                     f'{num("spectral_radius"):.6g}, links kept: {v.get("links_kept")}, '
+                     f'max link {num("max_link_distance"):.4g} (margin {num("min_margin"):.4g}), '
+                     f'swarm moved {num("centroid_displacement_along_f"):.4g} along f')
     fig = design.following
     if fig:
         lines.append(f'  following  follow speed {_speed(fig["follow_speed"])} m/s along the push '
                      f'(steady state {_speed(fig["steady_state_speed"])} m/s), guaranteed '
                      f'margin psi_max - V_p(0) - Delta = {fig["guaranteed_margin"]:.4g}')
+    search = design.search or {}
+    driven = search.get('driven_session')
+    if driven:
+        lines.append(f'  driven     designed for a driven session: a push along the first axis, '
+                     f'settle {driven["settle_time"]:g} s (at rest within '
+                     f'{driven["rest_within"]:g} s of letting go), whatever the scenario\'s '
+                     'profile and duration')
+    budget = search.get('budget')
+    if budget:
+        spent = budget.get('used', math.nan)
+        lines.append(f'  search     {search.get("candidates", 0)} samples, '
+                     f'{search.get("evaluations", 0)} predicted, '
+                     f'{search.get("validation_runs", 0)} confirmed by nonlinear runs, '
+                     f'{spent:.1f} s on {budget.get("workers", 1)} process(es)'
+                     + (f' (budget {budget["seconds"]:g} s, ran out)'
+                        if budget.get('exhausted') and budget.get('seconds') else ''))
     lines.append(f'  validated for period: '
                  f'{design.period if design.period is not None else "none"}, relays '
                  f'{design.relay_delay_steps} period(s) late, force applied '
@@ -85,21 +107,35 @@ def main(argv: list[str] | None = None) -> int:
                         help='design for realtime mode: the compute delay its measured '
                         'latency gives (0 periods at h = 20 ms) and intermittently late forces '
                         '(docs/design.md, "Realtime")')
+    parser.add_argument('--drive', action='store_true',
+                        help='design for a driven session (experiment --drive): independent of '
+                        'the scenario\'s push profile and duration, realtime timing '
+                        '(docs/design.md, "Driven sessions")')
+    parser.add_argument('--budget', type=float, default=DEFAULT_BUDGET, metavar='SECONDS',
+                        help='wall seconds the search may take; the best design confirmed '
+                        f'by then is returned (default {DEFAULT_BUDGET:g})')
+    parser.add_argument('--no-cache', action='store_true',
+                        help='design again even if the design cache holds this design, and '
+                        'do not store it ($XDG_CACHE_HOME/swarm_teleop/designs)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--certify', type=int, nargs='?', const=64, default=None,
                         metavar='SAMPLES', help='also check the whole proof (proof.certify) at '
                         'SAMPLES random configurations (default 64); exit 2 if it fails')
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.budget) and args.budget > 0):
+        parser.error(f'--budget: must be a positive number of seconds, got {args.budget:g}')
     scenario = load_scenario(installed_config(args.scenario))
     if args.period is not None:
         scenario = scenario.with_period(args.period)
     if args.relay_delay is not None:
         scenario = scenario.with_relay_delay(args.relay_delay)
-    if args.realtime:
+    compute_delay, lateness = 0, None
+    if args.realtime or args.drive:  # a driven session runs in realtime
         compute_delay, lateness = realtime_timing(scenario.period)
-        design = make_design(scenario, compute_delay=compute_delay, lateness=lateness)
-    else:
-        design = make_design(scenario)
+    design, where = design_for(scenario, compute_delay=compute_delay, lateness=lateness,
+                               budget=args.budget, driven=args.drive, progress=sys.stderr,
+                               use_cache=not args.no_cache)
+    print(f'design: {where}', file=sys.stderr)
     report = None
     if args.certify is not None and design.runnable:
         from ..proof import certify

@@ -60,6 +60,10 @@ def coriolis_force(model: SlaveModel, x: np.ndarray, xdot: np.ndarray) -> np.nda
 
 def forward_acceleration(model: SlaveModel, x: np.ndarray, xdot: np.ndarray,
                          force: np.ndarray) -> np.ndarray:
-    """xddot = M(x)^-1 (F - C(x, xdot) xdot), the plant (1) solved for the acceleration."""
+    """xddot = M(x)^-1 (F - C(x, xdot) xdot), the plant (1) solved for the acceleration
+    (the model's own closed form when it has one, ``acceleration``)."""
+    fast = getattr(model, 'acceleration', None)
+    if fast is not None:
+        return fast(x, xdot, force)
     rhs = np.asarray(force, dtype=float) - coriolis_force(model, x, xdot)
     return np.linalg.solve(model.mass_matrix(x), rhs[..., None])[..., 0]

@@ -72,6 +72,20 @@ class PlanarArm:
         dm = _mass_matrix_gradient(_constants(self.links), np.asarray(x, dtype=float))
         return np.einsum('...ijm,...m->...ij', dm, np.asarray(xdot, dtype=float))
 
+    def acceleration(self, x: np.ndarray, xdot: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """xddot = M(x)^-1 (F - C(x, xdot) xdot) in closed form (``coriolis_terms``)."""
+        x = np.asarray(x, dtype=float)
+        shape = x.shape
+        stack = _stack(self.links)
+        n = len(self.links)
+        flat = x.reshape(-1, n)
+        count = flat.shape[0]
+        if stack.H_pairs.shape[0] != count:
+            stack = _stack(self.links, count)
+        return stack.acceleration(flat, np.asarray(xdot, dtype=float).reshape(-1, n),
+                                  np.asarray(force, dtype=float).reshape(-1, n)
+                                  ).reshape(shape)
+
     def joint_names(self, index: int) -> list[str]:
         return [f's{index}_joint{k + 1}' for k in range(self.dof)]
 
@@ -148,6 +162,87 @@ def _christoffel(consts: tuple, x: np.ndarray) -> np.ndarray:
     """Gamma_kjm = (dM_kj/dq_m + dM_km/dq_j - dM_jm/dq_k) / 2."""
     dm = _mass_matrix_gradient(consts, x)
     return 0.5 * (dm + np.swapaxes(dm, -1, -2) - np.moveaxis(dm, -1, -3))
+
+
+def coriolis_terms(H: np.ndarray, T: np.ndarray, x: np.ndarray, xdot: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(M(q) - its constant part, C(q, qdot) qdot) without the Christoffel tensor.
+
+    With W = -H o sin(Phi) (antisymmetric), dM/dq_m = T (W o Dm_m) T^T, and p = T^T qdot the
+    absolute link rates, contracting Gamma_kjm qdot_j qdot_m of ``_christoffel`` gives
+    C qdot = -T W (p o p): the centripetal terms of the links' absolute rates. ``H`` may be
+    stacked per arm, shape (..., n, n)."""
+    phi = np.cumsum(x, axis=-1)
+    rel = phi[..., :, None] - phi[..., None, :]
+    p = np.cumsum(xdot, axis=-1)
+    moving = T @ (H * np.cos(rel)) @ T.T
+    centripetal = (T @ ((H * np.sin(rel)) @ (p * p)[..., None]))[..., 0]
+    return moving, centripetal
+
+
+def solve_small(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """M^-1 b for stacks of small symmetric positive definite M (closed form for n = 2, 3;
+    LAPACK otherwise): shapes (..., n, n) and (..., n)."""
+    n = M.shape[-1]
+    if n == 2:
+        a, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
+        det = a * d - c * c
+        return np.stack([(d * b[..., 0] - c * b[..., 1]) / det,
+                         (a * b[..., 1] - c * b[..., 0]) / det], axis=-1)
+    if n == 3:
+        a, b_, c = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
+        d, e, f = M[..., 1, 1], M[..., 1, 2], M[..., 2, 2]
+        A, B, C = d * f - e * e, c * e - b_ * f, b_ * e - c * d  # cofactors (symmetric M)
+        E, F, G = a * f - c * c, b_ * c - a * e, a * d - b_ * b_
+        det = a * A + b_ * B + c * C
+        r0, r1, r2 = b[..., 0], b[..., 1], b[..., 2]
+        return np.stack([A * r0 + B * r1 + C * r2, B * r0 + E * r1 + F * r2,
+                         C * r0 + F * r1 + G * r2], axis=-1) / det[..., None]
+    return np.linalg.solve(M, b[..., None])[..., 0]
+
+
+@functools.lru_cache(maxsize=64)
+def _stack(links: tuple[Link, ...], count: int = 1) -> 'ArmStack':
+    """``count`` copies of one arm as an ``ArmStack`` (batched evaluations of one model)."""
+    return ArmStack([PlanarArm(links)] * count)
+
+
+class ArmStack:
+    """Arms of one number of joints evaluated together (the offline plant of a swarm of
+    different arms), as a few 2-D matrix products over the pairs a < b of links.
+
+    M = K0 + sum_{a<b} H_ab cos(phi_a - phi_b) (T_a T_b^T + T_b T_a^T), K0 = T diag(H_aa) T^T
+    + the constant part (T_a the a-th column of T), and C qdot = -T W (p o p) of
+    ``coriolis_terms`` = sum_{a<b} H_ab sin(phi_a - phi_b) (p_b^2 T_a - p_a^2 T_b)."""
+
+    def __init__(self, arms: list[PlanarArm]) -> None:
+        consts = [_constants(arm.links) for arm in arms]
+        n = arms[0].dof
+        T = consts[0][1]
+        pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+        self.n = n
+        self.T = T
+        self.H_pairs = np.array([[c[0][a, b] for a, b in pairs] for c in consts])
+        self.K0 = np.stack([(T @ np.diag(np.diag(c[0])) @ T.T + c[2]).ravel()
+                            for c in consts])
+        self.G = np.array([(np.outer(T[:, a], T[:, b]) + np.outer(T[:, b], T[:, a])).ravel()
+                           for a, b in pairs]).reshape(len(pairs), n * n)
+        diff = np.zeros((n, len(pairs)))
+        for k, (a, b) in enumerate(pairs):
+            diff[a, k], diff[b, k] = 1.0, -1.0
+        self.rel = T @ diff  # q -> phi_a - phi_b of every pair
+        self.Ta, self.Tb = T[:, [a for a, _ in pairs]].T, T[:, [b for _, b in pairs]].T
+        self.first = [a for a, _ in pairs]
+        self.second = [b for _, b in pairs]
+
+    def acceleration(self, x: np.ndarray, xdot: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """xddot = M^-1 (F - C qdot) of every arm of the stack, shape (N, n)."""
+        rel = x @ self.rel
+        hc, hs = self.H_pairs * np.cos(rel), self.H_pairs * np.sin(rel)
+        M = (self.K0 + hc @ self.G).reshape(x.shape[0], self.n, self.n)
+        p2 = np.square(xdot @ self.T)
+        centripetal = (hs * p2[:, self.second]) @ self.Ta - (hs * p2[:, self.first]) @ self.Tb
+        return solve_small(M, force - centripetal)
 
 
 @functools.lru_cache(maxsize=64)
