@@ -52,7 +52,7 @@ def scenario_rows(name: str) -> list[dict]:
         d = theorem1_design(s, HeuristicParameters.from_mapping(pick, s.n_slaves))
         if not d.feasible:
             continue
-        d.period = s.period
+        d = d.replace(period=s.period)
         free_speed = follow_speed(s, d)['follow_speed']
         speed = follow_speed(s, d, relay_delay=DELAY)['follow_speed']
         if not speed > 0.5 * today_speed:  # a link lost, or far slower: not validated

@@ -40,7 +40,7 @@ def main() -> None:
             d = theorem1_design(s, HeuristicParameters.from_mapping(pick, s.n_slaves))
             if not d.feasible:
                 continue
-            d.period = s.period
+            d = d.replace(period=s.period)
             steady = steady_push_state(d, s.tree, s.f_bar * push_direction_of(s))
             if not steady.converged:
                 continue

@@ -8,6 +8,7 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
+from swarm_teleop_core.autodesign import Q_FRACTION_RANGE
 from swarm_teleop_core.design import damping_gains, damping_margin, HeuristicParameters, \
     q_upper_bound, theorem1_design
 from swarm_teleop_core.scenario import load_scenario, parse_scenario
@@ -91,12 +92,19 @@ def test_every_feasible_design_meets_theorem1(data, pick) -> None:
 @settings(max_examples=40, deadline=None)
 @given(tree_scenarios(), st.floats(0.05, 0.95))
 def test_feasible_pick_exists_for_random_scenarios(data, q_fraction) -> None:
-    """The stiffness-aware pick of the note is feasible (Q and P adapt) on random trees."""
+    """The stiffness-aware pick of the note is feasible on random trees once Q is small enough:
+    at any Q fraction it is, or it fails only condition (4) for a Q too large, and at the
+    search range's smallest fraction (0.05) it is feasible. Either way a feasible pick exists
+    and meets every condition (asserted, not assumed)."""
     s = parse_scenario(data)
     pick = dict(NOTE_PICKS[2][0], q_fraction=q_fraction)
     d = _design(s, pick)
-    if d.feasible:
-        check_all_conditions(s, d, pick)
+    if not d.feasible:
+        assert d.failed_condition == '(4)' and 'lower Q' in d.failure, d.failure
+        pick = dict(pick, q_fraction=Q_FRACTION_RANGE[0])
+        d = _design(s, pick)
+    assert d.feasible, f'no feasible stiffness-aware pick: {d.failure}'
+    check_all_conditions(s, d, pick)
 
 
 def test_infeasible_fixed_p_names_condition23() -> None:
@@ -129,10 +137,10 @@ def test_design_dict_round_trip() -> None:
 def test_a_forced_design_runs_but_stays_infeasible() -> None:
     from swarm_teleop_core.design import Design
     d = _design(DEFAULT, NOTE_PICKS[0][0])
-    d.feasible, d.failed_condition, d.failure = False, 'sampled stability', 'loses links'
+    d = d.replace(feasible=False, failed_condition='sampled stability', failure='loses links')
     with pytest.raises(Exception, match='loses links'):
         d.gains()
-    d.forced = 'loses links'
+    d = d.replace(forced='loses links')
     assert d.runnable and not d.feasible
     back = Design.from_dict(d.to_dict())
     assert back.forced == 'loses links' and not back.feasible and back.runnable

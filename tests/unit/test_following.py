@@ -70,7 +70,7 @@ def test_two_slaves_follow_at_the_hand_derived_speed():
 
 def test_a_long_push_reaches_the_steady_speed():
     d = theorem1_design(DEFAULT, HeuristicParameters.from_mapping(ROW3, DEFAULT.n_slaves))
-    d.period = DEFAULT.period
+    d = d.replace(period=DEFAULT.period)
     state = steady_push_state(d, DEFAULT.tree, np.array([DEFAULT.f_bar, 0.0]))
     run = follow_speed(DEFAULT, d, push_time=30.0)
     assert run['links_kept']
@@ -81,7 +81,7 @@ def test_follow_speed_is_zero_for_a_swarm_that_does_not_move():
     """A controller that cancels the operator's push on slave 1 and holds everyone still: the
     figure must say the swarm does not follow (0), where the law itself follows."""
     d = theorem1_design(DEFAULT, HeuristicParameters.from_mapping(ROW3, DEFAULT.n_slaves))
-    d.period = DEFAULT.period
+    d = d.replace(period=DEFAULT.period)
     push = np.array([DEFAULT.f_bar, 0.0])
 
     def stuck(x, v, nb=None):

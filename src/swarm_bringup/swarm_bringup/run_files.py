@@ -48,8 +48,7 @@ def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
     if not force:
         raise SwarmTeleopError(f'infeasible design refused (use --force to run it anyway): '
                                f'{why}')
-    design.forced = why
-    return design
+    return design.replace(forced=why)
 
 
 # what a run writes into its --out folder (besides the scenario copy and the logs folder)

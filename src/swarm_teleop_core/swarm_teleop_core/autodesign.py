@@ -202,24 +202,24 @@ def _auto_design(scenario: Scenario, period: float | None, opts: AutoOptions,
         # at the longest delay the validation runs
         opts = replace(opts, predictor_delay=max(validation_delays(delay)))
         design = search(opts)
-        design.search = dict(design.search or {}, predictor_delay=opts.predictor_delay)
+        design = design.replace(search=dict(design.search or {},
+                                            predictor_delay=opts.predictor_delay))
     if not design.feasible and math.isfinite(design.P) and opts.escalate > 1 and \
             not ctx.budget.expired():
         wider = replace(opts, candidates=opts.candidates * opts.escalate,
                         samples=opts.samples * opts.escalate, escalate=1)
         retry = search(wider)
-        retry.search = dict(retry.search or {}, escalated_from=opts.candidates)
-        design = retry
-    _add_following(scenario, design)
-    return design
+        design = retry.replace(search=dict(retry.search or {}, escalated_from=opts.candidates))
+    return _add_following(scenario, design)
 
 
-def _add_following(scenario: Scenario, design: Design) -> None:
-    """The following figure of a validated design (README, "Following"), reusing the follow
-    run of its confirmation when it made one."""
+def _add_following(scenario: Scenario, design: Design) -> Design:
+    """The design with the following figure when it is validated (README, "Following"),
+    reusing the follow run of its confirmation when it made one."""
     if design.feasible and design.period is not None:
         run = (design.validation or {}).get('follow_run')
-        design.following = following_figure(scenario, design, measured=run)
+        return design.replace(following=following_figure(scenario, design, measured=run))
+    return design
 
 
 STRATEGIES = ('optimise', 'ranking')
@@ -327,10 +327,9 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                              'period': h}
     if not feasible:
         failed = first_failure or evaluator.design(picks[0])
-        failed.search = stats
-        failed.failure = (f'auto design: none of {done} candidate picks satisfies '
-                          f'Theorem 1; first failure: {failed.failure}')
-        return failed
+        return failed.replace(search=stats, failure=(
+            f'auto design: none of {done} candidate picks satisfies Theorem 1; first '
+            f'failure: {failed.failure}'))
     feasible.sort(key=lambda item: -item.speed)
     limits = Limits(start=1.0, settle=radius_limit)
     settles = []
@@ -383,23 +382,17 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     stats.update({'validation_runs': tried, 'confirmed': len(confirmed),
                   'pruned_slower_than_confirmed': pruned, 'budget': ctx.stats()})
     if not confirmed:
-        worst = feasible[0].design
-        worst.feasible = False
-        worst.failed_condition = 'sampled stability'
-        worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
-                         f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
-                         f' (best spectral radius {best_radius:.6g}, {stats["stable"]} below 1, '
-                         f'{tried} nonlinear runs'
-                         + (', the budget ran out' if budget.expired() else '') + ')')
-        worst.search = stats
-        return worst
+        return feasible[0].design.replace(
+            feasible=False, failed_condition='sampled stability', search=stats,
+            failure=(f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
+                     f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
+                     f' (best spectral radius {best_radius:.6g}, {stats["stable"]} below 1, '
+                     f'{tried} nonlinear runs'
+                     + (', the budget ran out' if budget.expired() else '') + ')'))
     confirmed.sort(key=lambda item: -item[0])
-    chosen = confirmed[0][1]
-    chosen.period = h
-    chosen.search = stats
-    chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
-    _mark_lateness(chosen, lateness)
-    return chosen
+    return confirmed[0][1].replace(period=h, search=stats, relay_delay_steps=delay,
+                                   compute_delay_steps=compute_delay,
+                                   **_lateness_fields(lateness))
 
 
 def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay: int,
@@ -447,9 +440,8 @@ def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay
             pruned += 1
             passed += 1
             continue
-        item.design.validation = check
         if check['links_kept']:
-            confirmed.append((check['follow_speed'], item.design))
+            confirmed.append((check['follow_speed'], item.design.replace(validation=check)))
             best = max(best, check['follow_speed'])
             passed += 1
         else:
@@ -471,10 +463,11 @@ def _covers_lateness(scenario: Scenario, design: Design, h: float, lateness: Lat
     return bool(check['lateness']['links_kept'])
 
 
-def _mark_lateness(design: Design, lateness: Lateness | None) -> None:
-    if lateness is not None:
-        design.late_fraction_covered, design.late_burst_covered = \
-            lateness.fraction, lateness.burst
+def _lateness_fields(lateness: Lateness | None) -> dict[str, float]:
+    """The Design fields of the lateness a design was validated for."""
+    if lateness is None:
+        return {}
+    return {'late_fraction_covered': lateness.fraction, 'late_burst_covered': lateness.burst}
 
 
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
@@ -500,10 +493,9 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
     if not feasible:
         failed = first_failure
         assert failed is not None  # every pick was tried and none is feasible
-        failed.search = stats
-        failed.failure = (f'auto design: none of {len(picks)} candidate picks satisfies '
-                          f'Theorem 1; first failure: {failed.failure}')
-        return failed
+        return failed.replace(search=stats, failure=(
+            f'auto design: none of {len(picks)} candidate picks satisfies Theorem 1; first '
+            f'failure: {failed.failure}'))
     ranked = []
     for speed, pick, design in feasible:
         radius = law_spectral_radius(scenario.positions, scenario.velocities, scenario.tree,
@@ -528,29 +520,23 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
         check['drift_speed_proxy'] = speed
         check['links_kept'] = check['links_kept'] and _covers_lateness(
             scenario, design, h, lateness, check, opts.link_margin)
-        design.validation = check
         if check['links_kept']:
-            confirmed.append((check['centroid_displacement_along_f'], design))
+            confirmed.append((check['centroid_displacement_along_f'],
+                              design.replace(validation=check)))
         if len(confirmed) >= opts.confirm or tried >= opts.max_runs:
             break
     stats.update({'validation_runs': tried, 'confirmed': len(confirmed)})
     if not confirmed:
-        worst = feasible[0][2]
-        worst.feasible = False
-        worst.failed_condition = 'sampled stability'
-        worst.failure = (f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
-                         f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
-                         f' (best spectral radius {best_radius:.6g}, {len(stable)} below 1, '
-                         f'{tried} nonlinear runs)')
-        worst.search = stats
-        return worst
+        return feasible[0][2].replace(
+            feasible=False, failed_condition='sampled stability', search=stats,
+            failure=(f'auto design: {len(feasible)} picks satisfy Theorem 1 but none keeps '
+                     f'every link when sampled at h = {h:g} s{_delays(delay, compute_delay)}'
+                     f' (best spectral radius {best_radius:.6g}, {len(stable)} below 1, '
+                     f'{tried} nonlinear runs)'))
     confirmed.sort(key=lambda item: -item[0])
-    chosen = confirmed[0][1]
-    chosen.period = h
-    chosen.search = stats
-    chosen.relay_delay_steps, chosen.compute_delay_steps = delay, compute_delay
-    _mark_lateness(chosen, lateness)
-    return chosen
+    return confirmed[0][1].replace(period=h, search=stats, relay_delay_steps=delay,
+                                   compute_delay_steps=compute_delay,
+                                   **_lateness_fields(lateness))
 
 
 def _delays(relay_delay: int, compute_delay: int) -> str:
@@ -610,13 +596,15 @@ def make_design(scenario: Scenario, period: float | None = None,
         design = _make_design(scenario, period, models, options, compute_delay, lateness, ctx)
     finally:
         ctx.workers.close()
-    design.made_for = scenario_signature(scenario)
+    search = dict(design.search or {})
     if driven:
-        design.search = dict(design.search or {}, driven_session={
+        search['driven_session'] = {
             'settle_time': DRIVEN_SETTLE_TIME, 'rest_within': DRIVEN_REST_TIME,
             'push_direction': [1.0] + [0.0] * (scenario.dim - 1),
             'note': 'designed for a driven session: independent of the scenario profile and '
-                    'of --duration'})
+                    'of --duration'}
+    design = design.replace(made_for=scenario_signature(scenario),
+                            search=search if design.search is not None or driven else None)
     following = design.following or {}
     ctx.progress.done(f'{"feasible" if design.feasible else "infeasible"}, follow speed '
                       f'{following.get("follow_speed", math.nan):.3g} m/s')
@@ -639,15 +627,15 @@ def _make_design(scenario: Scenario, period: float | None,
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
         met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay,
                                  lateness, ctx)
-        design.feasible = False
-        design.failed_condition = 'relay delay'
         longest = ('no relay delay is met, not even 0' if met is None else
                    f'the longest relay delay met is {met} period{"s" * (met != 1)}')
         why = design.failure or 'its sampled run lost a link'
-        design.failure = (f'relay delay: no design keeps every link with neighbour relays '
-                          f'{delay} period{"s" * (delay != 1)} late at h = {h:g} s; {longest} '
-                          f'({why})')
-        design.search = dict(design.search or {}, longest_relay_delay_met=met)
+        design = design.replace(
+            feasible=False, failed_condition='relay delay',
+            failure=(f'relay delay: no design keeps every link with neighbour relays '
+                     f'{delay} period{"s" * (delay != 1)} late at h = {h:g} s; {longest} '
+                     f'({why})'),
+            search=dict(design.search or {}, longest_relay_delay_met=met))
     return design
 
 
@@ -706,9 +694,8 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
                                                  compute_delay=compute_delay)['follow_speed']
         check['links_kept'] = check['links_kept'] and _covers_lateness(
             scenario, design, h, lateness, check, 0.0)
-        design.validation = check
-        design.period = h if check['links_kept'] else None
-        design.relay_delay_steps, design.compute_delay_steps = delay, compute_delay
-        _mark_lateness(design, lateness)
-        _add_following(scenario, design)
+        design = _add_following(scenario, design.replace(
+            validation=check, period=h if check['links_kept'] else None,
+            relay_delay_steps=delay, compute_delay_steps=compute_delay,
+            **_lateness_fields(lateness)))
     return design

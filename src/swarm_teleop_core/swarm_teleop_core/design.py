@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 import math
 from typing import Any, Mapping, Sequence
@@ -54,9 +55,52 @@ def _optional(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-@dataclass
+class FrozenDict(dict):
+    """A dict that refuses changes (the reports of a frozen ``Design``); still a dict for
+    JSON, ``dict(...)`` copies and reading, and picklable."""
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> None:
+        raise TypeError('a design is frozen: make a new one (Design.replace)')
+
+    __setitem__ = __delitem__ = _refuse
+    clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+    __ior__ = _refuse  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FrozenDict, (dict(self),))
+
+    def __copy__(self) -> 'FrozenDict':
+        return self
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> 'FrozenDict':
+        return self
+
+
+def freeze(value: Any) -> Any:
+    """Dicts (recursively) as ``FrozenDict``, arrays as read-only copies; lists and scalars
+    as they are."""
+    if isinstance(value, FrozenDict):
+        return value
+    if isinstance(value, dict):
+        return FrozenDict({k: freeze(v) for k, v in value.items()})
+    if isinstance(value, np.ndarray):
+        out = np.array(value)
+        out.setflags(write=False)
+        return out
+    return value
+
+
+ARRAY_FIELDS = ('eta', 'gamma', 'zeta', 'B', 'D', 'K_margin', 'lambda1', 'lambda2', 'c', 'K0')
+REPORT_FIELDS = ('conditions', 'validation', 'search', 'following', 'made_for')
+
+
+@dataclass(frozen=True)
 class Design:
-    """A complete design; ``feasible`` is False with ``failure`` naming the condition."""
+    """A complete design, frozen: the gains the nodes need (``gains()``, one immutable
+    ``SwarmGains``; the fields rho .. K0) and beside them the reports of how it was made
+    (``conditions`` of Theorem 1, ``validation``, ``search``, ``following``, ``made_for``), never
+    changed once made: ``replace`` makes a changed copy. ``feasible`` is False with ``failure``
+    naming the condition."""
 
     feasible: bool
     method: str
@@ -100,6 +144,19 @@ class Design:
     # masses; a node refuses the design for another scenario
     made_for: dict[str, Any] | None = None
 
+    def __post_init__(self) -> None:
+        for name in ARRAY_FIELDS:
+            object.__setattr__(self, name, freeze(np.asarray(getattr(self, name),
+                                                             dtype=float)))
+        for name in REPORT_FIELDS:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, freeze(dict(value)))
+
+    def replace(self, **changes: Any) -> 'Design':
+        """A copy with ``changes`` (the way to change a frozen design)."""
+        return dataclasses.replace(self, **changes)
+
     @property
     def covered_lateness_steps(self) -> int:
         """Periods a force may be late without leaving what the design was validated for."""
@@ -112,9 +169,16 @@ class Design:
         return self.feasible or (self.forced is not None and math.isfinite(self.P))
 
     def gains(self) -> SwarmGains:
-        """The per-slave gains (13) and (22)/(24) need, as arrays."""
+        """The per-slave gains (13) and (22)/(24) need, as one immutable value (made once)."""
         if not self.runnable:
             raise DesignError(self.failed_condition or '?', self.failure or 'infeasible design')
+        made = self.__dict__.get('_gains')
+        if made is None:
+            made = self._make_gains()
+            object.__setattr__(self, '_gains', made)
+        return made
+
+    def _make_gains(self) -> SwarmGains:
         gamma_i = np.zeros_like(self.B)
         gamma_i[0] = self.Gamma
         return SwarmGains(P=self.P, Q=self.Q, r=self.r, sigma=self.sigma, rho=self.rho,
@@ -125,10 +189,7 @@ class Design:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (what ``design --json`` prints)."""
-        out: dict[str, Any] = {}
-        for key, value in self.__dict__.items():
-            out[key] = jsonable(value)
-        return out
+        return {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> 'Design':
@@ -329,28 +390,30 @@ def theorem1_design(scenario: Scenario, params: HeuristicParameters,
     tree, r, eps, n = scenario.tree, scenario.radius, scenario.epsilon, scenario.n_slaves
     lam1, lam2, c = model_bounds(models or scenario.slave_models)
     p = params
-    design = Design(feasible=False, method=method, rho=p.rho, sigma=p.sigma, Gamma=p.Gamma,
-                    eta=p.eta, gamma=p.gamma, zeta=p.zeta, B=p.B, D=np.full(n, np.nan),
-                    K_margin=np.zeros(n) if p.K_margin is None else p.K_margin,
-                    lambda1=lam1, lambda2=lam2, c=c,
-                    lambda_L=tree.algebraic_connectivity, r=r, epsilon=eps,
-                    gain_form=gain_form)
+    # the design is built here and frozen once: ``kw`` its fields, ``conditions`` the checks
+    kw: dict[str, Any] = dict(
+        method=method, rho=p.rho, sigma=p.sigma, Gamma=p.Gamma, eta=p.eta, gamma=p.gamma,
+        zeta=p.zeta, B=p.B, D=np.full(n, np.nan),
+        K_margin=np.zeros(n) if p.K_margin is None else p.K_margin, lambda1=lam1,
+        lambda2=lam2, c=c, lambda_L=tree.algebraic_connectivity, r=r, epsilon=eps,
+        gain_form=gain_form)
+    conditions: dict[str, Any] = {}
     try:
         D = damping_gains(tree, p.sigma, p.eta, p.gamma, p.zeta, p.B, p.D_extra, gain_form)
     except DesignError as exc:
-        return _fail(design, exc.condition, exc.reason)
-    design.D = D
+        return _fail(kw, conditions, exc.condition, exc.reason)
+    kw['D'] = D
     dbar = damping_margin(tree, p.sigma, p.eta, p.gamma, p.zeta, p.B, D, gain_form)
-    design.conditions['(22) Dbar_i >= 0'] = {
+    conditions['(22) Dbar_i >= 0'] = {
         'Dbar': dbar, 'ok': bool(np.all(dbar >= -1e-12 * D)), 'form': gain_form}
 
     q_max = q_upper_bound(n, r, eps)
     Q = p.Q if p.Q is not None else p.q_fraction * (q_max if math.isfinite(q_max) else r * r)
     lhs_q = condition4_q(Q, n, r, eps)
-    design.Q = Q
-    design.conditions['(4) Q'] = {'lhs': lhs_q, 'Q_max': q_max, 'ok': lhs_q > 0.0}
+    kw['Q'] = Q
+    conditions['(4) Q'] = {'lhs': lhs_q, 'Q_max': q_max, 'ok': lhs_q > 0.0}
     if not lhs_q > 0.0:
-        return _fail(design, '(4)', f'Q = {Q:.6g} makes the first inequality '
+        return _fail(kw, conditions, '(4)', f'Q = {Q:.6g} makes the first inequality '
                      f'{lhs_q:.6g} <= 0; Q must be below {q_max:.6g}')
 
     k = condition4_ratio(Q, n, r, eps)
@@ -359,48 +422,48 @@ def theorem1_design(scenario: Scenario, params: HeuristicParameters,
     alpha, beta, gamma0 = delta_coefficients(scenario.velocities, theta_per_P, lam2, b,
                                              p.sigma, scenario.f_bar, p.rho, p.Gamma)
     p_lo, p_hi = condition4_p_interval(k, alpha, beta, gamma0)
-    p_23 = condition23_p(p.rho, r, Q, design.lambda_L, p.B, D, p.sigma)
-    design.conditions['(4) P'] = {'P_min_exclusive': p_lo, 'P_max_exclusive': p_hi,
-                                  'k': k, 'Delta_coefficients': [alpha, beta, gamma0]}
-    design.conditions['(23)'] = {'P_min': p_23}
+    p_23 = condition23_p(p.rho, r, Q, kw['lambda_L'], p.B, D, p.sigma)
+    conditions['(4) P'] = {'P_min_exclusive': p_lo, 'P_max_exclusive': p_hi,
+                           'k': k, 'Delta_coefficients': [alpha, beta, gamma0]}
+    conditions['(23)'] = {'P_min': p_23}
     if math.isnan(p_lo):
-        return _fail(design, '(4)', f'no P satisfies P > k Delta(P) with Q = {Q:.6g}: '
+        return _fail(kw, conditions, '(4)', f'no P satisfies P > k Delta(P) with Q = {Q:.6g}: '
                      f'the initial sliding energy grows as {k * alpha:.4g} P^2, too fast for '
                      f'the barrier; lower Q, sigma or raise B')
     if p.P is not None:
         P = p.P
         if P < p_23:
-            return _fail(design, '(23)', f'P = {P:.6g} is below the bound {p_23:.6g} '
+            return _fail(kw, conditions, '(23)', f'P = {P:.6g} is below the bound {p_23:.6g} '
                          f'(short by {p_23 - P:.4g})')
         if not p_lo < P < p_hi:
-            return _fail(design, '(4)', f'P = {P:.6g} is outside the admissible interval '
+            return _fail(kw, conditions, '(4)', f'P = {P:.6g} is outside the admissible interval '
                          f'({p_lo:.6g}, {p_hi:.6g}) of condition (4)')
     else:
         P = max(p_23, p_lo * P_LOWER_MARGIN)
         if not P < p_hi:
-            return _fail(design, '(23)' if p_23 >= p_hi else '(4)',
+            return _fail(kw, conditions, '(23)' if p_23 >= p_hi else '(4)',
                          f'(23) needs P >= {p_23:.6g} and (4) needs {p_lo:.6g} < P < '
                          f'{p_hi:.6g}: no P satisfies both (over by {P - p_hi:.4g})')
-    design.P = P
-    design.psi_max = psi_max(P, Q, r)
-    design.Vp0 = potential_energy(tree.link_vectors(scenario.positions), P, Q, r)
-    design.Delta = alpha * P * P + beta * P + gamma0
-    design.conditions['(4) P']['ok'] = bool(p_lo < P < p_hi)
-    design.conditions['(23)']['ok'] = bool(P >= p_23)
-    bound_ok = design.Vp0 + design.Delta < design.psi_max
-    design.conditions['Vp0 + Delta < psi_max'] = {
-        'lhs': design.Vp0 + design.Delta, 'psi_max': design.psi_max, 'ok': bound_ok}
+    kw['P'] = P
+    kw['psi_max'] = psi_max(P, Q, r)
+    kw['Vp0'] = potential_energy(tree.link_vectors(scenario.positions), P, Q, r)
+    kw['Delta'] = alpha * P * P + beta * P + gamma0
+    conditions['(4) P']['ok'] = bool(p_lo < P < p_hi)
+    conditions['(23)']['ok'] = bool(P >= p_23)
+    bound = kw['Vp0'] + kw['Delta']
+    bound_ok = bound < kw['psi_max']
+    conditions['Vp0 + Delta < psi_max'] = {'lhs': bound, 'psi_max': kw['psi_max'],
+                                           'ok': bound_ok}
     if not bound_ok:
-        return _fail(design, 'Proposition 1', f'V_p(0) + Delta = {design.Vp0 + design.Delta:.6g}'
-                     f' is not below psi_max = {design.psi_max:.6g}')
-    design.feasible = True
-    design.conditions['ISS (Corollary 1)'] = iss_constants(design, tree)
-    gains = design.gains()
-    design.K0 = swarm_coupling_gain(scenario.positions, tree, gains)
-    excess = kbar(design, scenario.positions, tree, design.K0) - 0.5 * p.rho * lam2
-    design.conditions['(24) at t=0'] = {'Kbar_minus_bound': excess,
-                                        'ok': bool(np.all(excess >= -1e-12))}
-    return design
+        return _fail(kw, conditions, 'Proposition 1', f'V_p(0) + Delta = {bound:.6g}'
+                     f' is not below psi_max = {kw["psi_max"]:.6g}')
+    gains_only = Design(feasible=True, **kw)  # the gains (22)/(24) read, before K_i(0)
+    conditions['ISS (Corollary 1)'] = iss_constants(gains_only, tree)
+    K0 = swarm_coupling_gain(scenario.positions, tree, gains_only.gains())
+    excess = kbar(gains_only, scenario.positions, tree, K0) - 0.5 * p.rho * lam2
+    conditions['(24) at t=0'] = {'Kbar_minus_bound': excess,
+                                 'ok': bool(np.all(excess >= -1e-12))}
+    return Design(feasible=True, K0=K0, conditions=conditions, **kw)
 
 
 def iss_constants(design: Design, tree: Tree) -> dict[str, float]:
@@ -417,11 +480,10 @@ def iss_constants(design: Design, tree: Tree) -> dict[str, float]:
     return {'kappa1': kappa1, 'kappa2': kappa2, 'lambda_L_max': lam_bar}
 
 
-def _fail(design: Design, condition: str, reason: str) -> Design:
-    design.feasible = False
-    design.failed_condition = condition
-    design.failure = f'condition {condition}: {reason}'
-    return design
+def _fail(kw: dict[str, Any], conditions: dict[str, Any], condition: str, reason: str
+          ) -> Design:
+    return Design(feasible=False, conditions=conditions, failed_condition=condition,
+                  failure=f'condition {condition}: {reason}', **kw)
 
 
 def kbar(design: Design, positions: np.ndarray, tree: Tree, K: np.ndarray) -> np.ndarray:

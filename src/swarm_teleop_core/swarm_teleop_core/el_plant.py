@@ -130,10 +130,35 @@ class SampledPlant:
     B: np.ndarray
 
 
+class _Stacked:
+    """An ``ArmStack`` where ``forward_acceleration`` expects a model (``_held_period``)."""
+
+    def __init__(self, stack: Any) -> None:
+        self.acceleration = stack.acceleration
+
+
+_STACKS: dict[tuple, Any] = {}
+
+
+def _stack_for(models: tuple, copies: int) -> Any:
+    """The models' planar arms, each ``copies`` times in a row, as one stack (cached); None
+    unless every model is a planar arm of one number of joints."""
+    from .models.planar_arm import ArmStack, PlanarArm
+    if not all(isinstance(m, PlanarArm) for m in models) or \
+            len({m.dof for m in models}) != 1:
+        return None
+    key = (models, copies)
+    if key not in _STACKS:
+        if len(_STACKS) > 32:
+            _STACKS.clear()
+        _STACKS[key] = _Stacked(ArmStack([m for m in models for _ in range(copies)]))
+    return _STACKS[key]
+
+
 def _held_period(model: Any, x: np.ndarray, v: np.ndarray, F: np.ndarray, period: float,
                  steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(x, v) after ``period`` under the held force F, RK4 in ``steps`` steps, batched over the
-    leading axis (perturbed copies of one slave)."""
+    leading axis (perturbed copies of one slave, or of every slave: ``_stack_for``)."""
     dt = period / steps
     for _ in range(steps):
         a1 = forward_acceleration(model, x, v, F)
@@ -159,14 +184,24 @@ def sampled_plant(models: Sequence[Any], x: np.ndarray, v: np.ndarray, forces: n
     A = np.zeros((2 * size, 2 * size))
     B = np.zeros((2 * size, size))
     eye = np.eye(3 * d) * delta
-    for i, model in enumerate(models):
-        base = np.r_[x[i], v[i], np.asarray(forces[i], dtype=float)]
-        batch = np.concatenate([base + eye, base - eye])
-        with np.errstate(all='ignore'):  # an overflowing period is caught below
-            xs, vs = _held_period(model, batch[:, :d], batch[:, d:2 * d], batch[:, 2 * d:],
+    bases = np.concatenate([x, v, np.asarray(forces, dtype=float)], axis=1)  # (n, 3d)
+    # every slave's 6d perturbed copies, integrated together: (n, 6d, 3d)
+    batch = np.concatenate([bases[:, None, :] + eye, bases[:, None, :] - eye], axis=1)
+    with np.errstate(all='ignore'):  # an overflowing period is caught below
+        stacked = _stack_for(tuple(models), 6 * d)
+        if stacked is not None:
+            flat = batch.reshape(-1, 3 * d)
+            xs, vs = _held_period(stacked, flat[:, :d], flat[:, d:2 * d], flat[:, 2 * d:],
                                   period, steps)
-            out = np.concatenate([xs, vs], axis=1)
-            jac = (out[:3 * d] - out[3 * d:]).T / (2.0 * delta)  # (2d, 3d)
+            outs = np.concatenate([xs, vs], axis=1).reshape(n, 6 * d, 2 * d)
+        else:
+            outs = np.empty((n, 6 * d, 2 * d))
+            for i, model in enumerate(models):
+                xs, vs = _held_period(model, batch[i, :, :d], batch[i, :, d:2 * d],
+                                      batch[i, :, 2 * d:], period, steps)
+                outs[i] = np.concatenate([xs, vs], axis=1)
+    for i in range(n):
+        jac = (outs[i, :3 * d] - outs[i, 3 * d:]).T / (2.0 * delta)  # (2d, 3d)
         rows = np.r_[i * d:(i + 1) * d, size + i * d:size + (i + 1) * d]
         A[np.ix_(rows, rows)] = jac[:, :2 * d]
         B[rows, i * d:(i + 1) * d] = jac[:, 2 * d:]

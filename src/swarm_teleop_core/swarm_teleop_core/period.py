@@ -31,6 +31,6 @@ def shorter_period_design(scenario: Any, period: float,
     for h in shorter_periods(period, scenario.timestep):
         design = design_at(scenario.with_period(h), h)
         if design.feasible and design.validation and design.validation.get('links_kept'):
-            design.search = dict(design.search or {}, period_shortened_from=period)
-            return design
+            return design.replace(search=dict(design.search or {},
+                                              period_shortened_from=period))
     return None
