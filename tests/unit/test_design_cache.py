@@ -241,11 +241,11 @@ def test_workers_degrade_to_one_process() -> None:
 
 
 def test_a_short_budget_still_returns_a_confirmed_design() -> None:
-    """Out of budget after the first samples: the search stops exploring and confirms the
-    best candidates it has, and says the budget ran out."""
+    """Out of budget after the samples: the search does not optimise, confirms the best
+    candidates it has until one is confirmed, and says the budget ran out."""
     d = make_design(DEFAULT, budget=0.5)
     assert d.search['budget']['exhausted'] and d.search['budget']['seconds'] == 0.5
-    assert d.search['candidates'] < 257  # it stopped sampling
+    assert d.search['nelder_mead_starts'] == 0 and d.search['confirmed'] == 1
     assert d.feasible and d.validation['links_kept']
     assert d.following['follow_speed'] > 0
     with pytest.raises(ValueError, match='budget'):

@@ -154,6 +154,9 @@ class SearchContext:
     budget: Budget = field(default_factory=Budget)
     progress: SearchProgress = field(default_factory=lambda: SearchProgress(None))
     workers: Workers = field(default_factory=Workers)
+    # a search again after one that confirmed nothing (more samples, another predictor, a
+    # shorter period): not cut by the budget, which bounds the search once a design exists
+    relaxed: bool = False
 
     def stats(self) -> dict[str, Any]:
         """What ``search['budget']`` reports."""
@@ -196,16 +199,17 @@ def _auto_design(scenario: Scenario, period: float | None, opts: AutoOptions,
         return _search_following(scenario, period, o, models, compute_delay, lateness, ctx)
     design = search(opts)
     delay = scenario.relay_delay_steps
+    if not design.feasible and math.isfinite(design.P):
+        ctx.relaxed = True  # nothing confirmed: the searches again are not cut by the budget
     if not design.feasible and math.isfinite(design.P) and opts.strategy == 'optimise' and \
-            delay > 0 and opts.predictor_delay is None and not ctx.budget.expired():
+            delay > 0 and opts.predictor_delay is None:
         # the optimiser ran to the edge of what D allows and D + 2 or 2 D broke it: predict
         # at the longest delay the validation runs
         opts = replace(opts, predictor_delay=max(validation_delays(delay)))
         design = search(opts)
         design = design.replace(search=dict(design.search or {},
                                             predictor_delay=opts.predictor_delay))
-    if not design.feasible and math.isfinite(design.P) and opts.escalate > 1 and \
-            not ctx.budget.expired():
+    if not design.feasible and math.isfinite(design.P) and opts.escalate > 1:
         wider = replace(opts, candidates=opts.candidates * opts.escalate,
                         samples=opts.samples * opts.escalate, escalate=1)
         retry = search(wider)
@@ -304,8 +308,6 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
     done = 0
     progress.update(stage='sampling')
     for chunk_start in range(0, len(picks), CHUNK * workers.parallel):
-        if done and budget.expired(0.25 * EXPLORE_SHARE):
-            break  # the budget is short: the samples so far give the starts
         batch = picks[chunk_start:chunk_start + CHUNK * workers.parallel]
         results = workers.map(_evaluate_picks, [(*common, part, False)
                                                 for part in chunks(batch, workers.parallel)])
@@ -319,8 +321,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
         done += len(items)
         progress.update(tried=len(items),
                         feasible=sum(i.design.feasible and math.isfinite(i.speed)
-                                     for i in items),
-                        predicted=max((i.speed for i in feasible), default=math.nan))
+                                     for i in items))
     stats: dict[str, Any] = {'strategy': 'optimise', 'candidates': done,
                              'theorem1_feasible': len(feasible),
                              'spectral_radius_limit': radius_limit, 'settle_time': settle,
@@ -348,7 +349,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                     enough = True
                     break
         progress.update()
-        if enough or budget.expired(0.5 * EXPLORE_SHARE):
+        if enough:
             break
     samples = list(evaluator.evaluated)
     best_radius = min(item.radius for item in samples)
@@ -364,8 +365,10 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
                   'best_spectral_radius': best_radius,
                   'best_sample_speed': meeting[0].speed if meeting else math.nan})
     progress.update(stage='optimising')
-    deadline = budget.start + EXPLORE_SHARE * budget.seconds
-    if not budget.expired(EXPLORE_SHARE):
+    deadline = math.inf if ctx.relaxed else budget.start + EXPLORE_SHARE * budget.seconds
+    stats['nelder_mead_starts'] = 0
+    if ctx.relaxed or not budget.expired(EXPLORE_SHARE):
+        stats['nelder_mead_starts'] = len(starts)
         runs = workers.map(_nelder_mead, [(*common, samples, item.pick, limits,
                                            opts.max_evaluations, deadline)
                                           for item in starts])
@@ -618,13 +621,15 @@ def _make_design(scenario: Scenario, period: float | None,
     h = scenario.period if period is None else period
     design = _design_at(scenario, h, models, options, compute_delay, lateness, ctx)
     if not scenario.point_masses_only and not _validated(design) and \
-            math.isfinite(design.P) and not ctx.budget.expired():
+            math.isfinite(design.P):
+        ctx.relaxed = True
         shorter = shorter_period_design(  # arms: a shorter period, reported (period.py)
             scenario, h, lambda sc, hk: _design_at(sc, hk, models, options, compute_delay,
                                                    lateness, ctx))
         design = shorter or design
     delay = scenario.relay_delay_steps
     if delay > 0 and not _validated(design) and math.isfinite(design.P):
+        ctx.relaxed = True
         met = _longest_delay_met(scenario, delay - 1, h, models, options, compute_delay,
                                  lateness, ctx)
         longest = ('no relay delay is met, not even 0' if met is None else
