@@ -126,3 +126,23 @@ def test_an_installed_scenario_is_found_by_name_from_any_directory(tmp_path: Pat
                           text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)['feasible']
+
+
+def test_a_second_run_designs_nothing_and_budget_is_checked(tmp_path: Path) -> None:
+    """The second `design` of the same scenario reads the design cache (never next to the
+    scenario), prints the same design, and says where it came from."""
+    env = {**os.environ, 'XDG_CACHE_HOME': str(tmp_path / 'cache')}
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([str(DESIGN), *args], capture_output=True, text=True,
+                              timeout=300, env=env)
+    first, second = run(str(BASELINE)), run(str(BASELINE))
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    cache = tmp_path / 'cache' / 'swarm_teleop' / 'designs'
+    assert 'design: designed, cached in ' + str(cache) in first.stderr
+    assert 'design: cache ' + str(cache) in second.stderr
+    assert second.stdout == first.stdout
+    assert len(list(cache.glob('*.json'))) == 1
+    bad = run(str(BASELINE), '--budget', '0')
+    assert bad.returncode == 2 and '--budget: must be a positive number' in bad.stderr
+    assert 'Traceback' not in bad.stderr
