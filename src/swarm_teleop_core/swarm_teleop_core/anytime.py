@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import math
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from typing import Any, Callable, IO, Iterable, Sequence
@@ -127,9 +128,10 @@ class Workers:
         if self.count <= 1 or self.fallback is not None:
             return None
         if self._pool is None:
-            # fork is cheap but unsafe in a process with other threads (a ROS node's): then
-            # the forkserver, whose server process has none
-            method = 'fork' if threading.active_count() == 1 else 'forkserver'
+            # fork is cheap but unsafe in a process with other threads (a ROS node's, whose
+            # DDS threads Python does not count): then the forkserver, whose server has none
+            alone = threading.active_count() == 1 and 'rclpy' not in sys.modules
+            method = 'fork' if alone else 'forkserver'
             try:
                 context = multiprocessing.get_context(method)
                 self._pool = ProcessPoolExecutor(self.count, mp_context=context)
