@@ -652,6 +652,8 @@ def design_for(scenario: Scenario, compute_delay: int = 0, lateness: Lateness | 
     ``experiment`` and the nodes use. Returns (design, where it came from)."""
     from .design_cache import cached, request_of
     request = request_of(compute_delay, lateness, options, budget, driven)
+    if driven:  # keyed by what it is designed for: not the profile, not the duration
+        scenario = driven_scenario(scenario)
     return cached(scenario, request, lambda: make_design(
         scenario, options=options, compute_delay=compute_delay, lateness=lateness,
         budget=budget, progress=progress, driven=driven), use_cache)
