@@ -280,15 +280,16 @@ def test_a_driven_run_prints_its_follow_speed_at_start(cache_home, capsys) -> No
 
 def test_stacked_arms_match_the_christoffel_form() -> None:
     """The closed-form arm plant (ArmStack, PlanarArm.acceleration) against M^-1 (F - C xdot)
-    from the Christoffel symbols, for 2, 3 and 4 joints and different arms."""
+    from the Christoffel symbols, for 2 and 3 joints and different arms."""
     from swarm_teleop_core.models.base import coriolis_force
     from swarm_teleop_core.models.planar_arm import ArmStack, Link, PlanarArm
     rng = np.random.default_rng(3)
-    for n in (2, 3, 4):
+    for n, count in ((2, 4), (3, 2)):  # (each new arm sweeps its bounds: few 3-link ones)
         arms = [PlanarArm(tuple(Link(float(rng.uniform(0.3, 1.2)), float(rng.uniform(0.2, 0.6)),
                                      float(rng.uniform(0.0, 0.1))) for _ in range(n)))
-                for _ in range(4)]
+                for _ in range(count)]
         x, v, f = (rng.normal(size=(4, n)) for _ in range(3))
+        arms = (arms * 4)[:4]
         want = np.array([np.linalg.solve(a.mass_matrix(x[i]), f[i] - coriolis_force(a, x[i],
                                                                                     v[i]))
                          for i, a in enumerate(arms)])

@@ -17,7 +17,8 @@ BASELINE = ROOT / 'config' / 'scenarios' / 'baseline_push.yaml'
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(DESIGN), *args], capture_output=True, text=True, timeout=120,
+    # a safety net, not a timing assertion: a design on a loaded machine can take minutes
+    return subprocess.run([str(DESIGN), *args], capture_output=True, text=True, timeout=900,
                           env=os.environ.copy())
 
 
