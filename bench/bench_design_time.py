@@ -119,7 +119,8 @@ def main() -> int:
                         '(checked out into a temporary git worktree)')
     parser.add_argument('--timeout', type=float, default=150.0,
                         help='seconds a build may take per case (default 150)')
-    parser.add_argument('--only', default=None, help='run the cases whose name contains this')
+    parser.add_argument('--only', default=None, help='run the cases whose name contains this '
+                        '(saved as design_time_rerun)')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(args.old) if args.old else None
@@ -153,7 +154,8 @@ def main() -> int:
                + f' --timeout {args.timeout:g}' + (f' --only "{args.only}"' if args.only else ''))
     for row in rows:
         row['builds'] = {'old': commit, 'new': now}
-    save('design_time', rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; '
+    name = 'design_time' if not args.only else 'design_time_rerun'
+    save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; '
          f'each design in its own process, the two builds alternating; the machine (2 cores) '
          'was shared with other jobs while it ran.', command)
     return 0
