@@ -134,7 +134,9 @@ class Workers:
             method = 'fork' if alone else 'forkserver'
             try:
                 context = multiprocessing.get_context(method)
-                self._pool = ProcessPoolExecutor(self.count, mp_context=context)
+                self._pool = ProcessPoolExecutor(self.count, mp_context=context,
+                                                 initializer=_die_with_parent,
+                                                 initargs=(os.getpid(), method))
             except (OSError, ValueError, ImportError) as exc:
                 self.fallback = f'no worker processes ({exc}); ran in one process'
                 return None
@@ -192,6 +194,20 @@ class Workers:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _die_with_parent(parent: int, method: str) -> None:
+    """A worker ends when the process that started it does, even by SIGKILL (Linux:
+    PR_SET_PDEATHSIG), so a design killed mid-search leaves no workers behind."""
+    try:
+        import ctypes
+        import signal
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if method == 'fork' and os.getppid() != parent:
+        os._exit(0)  # the parent died before the signal was armed
 
 
 def _call(item: tuple[Callable[..., Any], tuple]) -> Any:
