@@ -15,6 +15,7 @@ from typing import Mapping
 
 from swarm_ros_common import installed_config
 from swarm_teleop_core import topics
+from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.validation import Lateness, realtime_timing
@@ -59,6 +60,9 @@ def usage_problem(args: argparse.Namespace) -> str | None:
                 '--mode out or give --mode realtime')
     if not args.speed > 0:
         return '--speed must be positive'
+    budget = getattr(args, 'budget', DEFAULT_BUDGET)
+    if not (math.isfinite(budget) and budget > 0):
+        return f'--budget must be a positive number of seconds, got {budget:g}'
     if args.drive and args.hosts:
         return '--drive cannot be combined with --hosts yet'
     if args.hosts is not None and args.hosts < 2:
@@ -137,6 +141,7 @@ class RunConfig:
     plant: str = 'sim'  # sim | emulated | robots
     robots: str | None = None  # the robots file of --plant robots
     clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
+    budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -200,9 +205,9 @@ class RunConfig:
                    host_map=args.host_map, namespace=topics.namespace(args.namespace),
                    rmw=args.rmw, discovery=args.discovery, discovery_server=server,
                    server_tool=tool, multicast=not args.no_multicast,
-                   startup_timeout=args.startup_timeout, command=tuple(sys.argv),
-                   plant=plant, robots=robots,
-                   clock_epoch_ns=time.time_ns() if plant != 'sim' else 0)
+                   startup_timeout=args.startup_timeout, plant=plant, robots=robots,
+                   clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
+                   budget=getattr(args, 'budget', DEFAULT_BUDGET), command=tuple(sys.argv))
 
     @property
     def middleware(self) -> Middleware:

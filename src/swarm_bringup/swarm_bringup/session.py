@@ -85,7 +85,8 @@ def _design(config: RunConfig) -> tuple[Design, Scenario]:
           f'{f", forces {compute_delay} period(s) late" if compute_delay else ""}'
           f'{", some forces a period late (realtime)" if config.lateness else ""} ...',
           flush=True)
-    design = prepare_design(scenario, config.force, compute_delay, config.lateness)
+    design = prepare_design(scenario, config.force, compute_delay, config.lateness,
+                            driven=config.drive is not None, budget=config.budget)
     if config.plant != 'sim':
         _say_limits(scenario, design)
     if design.period is not None and design.period != scenario.period:  # arms (period.py)
