@@ -48,8 +48,8 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
     late = [lag for lag in lags if lag is not None and lag >= 2 * 20_000_000]
     assert len(late) >= 0.9 * len(lags), lags[:20]
     assert all(m.header.frame_id == topics.WORLD_FRAME for m in lossy)
-    from_2 = [m for m in notices_to_4 if m.sender == 2]
-    assert len(from_2) == len(notices_to_4)  # slave 4's only lossy link
+    from_2 = notices_to_4  # slave 4's only lossy link is with slave 2
+    assert all(m.sender == 2 for m in from_2)
 
     # Slave 2's pose to slave 5 (clean), to slave 4 (lossy) and the notices of the lossy
     # ones dropped: each stream arrives in order, but they lag one another on a busy
@@ -57,11 +57,16 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
     def stamps(messages) -> set[int]:
         return {stamp_ns(m.header.stamp) for m in messages}
 
-    horizon = min(max(stamps(clean)), max(stamps(lossy)), max(stamps(from_2)))
-    sent = {t for t in stamps(clean) if t <= horizon}
-    relayed = {t for t in stamps(lossy) if t <= horizon}
-    noticed = {t for t in stamps(from_2) if t <= horizon}
-    assert len(sent) >= 80
+    def common() -> range:  # the stamps all three streams cover (each may start later)
+        streams = [stamps(clean), stamps(lossy), stamps(from_2)]
+        return range(max(min(s) for s in streams), min(max(s) for s in streams) + 1)
+
+    probe.spin_until(lambda: len([t for t in stamps(clean) if t in common()]) >= 100, 30,
+                     'a hundred steps of all three streams', system.group)
+    span = common()
+    sent = {t for t in stamps(clean) if t in span}
+    relayed = {t for t in stamps(lossy) if t in span}
+    noticed = {t for t in stamps(from_2) if t in span}
     assert 0.3 * len(sent) < len(relayed) < 0.7 * len(sent)  # about half of link 2-4's
     # the others announced as dropped: a relay or a notice for every step, never both
     assert relayed | noticed == sent and not relayed & noticed

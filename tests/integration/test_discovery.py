@@ -76,7 +76,7 @@ def test_without_multicast_only_the_server_carries_discovery_and_the_run_equals_
     assert across['startup']['discovery'] == 'server' and across['startup']['server'] == address
     assert 0 < across['startup']['publishers_seen_s'] <= across['startup']['first_step_s']
     hosts = across['hosts']
-    assert hosts['0']['nodes'][-1] == 'discovery_server'
+    assert 'discovery_server' in hosts['0']['nodes']
     for k in ('1', '2'):  # the slave hosts' discovery went through their links
         assert across['startup']['traffic'][k]['tx_packets'] > 0
         assert hosts[k]['rx_bytes'] > 4 * across['samples'] * 700

@@ -27,8 +27,8 @@ from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_
 from swarm_ros_common.qos import SENSOR_QOS
 from swarm_ros_common.runclock import declare_run_clock
 from swarm_teleop_core import topics
-from swarm_teleop_core.emulation import DiffDriveFleet, DiffDriveParams, MocapChannel, \
-    MocapParams, yaw_quaternion
+from swarm_teleop_core.emulation import DiffDriveFleet, DiffDriveParams, FaultInjector, \
+    MocapChannel, MocapParams, parse_faults, yaw_quaternion
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.models.unicycle import centre_point
 
@@ -89,6 +89,14 @@ class RobotEmulator(Node):
         rate = declare(self, 'mocap_rate', 100.0, 'Motion-capture frames per second')
         self.substeps = max(1, declare(self, 'physics_substeps', 4, 'Physics steps per frame'))
         seed = declare(self, 'seed', 0, 'Seed of the noise and the dropouts')
+        spec = declare(self, 'faults', '',
+                       'Injected faults "K:kind:start:duration;..." (kind dropout, frozen, nan '
+                       'or stuck_wheel; times in s on the run clock)')
+        try:
+            faults = parse_faults(spec, s.n_slaves)
+        except ValueError as exc:
+            raise SwarmTeleopError(f'parameter faults: {exc}') from None
+        self.injector = FaultInjector(faults, s.n_slaves)
         self.n = s.n_slaves
         self.fleet = DiffDriveFleet(centres, headings, params)
         self.mocap = MocapChannel(self.n, mocap, seed)
@@ -120,9 +128,12 @@ class RobotEmulator(Node):
         now = time.monotonic()
         dt, self.last = now - self.last, now
         t = now - self.started
+        t_run = self.clock.now_ns() / 1e9
+        self.fleet.stuck = self.injector.stuck(t_run)
         for _ in range(self.substeps):
             self.fleet.step(dt / self.substeps, t)
-        self.mocap.capture(t, self.fleet.xy, self.fleet.th)
+        self.mocap.capture(t, self.fleet.xy, self.fleet.th,
+                           lambda *frame: self.injector.frame(t_run, *frame))
         for seen, xy, th in self.mocap.due(t):
             stamp = self.get_clock().now().to_msg()  # at publication, as vrpn_mocap does
             for i in np.flatnonzero(seen):

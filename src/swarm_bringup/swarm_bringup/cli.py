@@ -53,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--robots', default=None, metavar='FILE',
                         help='--plant robots: YAML mapping slave ids to bodies, pose and '
                         'command topics, model and limits (docs/robots.md)')
+    parser.add_argument('--hardware-faults', default='', metavar='SPEC',
+                        help='--plant emulated: faults injected into the emulated hardware, '
+                        '"K:kind:start:duration;..." with kind dropout (the motion capture '
+                        'loses robot K), frozen, nan (its pose) or stuck_wheel, times in s '
+                        '(docs/safety.md)')
     parser.add_argument('--keys', default='wasd', choices=('wasd', 'twist_keyboard'),
                         help='--drive keyboard: key layout (default wasd; twist_keyboard: '
                         "teleop_twist_keyboard's)")

@@ -152,7 +152,8 @@ def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str,
          'monitor_every': config.monitor_every, **faults}, executor, prefix=rt, env=env)]
     if config.plant == 'emulated':
         specs.append(ProcessSpec('robot_emulator', 'robot_emulator', 'robot_emulator',
-                                 {**common, **epoch, 'seed': config.fault_seed}, executor,
+                                 {**common, **epoch, 'seed': config.fault_seed,
+                                  'faults': config.hardware_faults}, executor,
                                  prefix=rt, env=env))
     bridge = {**common, **epoch}
     if config.robots:

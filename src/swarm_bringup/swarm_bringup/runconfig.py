@@ -141,6 +141,7 @@ class RunConfig:
     plant: str = 'sim'  # sim | emulated | robots
     robots: str | None = None  # the robots file of --plant robots
     clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
+    hardware_faults: str = ''  # --plant emulated: faults injected into the emulated hardware
     budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
@@ -166,6 +167,15 @@ class RunConfig:
         if plant == 'robots' and robots:
             from swarm_teleop_core.robots import load_robots
             load_robots(robots, scenario)  # every problem at once, before anything starts
+        faults = getattr(args, 'hardware_faults', '') or ''
+        if faults:
+            from swarm_teleop_core.emulation import parse_faults
+            if plant != 'emulated':
+                raise UsageError('--hardware-faults: only with --plant emulated')
+            try:
+                parse_faults(faults, scenario.n_slaves)
+            except ValueError as exc:
+                raise UsageError(f'--hardware-faults: {exc}') from None
         if plant == 'emulated' and not all(m.name == 'unicycle' for m in scenario.slave_models):
             raise SwarmTeleopError(f'{scenario_file}: --plant emulated emulates '
                                    'differential-drive robots: every slave must be model: '
@@ -207,6 +217,7 @@ class RunConfig:
                    server_tool=tool, multicast=not args.no_multicast,
                    startup_timeout=args.startup_timeout, plant=plant, robots=robots,
                    clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
+                   hardware_faults=faults,
                    budget=getattr(args, 'budget', DEFAULT_BUDGET), command=tuple(sys.argv))
 
     @property

@@ -162,8 +162,7 @@ def check_design_matches(design: Design, scenario: Scenario, source: str) -> Non
         raise ScenarioError(source, 'scenario.tree', f'design is for the tree '
                             f'{_edges(theirs["tree"])}, the scenario {scenario.source} has '
                             f'{_edges(mine["tree"])}')
-    if 'masses' in theirs and not np.allclose(theirs['masses'], mine['masses'], rtol=1e-12,
-                                              atol=0.0):
+    if 'masses' in theirs and not _same_numbers(theirs['masses'], mine['masses']):
         raise ScenarioError(source, 'scenario.masses', f'design is for the masses '
                             f'{_numbers(theirs["masses"])}, the scenario {scenario.source} '
                             f'has {_numbers(mine["masses"])}')
@@ -180,6 +179,13 @@ def check_design_matches(design: Design, scenario: Scenario, source: str) -> Non
         raise ScenarioError(source, 'lambda1', f'design is for inertia bounds (masses) '
                             f'{_numbers(lam1)}..{_numbers(lam2)}, the scenario '
                             f'{scenario.source} has {_numbers(want1)}..{_numbers(want2)}')
+
+
+def _same_numbers(a: Any, b: Any) -> bool:
+    """Equal lists of numbers, None where a model has no single mass (an arm)."""
+    x = np.array([math.nan if v is None else v for v in a], dtype=float)
+    y = np.array([math.nan if v is None else v for v in b], dtype=float)
+    return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-12, atol=0.0, equal_nan=True))
 
 
 def _edges(edges: Any) -> str:
