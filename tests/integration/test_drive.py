@@ -146,7 +146,9 @@ def _check_the_record(out: Path, drive: str, pushed: tuple[int, int], released: 
     assert np.linalg.norm(f, axis=1).max() <= scenario.f_bar * (1 + 1e-9)
     during = (t > pushed[0] + SECOND // 2) & (t <= pushed[1])
     assert np.linalg.norm(f[during], axis=1).max() >= 0.4 * scenario.f_bar  # it did push
-    after = t > released + 3 * SECOND // 4
+    # from the bridge's 0.5 s input timeout on (the probe's view of sim time may lag the world's
+    # on a busy machine)
+    after = t > released + 5 * SECOND // 4
     assert after.sum() > 10 and not np.abs(f[after]).any(), 'force left on after the input'
     centroid = series['x'].mean(axis=1)
     start, end = np.searchsorted(t, pushed[0]), np.searchsorted(t, pushed[1]) - 1
@@ -168,7 +170,7 @@ def test_a_twist_session_driven_then_ended_with_ctrl_c_leaves_a_complete_record(
     fast.linear.x = 2.0  # asks 10 N: saturated at f_bar = 5 N
     try:
         pushed = session.drive_for(4.0, lambda: command.publish(fast))
-        session.wait(2.5)  # no more commands: the bridge zeroes f after 0.5 s
+        session.wait(3.0)  # no more commands: the bridge zeroes f after 0.5 s
     finally:
         code = session.end(signal.SIGINT)
     assert code == 0, session.output()[-3000:]

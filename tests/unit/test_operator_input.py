@@ -43,7 +43,7 @@ def test_tracking_by_hand():
     np.testing.assert_allclose(tracking_force(v, v, 5.0, c, 5.0), [2.0, 0.0])
     np.testing.assert_allclose(tracking_force(v, np.array([0.4, 0.0]), 5.0, c, 5.0), [1.0, 0.0])
     np.testing.assert_allclose(tracking_force(np.zeros(2), np.array([0.0, 0.3]), 5.0, c, 5.0),
-                               [0.0, -1.5])  # a zero command stops the swarm
+                               [0.0, 0.0])  # a zero command lets go: f = 0, no brake
     np.testing.assert_allclose(tracking_force(np.array([0.0, 1.0]), np.zeros(2), 5.0, c, 5.0),
                                [0.0, 5.0])  # 15 N asked: f_bar
     # no steady-state speed in the design: feedback alone

@@ -180,9 +180,15 @@ def tracking_force(command: np.ndarray, velocity: np.ndarray, gain: float, feedf
     model's error). Saturated at f_bar with its direction kept, so |f| <= f_bar whatever
     slave 1 does (Assumption 2: Theorem 1 holds for any force so bounded, feedback included).
     A command faster than the design can follow (|v_cmd| > v_ss) asks more than f_bar: the
-    swarm then moves at about v_ss."""
+    swarm then moves at about v_ss.
+
+    A zero command (keys released, a joystick's deadman let go) is the operator letting go:
+    f = 0, not a brake, so that the swarm synchronises and comes to rest by the law alone, as
+    Theorem 1 has it for f = 0."""
     v_cmd = np.asarray(command, dtype=float)
     v_1 = np.asarray(velocity, dtype=float)
+    if not v_cmd.any():
+        return np.zeros_like(v_1 if v_1.shape == v_cmd.shape else v_cmd)
     return clip_force(feedforward * v_cmd + gain * (v_cmd - v_1), f_bar)
 
 
