@@ -70,22 +70,17 @@ def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_lin
 
 def test_a_motion_capture_dropout_raises_the_estop_and_every_robot_stops(tmp_path):
     """Robot 2's motion-capture body is lost for 1 s (from t = 20 s of the run clock, after the
-    nodes' start-up on a busy machine): the
-    watchdog raises the e-stop naming slave 2 (its state stops while the others' go on), and
-    from then on every robot bridge sends its stop command; the run still ends complete."""
-    from swarm_bringup.processes import executable, ros_environment
-    import os
-    import subprocess
-    from .harness import fresh_domain_id
+    nodes' start-up on a busy machine): the watchdog raises the e-stop naming slave 2 (its
+    state stops while the others' go on), and from then on every robot bridge sends its stop
+    command; the session still ends with a complete record."""
     out = tmp_path / 'dropout'
-    domain = fresh_domain_id()
-    done = subprocess.run(
-        [str(executable('swarm_bringup', 'experiment')), str(UNICYCLES), '--plant',
-         'emulated', '--out', str(out), '--no-plots', '--duration', '24', '--domain-id',
-         str(domain), '--hardware-faults', '2:dropout:20:1'],
-        capture_output=True, text=True, timeout=900,
-        env=ros_environment(domain, dict(os.environ)))
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    session = Session(out, 'twist', '--plant', 'emulated', '--no-plots', '--hardware-faults',
+                      '2:dropout:20:1', scenario=UNICYCLES)
+    try:
+        session.spin_until(lambda: session.now() >= 23 * SECOND, 600, '23 s of the run clock')
+    finally:
+        code = session.end(signal.SIGINT)
+    assert code == 0, session.output()[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
     assert metrics['complete'] and metrics['safety']['watchdog']
     estops = [e for e in metrics['safety']['events'] if e['event'] == 'estop']
@@ -104,6 +99,3 @@ def test_a_motion_capture_dropout_raises_the_estop_and_every_robot_stops(tmp_pat
         after = [(v, w) for t, v, w in sent if t > stopped_wall + 0.25]
         assert len(after) >= 20, (topic, len(after))
         assert all(v == 0.0 and w == 0.0 for v, w in after), (topic, after[:5])
-        moving = [t for t, v, w in sent if (v or w) and t > stopped_wall]
-        if moving:  # the latency from the trip to this robot's last non-zero command
-            assert moving[-1] - stopped_wall < 0.25, (topic, moving[-1] - stopped_wall)

@@ -153,7 +153,8 @@ def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str,
     if config.plant == 'emulated':
         specs.append(ProcessSpec('robot_emulator', 'robot_emulator', 'robot_emulator',
                                  {**common, **epoch, 'seed': config.fault_seed,
-                                  'faults': config.hardware_faults}, executor,
+                                  **({'faults': config.hardware_faults}
+                                     if config.hardware_faults else {})}, executor,
                                  prefix=rt, env=env))
     bridge = {**common, **epoch}
     if config.robots:

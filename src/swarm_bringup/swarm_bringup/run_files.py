@@ -35,7 +35,7 @@ def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
     follow = (design.following or {}).get('follow_speed')
     print(f'design: {where}', flush=True)
     if design.feasible:
-        print(f'design: follow speed {follow:.3g} m/s at f_bar'
+        print(f'design: follow speed {follow:.3g} {scenario.unit}/s at f_bar'
               + (' (designed for a driven session: whatever the profile and --duration)'
                  if driven else '') if follow is not None and math.isfinite(follow) else
               'design: follow speed: none measured', flush=True)

@@ -144,6 +144,12 @@ DEFINITIONS = {
                'processes '
                'were stopped (stopped_s); with --hosts the rx/tx bytes and packets through '
                'each host\'s interface until the first step (traffic: discovery, nearly all)',
+    'safety': 'the safety watchdog (docs/safety.md): watchdog (whether one reported), events '
+              '(each e-stop: rule, reason, slaves, sim_time and wall_time of the trip; each '
+              'resume: sim_time), estops (their number), stopped_at_end',
+    'plant': 'what the swarm drove (sim, emulated, robots); for emulated robots the '
+             'ground-truth body links (max per link, min margin, links kept), follow speed and '
+             'the state ages at the network',
 }
 
 
