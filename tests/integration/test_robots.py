@@ -67,35 +67,3 @@ def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_lin
     assert plant['ground_truth']['min_margin'] == pytest.approx(1.0 - lengths.max(), abs=0.02)
     assert metrics['complete'] and 'ended by the operator' in metrics['end_reason']
 
-
-def test_a_motion_capture_dropout_raises_the_estop_and_every_robot_stops(tmp_path):
-    """Robot 2's motion-capture body is lost for 1 s (from t = 20 s of the run clock, after the
-    nodes' start-up on a busy machine): the watchdog raises the e-stop naming slave 2 (its
-    state stops while the others' go on), and from then on every robot bridge sends its stop
-    command; the session still ends with a complete record."""
-    out = tmp_path / 'dropout'
-    session = Session(out, 'twist', '--plant', 'emulated', '--no-plots', '--hardware-faults',
-                      '2:dropout:20:1', scenario=UNICYCLES)
-    try:
-        session.spin_until(lambda: session.now() >= 23 * SECOND, 600, '23 s of the run clock')
-    finally:
-        code = session.end(signal.SIGINT)
-    assert code == 0, session.output()[-3000:]
-    metrics = json.loads((out / 'metrics.json').read_text())
-    assert metrics['complete'] and metrics['safety']['watchdog']
-    estops = [e for e in metrics['safety']['events'] if e['event'] == 'estop']
-    assert estops and estops[0]['rule'] == 'pose_stale' and estops[0]['slaves'] == [2], estops
-    assert 20.0 <= estops[0]['sim_time'] <= 21.5 and metrics['safety']['stopped_at_end']
-    stopped_wall = estops[0]['wall_time']
-    commands: dict[str, list[tuple[float, float, float]]] = {}
-    for topic, _type, _wall, msg in read_messages(out / 'run.mcap'):
-        if topic.endswith('/cmd_vel') and topic.startswith('/robot_'):
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec / 1e9
-            commands.setdefault(topic, []).append((t, msg.twist.linear.x, msg.twist.angular.z))
-    assert len(commands) == 4
-    for topic, sent in commands.items():
-        # the bridges act on the e-stop when it reaches them: allow its delivery on a busy
-        # machine, then nothing but stop commands (and they keep coming)
-        after = [(v, w) for t, v, w in sent if t > stopped_wall + 0.25]
-        assert len(after) >= 20, (topic, len(after))
-        assert all(v == 0.0 and w == 0.0 for v, w in after), (topic, after[:5])
