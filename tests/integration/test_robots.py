@@ -66,4 +66,3 @@ def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_lin
     assert plant['plant'] == 'emulated' and plant['ground_truth']['links_kept']
     assert plant['ground_truth']['min_margin'] == pytest.approx(1.0 - lengths.max(), abs=0.02)
     assert metrics['complete'] and 'ended by the operator' in metrics['end_reason']
-
