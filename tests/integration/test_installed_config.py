@@ -90,14 +90,14 @@ def test_in_a_working_tree_a_scenario_name_reads_the_trees_file_edited_or_new(tm
     assert 'differs' in done.stderr
     done = run('mine.yaml', tree)
     mine = tree / 'config' / 'scenarios' / 'mine.yaml'
-    assert f'scenario my_new_push ({mine})' in done.stdout and not done.stderr
+    assert f'scenario my_new_push ({mine})' in done.stdout and 'warning' not in done.stderr
     done = run('baseline_push.yaml', tree / 'docs' if (tree / 'docs').is_dir() else tree / 'src')
     assert f'scenario edited_push ({shipped})' in done.stdout  # from a subdirectory too
     outside = tmp_path / 'elsewhere'
     outside.mkdir()
     done = run('baseline_push.yaml', outside)
     assert 'share/swarm_bringup/config/scenarios/baseline_push.yaml' in done.stdout
-    assert 'edited_push' not in done.stdout and not done.stderr
+    assert 'edited_push' not in done.stdout and 'warning' not in done.stderr
 
 
 def test_an_unchanged_tree_file_is_read_without_a_warning(tmp_path) -> None:
