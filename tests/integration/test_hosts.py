@@ -114,7 +114,8 @@ def test_a_lockstep_run_across_three_hosts_is_bit_identical_to_one_host(tmp_path
     assert 'hosts' not in single
     assert (single['namespace'], across['namespace']) == ('/', '/fleet_h')
     hosts = across['hosts']
-    assert hosts['0']['nodes'] == ['world_sim', 'master_bridge', 'experiment (recorder)']
+    assert hosts['0']['nodes'] == ['world_sim', 'master_bridge', 'experiment (recorder)',
+                                   'safety_watchdog']
     assert (hosts['1']['slaves'], hosts['2']['slaves']) == ([1, 2, 3, 4], [5, 6, 7, 8])
     assert hosts['1']['namespace'] == f'swarm{domain}-h1'
     assert hosts['2']['address'] == f'10.231.{domain}.3'
