@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import time
@@ -53,16 +54,25 @@ def _wait_until_gone(text: str, timeout: float = 30.0) -> None:
         time.sleep(0.1)
 
 
-def _never_slowed_for(world_log: str, slave: str) -> None:
-    """The world did not slow down for ``slave``: every slow-down it logged names the sender
-    that was late, and none names that one. (On a busy machine the world may slow down for
-    the live slaves, rightly; it must not for a dead or silent one, whose stale stamp used to
-    count as lateness and cut the real-time factor to 0.02.)"""
+def _never_slowed_for(world_log: str, slave: str, since_ns: int) -> None:
+    """The world did not slow down for ``slave`` from sim time ``since_ns`` on (the moment it
+    was killed or stopped): every slow-down it logged names the sender that was late, and
+    none after that moment names that one. (On a busy machine the world may slow down for
+    live slaves, ``slave`` included while it was alive, for example at start-up; it must not
+    for a dead or silent one, whose stale stamp used to count as lateness and cut the
+    real-time factor to 0.02.)"""
     slowed = [line for line in world_log.splitlines() if '(slowed: ' in line]
     assert all(' from slave_' in line or 'late force (the latest' in line
                for line in slowed), slowed
-    assert not [line for line in slowed if f'from {slave} ' in line or
+    after = [line for line in slowed if _sim_time_of(line) >= since_ns / SECOND]
+    assert not [line for line in after if f'from {slave} ' in line or
                 f'from {slave})' in line], slowed
+
+
+def _sim_time_of(line: str) -> float:
+    """The sim time a world log line names (``t = 2.340 s:``); infinity when it names none."""
+    found = re.search(r't = ([0-9.]+) s:', line)
+    return float(found.group(1)) if found else float('inf')
 
 
 class Session:
@@ -325,7 +335,7 @@ def test_a_robot_dying_in_a_driven_session_costs_the_others_a_few_periods(tmp_pa
     scenario = load_scenario(DEFAULT_SCENARIO)
     world = (out / 'logs' / 'world_sim.log').read_text()
     assert 'slave_6: its process ended (reported by the runner)' in world
-    _never_slowed_for(world, 'slave_6')
+    _never_slowed_for(world, 'slave_6', killed)
     # every link but the dead slave's (3-6) is kept
     kept = [link for link in metrics['links'] if 6 not in (link['i'], link['j'])]
     assert len(kept) == len(scenario.tree.edges) - 1 and not any(k['broken'] for k in kept)
@@ -347,6 +357,7 @@ def test_a_slave_that_goes_silent_is_absent_on_the_wall_clock_not_an_overload(tm
         session.drive_for(2.0, lambda: command.publish(push))
         victim = child_pid(session.proc.pid, 'slave_id:=6')
         os.kill(victim, signal.SIGSTOP)
+        stopped = session.now()
         session.drive_for(3.0, lambda: command.publish(push))
     finally:
         if victim is not None:
@@ -355,7 +366,7 @@ def test_a_slave_that_goes_silent_is_absent_on_the_wall_clock_not_an_overload(tm
     assert code == 0, session.output()[-3000:]
     world = (out / 'logs' / 'world_sim.log').read_text()
     assert 'slave_6: no force for 0.5 s (wall clock); absent' in world
-    _never_slowed_for(world, 'slave_6')
+    _never_slowed_for(world, 'slave_6', stopped)
 
 
 def test_foxglove_teleop_drives_a_live_session(tmp_path):
