@@ -14,12 +14,20 @@ import yaml
 
 from .harness import DEFAULT_SCENARIO, ROOT
 
+UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
+
 # declared by rclpy for every node, not by ours
 BUILT_IN = {'use_sim_time', 'start_type_description_service'}
 NODES = {'world_sim.yaml': ('world_sim_node', 'world_sim', 'world_sim', {}),
          'slave.yaml': ('swarm_slave_node', 'slave', 'slave_1', {'slave_id': 1}),
          'master_bridge.yaml': ('master_bridge_node', 'master_bridge', 'master_bridge', {}),
-         'safety_watchdog.yaml': ('swarm_safety', 'safety_watchdog', 'safety_watchdog', {})}
+         'safety_watchdog.yaml': ('swarm_safety', 'safety_watchdog', 'safety_watchdog', {}),
+         'swarm_network.yaml': ('world_sim_node', 'swarm_network', 'swarm_network',
+                                {'scenario_file': str(UNICYCLES)}),
+         'robot_bridge.yaml': ('robot_bridge', 'robot_bridge', 'bridge_1',
+                               {'scenario_file': str(UNICYCLES), 'args': ['--slaves', '1']}),
+         'robot_emulator.yaml': ('robot_emulator', 'robot_emulator', 'robot_emulator',
+                                 {'scenario_file': str(UNICYCLES)})}
 
 
 def _flatten(values: dict, prefix: str = '') -> dict:
@@ -69,7 +77,9 @@ def test_a_params_file_names_exactly_what_its_node_declares_with_its_defaults(
         system, params_file):
     package, executable, node, extra = NODES[params_file]
     # the defaults: the node started without any params file
-    system.start(node, package, executable, scenario_file=str(DEFAULT_SCENARIO), **extra)
+    params = {'scenario_file': str(DEFAULT_SCENARIO), **extra}
+    arguments = params.pop('args', [])
+    system.start(node, package, executable, *arguments, **params)
     declared = {k: v for k, v in _declared(system, node).items() if k not in BUILT_IN}
     text = (ROOT / 'config' / 'params' / params_file).read_text()
     values = {k: v for k, v in _flatten(yaml.safe_load(text)['/**']['ros__parameters']).items()

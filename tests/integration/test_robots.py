@@ -7,7 +7,9 @@ every centre-to-centre link stays below r by the emulator's ground truth."""
 from __future__ import annotations
 
 import json
+import os
 import signal
+import subprocess
 
 from geometry_msgs.msg import PoseArray, TwistStamped
 import numpy as np
@@ -16,7 +18,7 @@ from swarm_bringup.bag import read_messages, read_metadata
 from swarm_bringup.rundata import load_recorded_run
 from swarm_teleop_core import topics
 
-from .harness import ROOT
+from .harness import executable, fresh_domain_id, ROOT, ros_environment
 from .test_drive import SECOND, Session
 
 UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
@@ -66,3 +68,23 @@ def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_lin
     assert plant['plant'] == 'emulated' and plant['ground_truth']['links_kept']
     assert plant['ground_truth']['min_margin'] == pytest.approx(1.0 - lengths.max(), abs=0.02)
     assert metrics['complete'] and 'ended by the operator' in metrics['end_reason']
+
+
+def test_a_scripted_emulated_run_ends_at_its_duration_with_the_scene_recorded(tmp_path):
+    """Not driven: the run plays the scenario's profile and ends by itself ``--duration``
+    after the start signal (the recorder opens it once every known topic has a publisher;
+    the network draws ``/world/markers`` like the simulator, so nothing is left waiting)."""
+    out = tmp_path / 'scripted'
+    domain = fresh_domain_id()
+    proc = subprocess.run(
+        [str(executable('swarm_bringup', 'experiment')), str(UNICYCLES), '--plant', 'emulated',
+         '--duration', '3', '--no-plots', '--out', str(out), '--domain-id', str(domain)],
+        env=ros_environment(domain, dict(os.environ)), capture_output=True, text=True,
+        timeout=400)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['complete'], metrics['end_reason']
+    markers = list(read_messages(out / 'run.mcap', {topics.WORLD_MARKERS}))
+    assert markers, 'no /world/markers in the bag'
+    spheres = [m for m in markers[-1][3].markers if m.ns == 'slaves']
+    assert len(spheres) == 4 and all(np.isfinite(m.pose.position.x) for m in spheres)

@@ -265,7 +265,9 @@ def _starting(config: RunConfig, recorder: Recorder, live: RunData, supervisor: 
     it); False, the run ended, when that has not happened within --startup-timeout."""
     if recorder.gate_opened is not None and 'publishers_seen_s' not in startup:
         startup['publishers_seen_s'] = recorder.gate_opened - (time.monotonic() - wall)
-    if live.last_status:
+    # a network (robot plants) publishes its status before the start signal, a simulator
+    # only after it: the run has started when both have happened
+    if live.last_status and recorder.gate_opened is not None:
         startup['first_step_s'] = wall
         if network is not None:
             now = network.counters()

@@ -6,7 +6,9 @@ within r (``world.network.StateNetwork``: injected drops and delays, dead slaves
 ``/world/dead_slaves``, silent ones after ``silent_after``), as the simulator does. Every
 period it publishes the run clock on /clock (the nodes with ``use_sim_time``), the link table
 on ``/world/links`` and the counters on ``/world/status`` (and ``/diagnostics``), so the
-runner, recorder and viewers read a robot run like a simulated one. It ends after
+runner, recorder and viewers read a robot run like a simulated one; every ``marker_every``
+periods it draws the scene on ``/world/markers`` from the states it has (RViz, Foxglove, the
+live view). It ends after
 ``duration`` seconds of run time (0: never) when ``exit_at_end``.
 """
 
@@ -19,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Empty, UInt32MultiArray
+from visualization_msgs.msg import MarkerArray
 from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, request_exit, run_node, to_ns, wire
 from swarm_ros_common.ports import slave_ports
@@ -29,6 +32,7 @@ from swarm_teleop_core.world.relays import parse_link_faults
 from swarm_teleop_interfaces.msg import TreeLinks, WorldStatus
 from rclpy.node import Node
 
+from . import messages
 from .clocks import STEADY
 
 
@@ -51,6 +55,8 @@ class SwarmNetwork(Node):
         self.exit_at_end = declare(self, 'exit_at_end', False, 'Exit after duration')
         self.monitor_every = max(1, declare(self, 'monitor_every', 1,
                                             'Periods between status messages'))
+        self.marker_every = max(1, declare(self, 'marker_every', 5,
+                                           'Periods between marker updates'))
         self.net = StateNetwork(s.tree, s.radius, s.dim,
                                 parse_link_faults(s.tree, drop, delay, spec), to_ns(silent),
                                 seed)
@@ -73,6 +79,8 @@ class SwarmNetwork(Node):
         self.status_pub = self.create_publisher(WorldStatus, topics.WORLD_STATUS, MONITOR_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      MONITOR_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
+        self.marker_wire = messages.MarkerTemplate(s)
         self.clock_wire = wire.clock_template()
         self.links_wire = wire.links_template(list(s.tree.edges), s.radius, topics.WORLD_FRAME)
         self.k = 0
@@ -133,6 +141,9 @@ class SwarmNetwork(Node):
             self.smallest_margin = min(self.smallest_margin, float(s.radius - lengths.max()))
             self.links_pub.publish(self.links_wire.fill(max(now, 0), lengths, self.net.rates(),
                                                         s.radius - lengths))
+            if self.k % self.marker_every == 0:
+                self.marker_pub.publish(self.marker_wire.fill(max(now, 0), self.net.positions,
+                                                              lengths))
         if self.k % self.monitor_every == 0:
             self._publish_status(max(now, 0))
         self.k += 1
