@@ -28,6 +28,7 @@ Configurations of CONFIGS: ... bench_runtime.py --configs MODE N ROUNDS "NAME" "
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -145,14 +146,29 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
         metrics = json.loads((out / 'metrics.json').read_text())
         steps, walls = [], []
         counts: dict[str, int] = {}
+        states: dict[tuple[str, int], tuple[float, ...]] = {}
         for topic, _type, wall_time, msg in read_messages(out / 'run.mcap'):
             counts[topic] = counts.get(topic, 0) + 1
+            if topic.endswith('/odom'):  # a re-sent step repeats its state: one per stamp
+                p, v = msg.pose.pose.position, msg.twist.twist.linear
+                states[(topic, msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)] = (
+                    p.x, p.y, p.z, v.x, v.y, v.z)
             if topic == topics.resolve(topics.ROOT, topics.WORLD_STATUS):
                 steps.append(codec.decode_world_status(msg)['step'])  # any version's bag
                 walls.append(wall_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
             'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values()),
-            'extra': extra}
+            'extra': extra, 'trajectory_digest': trajectory_digest(states)}
+
+
+def trajectory_digest(states: dict[tuple[str, int], tuple[float, ...]]) -> str:
+    """SHA-256 of every slave state of the run (topic, stamp, position, velocity as their
+    exact doubles): equal digests are bit-identical trajectories."""
+    digest = hashlib.sha256()
+    for key in sorted(states):
+        digest.update(f'{key[0]} {key[1]} '.encode())
+        digest.update(np.asarray(states[key], dtype='<f8').tobytes())
+    return digest.hexdigest()
 
 
 def handled_per_step(n: int, monitor: int, slave_clock: bool = True) -> dict[str, float]:
@@ -203,7 +219,8 @@ def summarise(result: dict, n: int) -> dict:
         'rtf_changes': len(m.get('real_time_factor_changes', [])),
         'min_rtf': min([c['to'] for c in m.get('real_time_factor_changes', [])] or [1.0]),
         'memory_mib': result['memory_mib'],
-        'memory_per_slave_mib': result['memory_mib'] / n}
+        'memory_per_slave_mib': result['memory_mib'] / n,
+        'trajectory_digest': result.get('trajectory_digest')}
 
 
 REALTIME_COLUMNS = ['latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
@@ -247,21 +264,28 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
         cpu_text = f'{cpu["world"]:.2f}, {cpu["slaves"]:.2f}, {cpu["runner"]:.2f}'
         if mode == 'lockstep':
             factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
+            digests = sorted({r['trajectory_digest'][:12] for r in mine})
             table.append([name, ', '.join(f'{f:.2f}' for f in factors),
-                          f'{np.median(factors):.2f}', cpu_text])
+                          f'{np.median(factors):.2f}', cpu_text, ', '.join(digests)])
         else:
             table.append([name, *realtime_cells(mine), cpu_text])
     cpu_header = 'CPU ms/step world, slaves, runner (medians)'
-    header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header]
+    header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header,
+               'trajectory digest (SHA-256 of every state)']
               if mode == 'lockstep' else
               ['build', *REALTIME_COLUMNS, cpu_header])
     result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
               f'runtime_ab_{n}_{commit}' + ('' if mode == 'lockstep' else f'_{mode}')
               + ''.join(f'_{word.strip("-")}' for word in extra))
     options = f' {mode} {" ".join(extra)}'.rstrip() if mode != 'lockstep' or extra else ''
+    identical = ''
+    if mode == 'lockstep':
+        same = len({r['trajectory_digest'] for r in rows}) == 1
+        identical = (f'\n\nEvery state of every run bit-identical across builds and runs: '
+                     f'{"yes" if same else "NO"}.')
     save(result, rows, f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} '
          f'alternated pairs{", options " + " ".join(extra) if extra else ""}\n\n'
-         + markdown(header, table),
+         + markdown(header, table) + identical,
          f'source install/setup.bash && .venv/bin/python bench/bench_runtime.py --ab {n} '
          f'{repeats} {commit}{options}')
 

@@ -17,8 +17,12 @@ from tests.integration.harness import DEFAULT_SCENARIO, fresh_domain_id, run_exp
 
 
 def test_drops_and_delays_are_applied_per_link(system) -> None:
+    # no slaves: each step times out after step_timeout and is re-sent every step_timeout / 2;
+    # at 0.02 s a probe lagging on a loaded machine fell more than the writers' 100-sample
+    # history behind and lost relays (a reliable KEEP_LAST writer overwrites unacknowledged
+    # samples): 0.1 s keeps the rate within what the probe reads
     system.start('world_sim', 'world_sim_node', 'world_sim',
-                 scenario_file=str(DEFAULT_SCENARIO), clock_mode='lockstep', step_timeout=0.02,
+                 scenario_file=str(DEFAULT_SCENARIO), clock_mode='lockstep', step_timeout=0.1,
                  startup_timeout=0.05, absent_after_missed=1, expect_operator=False,
                  physics='point_mass', link_faults='1-2:1.0:0;1-3:0.0:3;2-4:0.5:0')
     probe = system.probe
@@ -35,7 +39,7 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
     notices_to_4 = probe.subscribe(topics.relay_drops(4), RelayDropped)
     probe.spin_until(lambda: len(odom) > 0 and stamp_ns(odom[-1].header.stamp) >= 2_000_000_000,
                      60, '2 s of sim time', system.group)
-    probe.spin_until(lambda: len(clean) >= 100, 10, 'the clean relays', system.group)
+    probe.spin_until(lambda: len(clean) >= 100, 60, 'the clean relays', system.group)
     # drop probability 1 on link 1-2: no position ever, a lockstep notice each step instead
     assert not dropped
     assert notices_to_1 and all((m.sender, m.receiver) == (2, 1) for m in notices_to_1)
@@ -61,7 +65,7 @@ def test_drops_and_delays_are_applied_per_link(system) -> None:
         streams = [stamps(clean), stamps(lossy), stamps(from_2)]
         return range(max(min(s) for s in streams), min(max(s) for s in streams) + 1)
 
-    probe.spin_until(lambda: len([t for t in stamps(clean) if t in common()]) >= 100, 30,
+    probe.spin_until(lambda: len([t for t in stamps(clean) if t in common()]) >= 100, 90,
                      'a hundred steps of all three streams', system.group)
     span = common()
     sent = {t for t in stamps(clean) if t in span}

@@ -17,23 +17,20 @@ from __future__ import annotations
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Empty, UInt32MultiArray
-from visualization_msgs.msg import MarkerArray
-from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
-    MONITOR_QOS, request_exit, run_node, to_ns, wire
+from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
+    request_exit, run_node, to_ns, wire
 from swarm_ros_common.ports import slave_ports
 from swarm_ros_common.runclock import declare_run_clock
 from swarm_teleop_core import topics
 from swarm_teleop_core.world.network import StateNetwork
 from swarm_teleop_core.world.relays import parse_link_faults
-from swarm_teleop_interfaces.msg import TreeLinks, WorldStatus
-from rclpy.node import Node
 
-from . import messages
 from .clocks import STEADY
+from .network_outputs import NetworkOutputs
 
 
 class SwarmNetwork(Node):
@@ -61,13 +58,8 @@ class SwarmNetwork(Node):
                                 parse_link_faults(s.tree, drop, delay, spec), to_ns(silent),
                                 seed)
         self.ports = slave_ports(s)
-        self.relay_pubs = {}
-        self.relay_wire = [p.relay_template(topics.WORLD_FRAME) for p in self.ports]
-        for i, j in s.tree.edges:
-            for receiver, sender in ((i, j), (j, i)):
-                port = self.ports[sender]
-                self.relay_pubs[(receiver, sender)] = self.create_publisher(
-                    port.relay_type, port.relay_topic(receiver + 1), CONTROL_QOS)
+        # the network unit the simulator composes, here as a node of its own
+        self.network = NetworkOutputs(self, s, self.ports)
         for i, port in enumerate(self.ports):
             self.create_subscription(port.state_type, port.state_topic,
                                      lambda data, i=i: self._on_state(i, data), CONTROL_QOS,
@@ -75,14 +67,7 @@ class SwarmNetwork(Node):
         self.create_subscription(UInt32MultiArray, topics.WORLD_DEAD_SLAVES, self._on_deaths,
                                  LATCHED_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
-        self.links_pub = self.create_publisher(TreeLinks, topics.WORLD_LINKS, MONITOR_QOS)
-        self.status_pub = self.create_publisher(WorldStatus, topics.WORLD_STATUS, MONITOR_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                     MONITOR_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
-        self.marker_wire = messages.MarkerTemplate(s)
         self.clock_wire = wire.clock_template()
-        self.links_wire = wire.links_template(list(s.tree.edges), s.radius, topics.WORLD_FRAME)
         self.k = 0
         self.h_ns = to_ns(s.period)
         self.smallest_margin = float('inf')
@@ -112,9 +97,7 @@ class SwarmNetwork(Node):
             return
         now = self.clock.now_ns()
         self.ages.append((now - t) / 1e6)
-        for relay in self.net.state(i, t, x, v, time.monotonic_ns()):
-            self.relay_pubs[(relay.receiver, relay.sender)].publish(
-                self.relay_wire[relay.sender].fill(relay.stamp, relay.position))
+        self.network.send_relays(self.net.state(i, t, x, v, time.monotonic_ns()))
 
     def _on_start(self, _msg: Empty) -> None:
         if self.started_at is None:
@@ -139,11 +122,9 @@ class SwarmNetwork(Node):
         lengths = self.net.lengths()
         if np.all(np.isfinite(lengths)):
             self.smallest_margin = min(self.smallest_margin, float(s.radius - lengths.max()))
-            self.links_pub.publish(self.links_wire.fill(max(now, 0), lengths, self.net.rates(),
-                                                        s.radius - lengths))
+            self.network.publish_links(max(now, 0), lengths, self.net.rates())
             if self.k % self.marker_every == 0:
-                self.marker_pub.publish(self.marker_wire.fill(max(now, 0), self.net.positions,
-                                                              lengths))
+                self.network.publish_markers(max(now, 0), self.net.positions, lengths)
         if self.k % self.monitor_every == 0:
             self._publish_status(max(now, 0))
         self.k += 1
@@ -158,7 +139,7 @@ class SwarmNetwork(Node):
     def _publish_status(self, now: int) -> None:
         absent = self.net.silent(time.monotonic_ns())
         ages = np.array(self.ages[-500:]) if self.ages else np.array([np.nan])
-        status = codec.encode_world_status({
+        self.network.publish_status(now, {
             'step': self.k, 'sim_time': now / 1e9, 'missed_steps': 0, 'step_wall_time': 0.0,
             'absent_slaves': int(absent.sum()),
             # the age of a state when it reaches the network: motion capture to bridge out
@@ -166,10 +147,7 @@ class SwarmNetwork(Node):
             'latency_p99_ms': float(np.percentile(ages, 99)),
             'publish_median_ms': float('nan'), 'publish_p99_ms': float('nan'),
             'relays_dropped': self.net.dropped, 'real_time_factor': 1.0, 'late_steps': 0,
-            'worst_lateness': 0, 'smallest_margin': self.smallest_margin},
-            now, topics.WORLD_FRAME)
-        self.status_pub.publish(status)
-        self.diagnostics_pub.publish(codec.world_diagnostics(status))
+            'worst_lateness': 0, 'smallest_margin': self.smallest_margin})
 
 
 def main(args: list[str] | None = None) -> int:

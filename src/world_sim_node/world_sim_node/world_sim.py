@@ -1,8 +1,11 @@
 """MuJoCo world simulator: physics of the slaves, range-gated pose relays, /clock.
 
-The node moves data between topics and the core: forces go through a ``ForceInbox`` (checked,
-bounded), the lockstep ``StepBarrier`` says when a step may advance and who is absent, the
-``RelayNetwork`` decides which poses are relayed (range, injected drops and delays).
+The simulator is one plant among several: it owns the physics, /clock and the lockstep
+barrier, and composes the swarm's network (``NetworkOutputs``, the same unit ``swarm_network``
+runs for robots) in its own process. The node moves data between topics and the core: forces
+go through a ``ForceInbox`` (checked, bounded), the lockstep ``StepBarrier`` says when a step
+may advance and who is absent, the ``RelayNetwork`` decides which poses are relayed (range,
+injected drops and delays).
 
 Clock modes:
 - ``lockstep``: publishes /clock and step k's states, then waits until every slave's force (and
@@ -20,15 +23,14 @@ from dataclasses import dataclass
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Empty, UInt32MultiArray
-from swarm_ros_common import codec, CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
-    MONITOR_QOS, request_exit, run_node, scheduling, to_ns, wire
+from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
+    request_exit, run_node, scheduling, to_ns, wire
 from swarm_ros_common.ports import slave_ports
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -37,12 +39,10 @@ from swarm_teleop_core.world.barrier import StepBarrier
 from swarm_teleop_core.world.inbox import ForceInbox
 from swarm_teleop_core.world.latency import LatencyMeter
 from swarm_teleop_core.world.relays import RelayNetwork
-from swarm_teleop_interfaces.msg import RelayDropped, TreeLinks, WorldStatus
-from visualization_msgs.msg import MarkerArray
 
-from . import messages
 from .clocks import CLOCKS, STEADY
 from .config import declare_world_config
+from .network_outputs import NetworkOutputs, Outgoing
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class WorldSim(Node):
         self.barrier = StepBarrier(self.n, c.absent_after, c.expect_operator)
         self.relays = RelayNetwork(s.tree, c.link_faults, c.fault_seed)
         # per receiver, the relays of the current step: (publisher, CDR bytes)
-        self.delivered: list[list[tuple[object, bytes]]] = [[] for _ in range(self.n)]
+        self.delivered: list[Outgoing] = [[] for _ in range(self.n)]
         self.h_ns = to_ns(s.period)
         self.k = 0
         self.end_step = int(round(c.duration / s.period)) if c.duration > 0 else None
@@ -101,34 +101,14 @@ class WorldSim(Node):
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CONTROL_QOS)
         self.odom_pubs = [self.create_publisher(p.state_type, p.state_topic, CONTROL_QOS)
                           for p in self.ports]
-        self.relay_pubs = {}
-        for i, j in s.tree.edges:
-            for receiver, sender in ((i, j), (j, i)):
-                port = self.ports[sender]
-                self.relay_pubs[(receiver, sender)] = self.create_publisher(
-                    port.relay_type, port.relay_topic(receiver + 1), CONTROL_QOS)
-        # lockstep fault injection: a notice per dropped relay, to the receivers whose links
-        # may drop one without delay (the only ones that could wait for it)
-        self.drop_pubs = {}
-        if CLOCKS[c.mode].announce_drops:
-            for receiver in sorted({r for (r, _), (drop, delay) in c.link_faults.items()
-                                    if drop > 0.0 and delay == 0}):
-                self.drop_pubs[receiver] = self.create_publisher(
-                    RelayDropped, topics.relay_drops(receiver + 1), CONTROL_QOS)
-        self.links_pub = self.create_publisher(TreeLinks, topics.WORLD_LINKS, MONITOR_QOS)
-        self.status_pub = self.create_publisher(WorldStatus, topics.WORLD_STATUS, MONITOR_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                     MONITOR_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, topics.WORLD_MARKERS, MONITOR_QOS)
-        self.marker_wire = messages.MarkerTemplate(s)
+        # lockstep fault injection: a notice per dropped relay, on the links that may drop
+        # one without delay (the only ones whose receiver could wait for it)
+        notices = [pair for pair, (drop, delay) in c.link_faults.items()
+                   if drop > 0.0 and delay == 0] if CLOCKS[c.mode].announce_drops else []
+        self.network = NetworkOutputs(self, s, self.ports, notices)
         # the hot path goes as CDR bytes (swarm_ros_common.wire): no message conversions
         self.odom_wire = [p.state_template() for p in self.ports]
-        self.relay_wire = [p.relay_template(topics.WORLD_FRAME) for p in self.ports]
-        self.dropped_wire = {
-            (r, j): wire.relay_dropped_template(r + 1, j + 1, topics.WORLD_FRAME)
-            for r, j in c.link_faults if r in self.drop_pubs}
         self.clock_wire = wire.clock_template()
-        self.links_wire = wire.links_template(list(s.tree.edges), s.radius, topics.WORLD_FRAME)
         for i in range(self.n):
             self.create_subscription(self.ports[i].command_type, self.ports[i].command_topic,
                                      lambda data, i=i: self._on_force(i, data), CONTROL_QOS,
@@ -307,8 +287,7 @@ class WorldSim(Node):
         """Exit once every subscriber has acknowledged what was published (a lagging recorder
         would otherwise lose the last steps), waiting at most ``ack_timeout``."""
         deadline = time.monotonic() + self.config.ack_timeout
-        publishers = [self.clock_pub, self.links_pub, self.status_pub, self.diagnostics_pub,
-                      *self.odom_pubs, *self.relay_pubs.values(), *self.drop_pubs.values()]
+        publishers = [self.clock_pub, *self.odom_pubs, *self.network.publishers()]
         for pub in publishers:
             left = deadline - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
@@ -319,23 +298,12 @@ class WorldSim(Node):
         request_exit(self, 0, 'finished')
 
     # --- outputs ----------------------------------------------------------------------------
-    def _relay_messages(self, now, x: np.ndarray, lengths: np.ndarray) -> None:
+    def _relay_messages(self, x: np.ndarray, lengths: np.ndarray) -> None:
         """This step's relays (decided once a step) as (publisher, message) pairs, listed by
         receiver."""
-        s = self.scenario
-        deliveries = self.relays.step(self.k, x, lengths, s.radius,
-                                      self.barrier.gone(self.inbox.stamps),
-                                      self.clock.announce_drops)
-        self.delivered = [[] for _ in range(s.n_slaves)]
-        for d in deliveries:
-            if d.position is None:  # a notice that this step's relay was dropped
-                self.delivered[d.receiver].append((
-                    self.drop_pubs[d.receiver],
-                    self.dropped_wire[(d.receiver, d.sender)].fill(d.step * self.h_ns)))
-            else:
-                self.delivered[d.receiver].append((
-                    self.relay_pubs[(d.receiver, d.sender)],
-                    self.relay_wire[d.sender].fill(d.step * self.h_ns, d.position)))
+        self.delivered = self.network.step_relays(self.relays.step(
+            self.k, x, lengths, self.scenario.radius, self.barrier.gone(self.inbox.stamps),
+            self.clock.announce_drops))
 
     def publish_step(self, new_step: bool = True,
                      earlier: StepSnapshot | None = None) -> None:
@@ -349,7 +317,7 @@ class WorldSim(Node):
         lengths = s.tree.link_lengths(x)
         self.smallest_margin = min(self.smallest_margin, float(s.radius - lengths.max()))
         if new_step:
-            self._relay_messages(now, x, lengths)
+            self._relay_messages(x, lengths)
         # slave by slave, its relays then its state (a re-send: the same relays): the first
         # slaves compute while the world still publishes for the others
         for relays, pub, template, xi, vi in zip(self.delivered, self.odom_pubs,
@@ -380,22 +348,20 @@ class WorldSim(Node):
     def publish_monitoring(self, step: StepSnapshot) -> None:
         """``/world/links``, and (decimated) ``/world/status`` and markers, of one step."""
         s = self.scenario
-        self.links_pub.publish(self.links_wire.fill(
-            step.t, step.lengths, s.tree.link_rates(step.x, step.v), s.radius - step.lengths))
+        self.network.publish_links(step.t, step.lengths, s.tree.link_rates(step.x, step.v))
         if step.k % 25 == 0 and self.latency.latencies:
             self.latency_summary = self.latency.percentiles()
             self.publishing_summary = self.latency.publishing_percentiles()
         if step.k % self.config.monitor_every == 0 or step.last:
             self.publish_status(step.k)
         if step.k % max(1, self.config.marker_every) == 0 or step.last:
-            self.marker_pub.publish(self.marker_wire.fill(step.t, step.x, step.lengths,
-                                                          step.operator))
+            self.network.publish_markers(step.t, step.x, step.lengths, step.operator)
 
     def publish_status(self, k: int | None = None) -> None:
         """/world/status of step k (default: the current one) with today's counters."""
         k = self.k if k is None else k
         pacer = getattr(self.clock, 'pacer', None)
-        status = codec.encode_world_status({
+        self.network.publish_status(k * self.h_ns, {
             'step': k, 'sim_time': k * self.h_ns / 1e9,
             'missed_steps': self.barrier.missed_steps, 'step_wall_time': self.step_wall_time,
             'absent_slaves': int(self.barrier.absent[:self.n].sum()),
@@ -407,10 +373,7 @@ class WorldSim(Node):
             'real_time_factor': pacer.factor if pacer else float('nan'),
             'late_steps': pacer.late_steps if pacer else 0,
             'worst_lateness': pacer.worst_lateness if pacer else 0,
-            'smallest_margin': self.smallest_margin},
-            k * self.h_ns, topics.WORLD_FRAME)
-        self.status_pub.publish(status)
-        self.diagnostics_pub.publish(codec.world_diagnostics(status))
+            'smallest_margin': self.smallest_margin})
 
 
 def main(args: list[str] | None = None) -> int:
