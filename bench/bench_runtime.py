@@ -78,10 +78,19 @@ def build_commit(commit: str) -> Path:
     if not base_dir.exists():
         subprocess.run(['git', 'worktree', 'add', '--detach', str(base_dir), commit],
                        cwd=ROOT, check=True, capture_output=True)
-    venv = ROOT / '.venv' / 'bin' / 'activate'
-    subprocess.run(['bash', '-c', f'source {venv} && colcon --log-base log build --base-paths '
-                    'src --build-base build --install-base install --metas colcon.meta'],
-                   cwd=base_dir, check=True, capture_output=True)
+    makefile = base_dir / 'Makefile'
+    if makefile.exists() and 'install/.built' in makefile.read_text():
+        # the commit's own build (the interface package needs the Makefile's environment),
+        # on this checkout's virtual environment, which it must not reinstall (-o)
+        if not (base_dir / '.venv').exists():
+            (base_dir / '.venv').symlink_to(ROOT / '.venv')
+        subprocess.run(['make', '-C', str(base_dir), '-o', '.venv/.installed', 'install/.built'],
+                       check=True, capture_output=True)
+    else:
+        venv = ROOT / '.venv' / 'bin' / 'activate'
+        subprocess.run(['bash', '-c', f'source {venv} && colcon --log-base log build '
+                        '--base-paths src --build-base build --install-base install --metas '
+                        'colcon.meta'], cwd=base_dir, check=True, capture_output=True)
     (install / '.built').touch()
     return install
 
