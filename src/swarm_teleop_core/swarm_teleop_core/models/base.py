@@ -18,7 +18,7 @@ class SlaveModel(Protocol):
     name: str
     dof: int
     constant_inertia: bool
-    joint_space: bool  # its node's port carries joint states (else odometry, poses, wrenches)
+    port: str  # the kind of its topics (swarm_ros_common.ports.PORTS): task_space, joint_space
 
     @property
     def radius_allowance(self) -> float:

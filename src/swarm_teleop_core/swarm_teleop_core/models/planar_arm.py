@@ -62,7 +62,7 @@ class PlanarArm:
     def coriolis_bound(self) -> float:
         return self._bounds['c']
 
-    joint_space = True  # its port carries joint states (swarm_ros_common.ports)
+    port = 'joint_space'  # JointState states, relays and efforts (swarm_ros_common.ports)
     radius_allowance = 0.0  # its state is its configuration: no allowance on r
 
     def law_position(self, position: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ class PointMass:
     dof: int = 0  # 0: any dimension (the scenario's dim)
     name: str = 'point_mass'
     constant_inertia: bool = True
-    joint_space = False  # its port: Odometry / PoseStamped / WrenchStamped (ports.py)
+    port = 'task_space'  # Odometry / PoseStamped / WrenchStamped (swarm_ros_common.ports)
     unit: str = 'm'  # positions in metres (REP 103)
 
     @property
