@@ -229,7 +229,8 @@ def summarise(result: dict, n: int) -> dict:
         'min_rtf': min([c['to'] for c in m.get('real_time_factor_changes', [])] or [1.0]),
         'memory_mib': result['memory_mib'],
         'memory_per_slave_mib': result['memory_mib'] / n,
-        'trajectory_digest': result.get('trajectory_digest')}
+        'trajectory_digest': result.get('trajectory_digest'),
+        'missed_steps': m.get('missed_steps')}
 
 
 REALTIME_COLUMNS = ['latency median [ms] (runs in order)', 'p99 [ms]', 'p99 median',
@@ -273,14 +274,15 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
         cpu_text = f'{cpu["world"]:.2f}, {cpu["slaves"]:.2f}, {cpu["runner"]:.2f}'
         if mode == 'lockstep':
             factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
-            digests = sorted({r['trajectory_digest'][:12] for r in mine})
             table.append([name, ', '.join(f'{f:.2f}' for f in factors),
-                          f'{np.median(factors):.2f}', cpu_text, ', '.join(digests)])
+                          f'{np.median(factors):.2f}', cpu_text,
+                          ', '.join(f"{r['trajectory_digest'][:12]} ({r['missed_steps']})"
+                                    for r in mine)])
         else:
             table.append([name, *realtime_cells(mine), cpu_text])
     cpu_header = 'CPU ms/step world, slaves, runner (medians)'
     header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header,
-               'trajectory digest (SHA-256 of every state)']
+               'trajectory digest (SHA-256 of every state) (missed steps), runs in order']
               if mode == 'lockstep' else
               ['build', *REALTIME_COLUMNS, cpu_header])
     result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
@@ -289,9 +291,12 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
     options = f' {mode} {" ".join(extra)}'.rstrip() if mode != 'lockstep' or extra else ''
     identical = ''
     if mode == 'lockstep':
-        same = len({r['trajectory_digest'] for r in rows}) == 1
-        identical = (f'\n\nEvery state of every run bit-identical across builds and runs: '
-                     f'{"yes" if same else "NO"}.')
+        # a missed step (a force not in within step_timeout: a loaded machine) takes the
+        # step without it, which changes the trajectory; runs without one must be identical
+        clean = [r for r in rows if r['missed_steps'] == 0]
+        same = len({r['trajectory_digest'] for r in clean}) == 1
+        identical = (f'\n\nEvery state bit-identical across the {len(clean)} runs (both '
+                     f'builds) without a missed step: {"yes" if same else "NO"}.')
     save(result, rows, f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} '
          f'alternated pairs{", options " + " ".join(extra) if extra else ""}\n\n'
          + markdown(header, table) + identical,
