@@ -122,8 +122,8 @@ def split_own_neighbour(jx: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarra
 
 
 def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | SampledPlant,
-                        dim: int, period: float, relay_delay: int = 0, compute_delay: int = 0
-                        ) -> np.ndarray:
+                        dim: int, period: float, relay_delay: int = 0,
+                        compute_delay: float = 0) -> np.ndarray:
     """Transition matrix of the linearised sampled loop with late data.
 
     Slave i's force held over [t_k, t_k+1) is computed from its own state of step k - c
@@ -132,14 +132,27 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | Sam
     u_k = J_own x_{k-c} + J_nb x_{k-c-D} + J_v v_{k-c}. The state is the history
     [x_k .. x_{k-c-D}, v_k .. v_{k-c}], so the matrix is (L + 1 + c + 1) Nn square with
     L = c + D; with no delay it equals ``zoh_closed_loop``.
+
+    A fractional ``compute_delay`` c + a (an input delay, ``simulate``): point masses hold
+    u_{k-1} for the first a h of the step and u_k for the rest, so
+    x_{k+1} = x_k + h v_k + h^2 M^-1 (a (1 - a/2) u_{k-1} + (1 - a)^2 / 2 u_k) and
+    v_{k+1} = v_k + h M^-1 (a u_{k-1} + (1 - a) u_k) (the state keeps one more step); other
+    models' sampled plants cannot split a period, and are given c + 1 whole periods.
     """
-    c, lag = int(compute_delay), int(compute_delay) + int(relay_delay)
-    if c == 0 and lag == 0:
+    c = int(np.floor(compute_delay + 1e-9))
+    a = float(compute_delay) - c
+    if a < 1e-9:
+        a = 0.0
+    elif isinstance(masses, SampledPlant):
+        c, a = c + 1, 0.0
+    split = a > 0.0
+    lag = c + int(relay_delay)
+    if c == 0 and lag == 0 and not split:
         return zoh_closed_loop(jx, jv, masses, dim, period)
     size = jx.shape[0]
     j_own, j_nb = split_own_neighbour(jx, dim)
     h = period
-    nx, nv = lag + 1, c + 1
+    nx, nv = lag + 1 + split, c + 1 + split
     total = (nx + nv) * size
     T = np.zeros((total, total))
 
@@ -154,6 +167,11 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | Sam
     u_rows[:, xs(c)] += j_own
     u_rows[:, xs(lag)] += j_nb
     u_rows[:, vs(c)] += jv
+    old_rows = np.zeros((size, total))  # u_{k-1}: the same rows one step back
+    if split:
+        old_rows[:, xs(c + 1)] += j_own
+        old_rows[:, xs(lag + 1)] += j_nb
+        old_rows[:, vs(c + 1)] += jv
     eye = np.eye(size)
     if isinstance(masses, SampledPlant):  # any slave model
         T[xs(0)] = masses.B[:size] @ u_rows
@@ -163,10 +181,10 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | Sam
             T[rows, vs(0)] += masses.A[part, size:]
     else:
         minv = np.repeat(1.0 / np.asarray(masses, dtype=float), dim)[:, None]
-        T[xs(0)] = 0.5 * h * h * minv * u_rows
+        T[xs(0)] = h * h * minv * (0.5 * (1 - a) ** 2 * u_rows + a * (1 - 0.5 * a) * old_rows)
         T[xs(0), xs(0)] += eye
         T[xs(0), vs(0)] += h * eye
-        T[vs(0)] = h * minv * u_rows
+        T[vs(0)] = h * minv * ((1 - a) * u_rows + a * old_rows)
         T[vs(0), vs(0)] += eye
     for k in range(1, nx):
         T[xs(k), xs(k - 1)] = eye
@@ -177,9 +195,10 @@ def delayed_closed_loop(jx: np.ndarray, jv: np.ndarray, masses: np.ndarray | Sam
 
 def law_spectral_radius(positions: np.ndarray, velocities: np.ndarray, tree: Tree,
                         gains: SwarmGains, masses: np.ndarray, period: float,
-                        relay_delay: int = 0, compute_delay: int = 0) -> float:
+                        relay_delay: int = 0, compute_delay: float = 0) -> float:
     """Spectral radius of the sampled law (13) linearised at (x, v), analytically, with
-    neighbour positions ``relay_delay`` periods old and the force ``compute_delay`` late."""
+    neighbour positions ``relay_delay`` periods old and the force ``compute_delay`` periods
+    late (fractional: ``delayed_closed_loop``)."""
     jx, jv = law_jacobians(positions, velocities, tree, gains)
     dim = positions.shape[1]
     return spectral_radius(delayed_closed_loop(jx, jv, masses, dim, period, relay_delay,

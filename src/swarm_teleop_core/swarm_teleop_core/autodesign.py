@@ -118,7 +118,7 @@ def validation_profile(scenario: Scenario):
 
 def validate(scenario: Scenario, design: Design, period: float,
              controller_name: str = 'tree_connectivity', margin: float = 0.0,
-             relay_delay: int = 0, compute_delay: int = 0) -> dict[str, Any]:
+             relay_delay: int = 0, compute_delay: float = 0) -> dict[str, Any]:
     """Sampled nonlinear run of the scenario (pushes at f_bar) with late neighbour data:
     links, margins, following."""
     controller = swarm_controller(controller_name, design, scenario.tree, scenario.positions)
@@ -167,7 +167,7 @@ class SearchContext:
 
 def auto_design(scenario: Scenario, period: float | None = None,
                 options: AutoOptions | None = None,
-                models: Sequence[RobotModel] | None = None, compute_delay: int = 0,
+                models: Sequence[RobotModel] | None = None, compute_delay: float = 0,
                 lateness: Lateness | None = None,
                 context: SearchContext | None = None) -> Design:
     """Search the heuristic parameters; returns the chosen (validated) design or an infeasible
@@ -191,7 +191,7 @@ def auto_design(scenario: Scenario, period: float | None = None,
 
 
 def _auto_design(scenario: Scenario, period: float | None, opts: AutoOptions,
-                 models: Sequence[RobotModel] | None, compute_delay: int,
+                 models: Sequence[RobotModel] | None, compute_delay: float,
                  lateness: Lateness | None, ctx: SearchContext) -> Design:
     def search(o: AutoOptions) -> Design:
         if o.strategy == 'ranking':
@@ -230,7 +230,7 @@ STRATEGIES = ('optimise', 'ranking')
 CHUNK = 32  # samples per task of the sample stage
 
 
-def _evaluate_picks(scenario: Scenario, h: float, predictor_delay: int, compute_delay: int,
+def _evaluate_picks(scenario: Scenario, h: float, predictor_delay: int, compute_delay: float,
                     models: Sequence[RobotModel] | None, gain_form: str,
                     picks: Sequence[dict[str, float]], with_radius: bool) -> list[Evaluated]:
     """Evaluated candidates of ``picks`` (a worker's task)."""
@@ -238,7 +238,7 @@ def _evaluate_picks(scenario: Scenario, h: float, predictor_delay: int, compute_
     return [evaluator(pick, with_radius=with_radius) for pick in picks]
 
 
-def _nelder_mead(scenario: Scenario, h: float, predictor_delay: int, compute_delay: int,
+def _nelder_mead(scenario: Scenario, h: float, predictor_delay: int, compute_delay: float,
                  models: Sequence[RobotModel] | None, gain_form: str,
                  known: list[Evaluated], start: dict[str, float], limits: Limits,
                  max_evaluations: int, deadline: float) -> list[Evaluated]:
@@ -250,7 +250,7 @@ def _nelder_mead(scenario: Scenario, h: float, predictor_delay: int, compute_del
     return evaluator.evaluated
 
 
-def _confirm(scenario: Scenario, design: Design, h: float, delay: int, compute_delay: int,
+def _confirm(scenario: Scenario, design: Design, h: float, delay: int, compute_delay: float,
              lateness: Lateness | None, margin: float, radii: tuple[float, float, float],
              threshold: float) -> dict[str, Any]:
     """The nonlinear confirmation of one candidate, cheapest run first (a worker's task): the
@@ -277,13 +277,13 @@ def _confirm(scenario: Scenario, design: Design, h: float, delay: int, compute_d
         check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
                                               margin=margin)
         ok = check['profiles']['links_kept']
-    ok = ok and _covers_lateness(scenario, design, h, lateness, check, margin)
+    ok = ok and _covers_lateness(scenario, design, h, lateness, check, margin, compute_delay)
     check['links_kept'] = bool(ok)
     return check
 
 
 def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
-                      models: Sequence[RobotModel] | None, compute_delay: int,
+                      models: Sequence[RobotModel] | None, compute_delay: float,
                       lateness: Lateness | None = None,
                       ctx: SearchContext | None = None) -> Design:
     """Maximise the steady follow speed subject to Theorem 1 and the sampled-loop predictor
@@ -399,7 +399,7 @@ def _search_following(scenario: Scenario, period: float | None, opts: AutoOption
 
 
 def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay: int,
-                      compute_delay: int, lateness: Lateness | None, opts: AutoOptions,
+                      compute_delay: float, lateness: Lateness | None, opts: AutoOptions,
                       ctx: SearchContext) -> tuple[list[tuple[float, Design]], int, int]:
     """Confirm ``good`` fastest first until ``opts.confirm`` candidates passed (confirmed, or
     kept every link of the follow run but slower than one confirmed), ``opts.max_runs`` were
@@ -456,13 +456,13 @@ def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay
 
 
 def _covers_lateness(scenario: Scenario, design: Design, h: float, lateness: Lateness | None,
-                     check: dict[str, Any], margin: float) -> bool:
-    """Whether the design keeps every link under ``lateness`` (always, when None); the
-    verdict goes into ``check['lateness']``."""
+                     check: dict[str, Any], margin: float, compute_delay: float = 0) -> bool:
+    """Whether the design keeps every link under ``lateness`` (always, when None) with the
+    force ``compute_delay`` periods late; the verdict goes into ``check['lateness']``."""
     if lateness is None:
         return True
     check['lateness'] = validate_lateness(scenario, design, h, scenario.relay_delay_steps,
-                                          lateness, margin=margin)
+                                          lateness, margin=margin, compute_delay=compute_delay)
     return bool(check['lateness']['links_kept'])
 
 
@@ -474,7 +474,7 @@ def _lateness_fields(lateness: Lateness | None) -> dict[str, float]:
 
 
 def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
-            models: Sequence[RobotModel] | None, compute_delay: int,
+            models: Sequence[RobotModel] | None, compute_delay: float,
             lateness: Lateness | None = None) -> Design:
     delay = scenario.relay_delay_steps
     h = scenario.period if period is None else period
@@ -522,7 +522,7 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
                                                  compute_delay=compute_delay)['follow_speed']
         check['drift_speed_proxy'] = speed
         check['links_kept'] = check['links_kept'] and _covers_lateness(
-            scenario, design, h, lateness, check, opts.link_margin)
+            scenario, design, h, lateness, check, opts.link_margin, compute_delay)
         if check['links_kept']:
             confirmed.append((check['centroid_displacement_along_f'],
                               design.replace(validation=check)))
@@ -542,12 +542,12 @@ def _search(scenario: Scenario, period: float | None, opts: AutoOptions,
                                    **_lateness_fields(lateness))
 
 
-def _delays(relay_delay: int, compute_delay: int) -> str:
+def _delays(relay_delay: int, compute_delay: float) -> str:
     parts = []
     if relay_delay:
         parts.append(f'neighbour relays {relay_delay} period{"s" * (relay_delay > 1)} late')
     if compute_delay:
-        parts.append(f'the force applied {compute_delay} period{"s" * (compute_delay > 1)} '
+        parts.append(f'the force applied {compute_delay:.3g} period{"s" * (compute_delay != 1)} '
                      'after its state (realtime)')
     return f' with {" and ".join(parts)}' if parts else ''
 
@@ -576,7 +576,7 @@ def driven_scenario(scenario: Scenario) -> Scenario:
 
 def make_design(scenario: Scenario, period: float | None = None,
                 models: Sequence[RobotModel] | None = None,
-                options: AutoOptions | None = None, compute_delay: int = 0,
+                options: AutoOptions | None = None, compute_delay: float = 0,
                 lateness: Lateness | None = None, budget: float = math.inf,
                 progress: IO[str] | None = None, workers: int | None = None,
                 driven: bool = False) -> Design:
@@ -616,7 +616,7 @@ def make_design(scenario: Scenario, period: float | None = None,
 
 def _make_design(scenario: Scenario, period: float | None,
                  models: Sequence[RobotModel] | None, options: AutoOptions | None,
-                 compute_delay: int, lateness: Lateness | None,
+                 compute_delay: float, lateness: Lateness | None,
                  ctx: SearchContext) -> Design:
     h = scenario.period if period is None else period
     design = _design_at(scenario, h, models, options, compute_delay, lateness, ctx)
@@ -644,7 +644,7 @@ def _make_design(scenario: Scenario, period: float | None,
     return design
 
 
-def design_for(scenario: Scenario, compute_delay: int = 0, lateness: Lateness | None = None,
+def design_for(scenario: Scenario, compute_delay: float = 0, lateness: Lateness | None = None,
                options: AutoOptions | None = None, budget: float = DEFAULT_BUDGET,
                driven: bool = False, progress: IO[str] | None = None,
                use_cache: bool = True) -> tuple[Design, str]:
@@ -661,7 +661,7 @@ def design_for(scenario: Scenario, compute_delay: int = 0, lateness: Lateness | 
 
 def _longest_delay_met(scenario: Scenario, upper: int, h: float,
                        models: Sequence[RobotModel] | None, options: AutoOptions | None,
-                       compute_delay: int, lateness: Lateness | None = None,
+                       compute_delay: float, lateness: Lateness | None = None,
                        ctx: SearchContext | None = None) -> int | None:
     """Largest relay delay in [0, upper] with a validated design, by bisection (a design
     that tolerates a delay is taken to tolerate the shorter ones), or None."""
@@ -685,7 +685,7 @@ def _validated(design: Design) -> bool:
 
 
 def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None,
-               options: AutoOptions | None, compute_delay: int,
+               options: AutoOptions | None, compute_delay: float,
                lateness: Lateness | None = None, ctx: SearchContext | None = None) -> Design:
     if isinstance(scenario.design, str):  # 'auto', the only word a scenario may give
         return auto_design(scenario, h, options, models, compute_delay, lateness, ctx)
@@ -700,7 +700,7 @@ def _design_at(scenario: Scenario, h: float, models: Sequence[RobotModel] | None
         check['follow_speed'] = follow_speed_run(scenario, design, period=h, relay_delay=delay,
                                                  compute_delay=compute_delay)['follow_speed']
         check['links_kept'] = check['links_kept'] and _covers_lateness(
-            scenario, design, h, lateness, check, 0.0)
+            scenario, design, h, lateness, check, 0.0, compute_delay)
         design = _add_following(scenario, design.replace(
             validation=check, period=h if check['links_kept'] else None,
             relay_delay_steps=delay, compute_delay_steps=compute_delay,

@@ -128,7 +128,7 @@ class Design:
     K0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     gain_form: str = 'corrected'
     relay_delay_steps: int = 0
-    compute_delay_steps: int = 0
+    compute_delay_steps: float = 0  # periods; fractional for an input delay (plants)
     # intermittent lateness the design was validated for (realtime; validation.Lateness):
     # this fraction of the forces one period late, and every force late for this many seconds
     late_fraction_covered: float = 0.0
@@ -162,7 +162,7 @@ class Design:
     def covered_lateness_steps(self) -> int:
         """Periods a force may be late without leaving what the design was validated for."""
         intermittent = self.late_fraction_covered > 0 or self.late_burst_covered > 0
-        return self.compute_delay_steps + int(intermittent)
+        return math.ceil(self.compute_delay_steps - 1e-9) + int(intermittent)
 
     @property
     def runnable(self) -> bool:

@@ -27,7 +27,7 @@ from .design import Design, jsonable
 from .errors import ScenarioError
 from .scenario import Scenario
 
-DESIGN_VERSION = '2'  # raise when the design code changes what it returns
+DESIGN_VERSION = '3'  # raise when the design code changes what it returns
 CACHE_SUBDIR = Path('swarm_teleop') / 'designs'
 
 
@@ -58,7 +58,7 @@ def design_key(scenario: Scenario, request: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def request_of(compute_delay: int, lateness: Any, options: Any, budget: float,
+def request_of(compute_delay: float, lateness: Any, options: Any, budget: float,
                driven: bool) -> dict[str, Any]:
     """The design options of a request, as the key sees them."""
     return {'compute_delay': compute_delay,

@@ -171,7 +171,7 @@ def _positions_from_links(tree: Tree, links: np.ndarray) -> np.ndarray:
 
 def follow_speed(scenario: Scenario, design: Design, direction: np.ndarray | None = None,
                  period: float | None = None, relay_delay: int | None = None,
-                 compute_delay: int | None = None, push_time: float = FOLLOW_PUSH_TIME,
+                 compute_delay: float | None = None, push_time: float = FOLLOW_PUSH_TIME,
                  controller_name: str = 'tree_connectivity',
                  controller: SwarmController | None = None) -> dict[str, Any]:
     """The follow speed (module docstring) measured by a sampled run; delays and period

@@ -94,7 +94,7 @@ class Evaluator:
     """Evaluates picks for one scenario, period and delay pair (memoised by pick)."""
 
     def __init__(self, scenario: Scenario, period: float, relay_delay: int,
-                 compute_delay: int, models: Sequence[RobotModel] | None = None,
+                 compute_delay: float, models: Sequence[RobotModel] | None = None,
                  gain_form: str = 'corrected') -> None:
         self.scenario, self.period = scenario, period
         self.relay_delay, self.compute_delay = relay_delay, compute_delay

@@ -9,7 +9,7 @@ import numpy as np
 
 from .controllers import SwarmController
 from .el_plant import default_backend
-from .physics import PhysicsBackend, substeps
+from .physics import PhysicsBackend, PointMassBackend, substeps
 from .scenario import Scenario
 from .world.inbox import clip_force
 
@@ -31,10 +31,21 @@ class Trajectory:
     diverged: bool = False
 
 
+def fractional_split(delay: float, period: float, timestep: float) -> tuple[int, float]:
+    """An input delay of ``delay`` periods as (whole periods c, seconds a h of each step that
+    still carry the previous step's force), a h rounded up to the physics ``timestep``."""
+    if not delay >= 0:
+        raise ValueError(f'compute_delay: must be non-negative, got {delay!r}')
+    whole = int(np.floor(delay + 1e-9))
+    part = (delay - whole) * period
+    ticks = int(np.ceil(part / timestep - 1e-6)) if part > 1e-12 else 0
+    return whole, min(period, ticks * timestep)
+
+
 def simulate(scenario: Scenario, controller: SwarmController, period: float | None = None,
              duration: float | None = None, profile: ForceProfile | None = None,
              backend: PhysicsBackend | None = None, stop_distance: float | None = None,
-             relay_delay: int = 0, compute_delay: int = 0,
+             relay_delay: int = 0, compute_delay: float = 0,
              feedback: ForceFeedback | None = None,
              late: np.ndarray | None = None) -> Trajectory:
     """Run the sampled closed loop; stops early if the state diverges or a link exceeds
@@ -48,12 +59,19 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
 
     ``late`` (bool, steps + 1 by N): intermittent lateness as the realtime world meets it
     (``world.pacer``): where ``late[k, i]``, slave i's force of step k missed the tick and the
-    world holds its previous one, the force it computed one step earlier."""
+    world holds its previous one, the force it computed one step earlier.
+
+    A fractional ``compute_delay`` c + a (0 < a < 1; an input delay of a plant that does not
+    wait, docs/design.md, "Realtime"): over step k the force computed from state k - c is
+    applied for the last (1 - a) h only; for the first a h the slave still applies the force
+    of step k - 1. a h is rounded up to the physics timestep (``fractional_split``)."""
     h = scenario.period if period is None else period
     total = scenario.duration if duration is None else duration
     force_at = scenario.operator_force if profile is None else profile
     if backend is None:
         backend = default_backend(scenario, h)  # point masses: exact, as before
+        if scenario.point_masses_only and compute_delay % 1 > 1e-9:  # split on the timestep
+            backend = PointMassBackend(scenario.masses, scenario.dim, scenario.timestep)
     substeps(h, backend.timestep)
     backend.reset(scenario.positions, scenario.velocities)
     steps = int(round(total / h))
@@ -65,13 +83,15 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
     diverged = False
     edges = scenario.tree.edge_array
     previous = np.zeros((n, d))  # each slave's force of the step before (``late``)
+    whole, old_part = fractional_split(compute_delay, h, backend.timestep)
+    applied = np.zeros((n, d))  # the forces applied over the step before (input delay)
     for k in range(steps + 1):
         x, v = backend.positions, backend.velocities
         xs[k], vs[k] = x, v
-        own = k - compute_delay
+        own = k - whole
         if own < 0:
             u, K = np.zeros_like(x), np.zeros(n)
-        elif relay_delay == 0 and compute_delay == 0:
+        elif relay_delay == 0 and whole == 0:
             u, K = controller(x, v)
         else:
             u, K = controller(xs[own], vs[own], xs[max(own - relay_delay, 0)])
@@ -91,6 +111,12 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
             break
         forces = u.copy()
         forces[0] += f
-        backend.step(forces, h)
+        if old_part > 0:  # the input delay's fraction: the last step's forces, then these
+            held = applied.copy()
+            held[0] += f
+            backend.step(held, old_part)
+        if old_part < h:
+            backend.step(forces, h - old_part)
+        applied = u
     last = k + 1
     return Trajectory(t[:last], xs[:last], vs[:last], us[:last], Ks[:last], fs[:last], diverged)

@@ -27,6 +27,8 @@ from .law import swarm_theta
 from .metrics import link_report
 from .scenario import Scenario
 from .simulate import ForceFeedback, simulate
+from .world.pacer import admitted_late_steps, LATE_FRACTION as PACER_LATE_FRACTION, \
+    longest_admitted_run, WINDOW as PACER_WINDOW
 
 SQUARE_HALF_PERIODS = (0.25, 1.0, 3.0)
 
@@ -119,7 +121,7 @@ def validation_delays(relay_delay: int) -> list[int]:
 
 
 def validate_profiles(scenario: Scenario, design: Design, period: float, relay_delay: int,
-                      compute_delay: int = 0, margin: float = 0.0,
+                      compute_delay: float = 0, margin: float = 0.0,
                       duration: float = FOLLOW_PUSH_TIME) -> dict[str, Any]:
     """Every profile at every delay of ``validation_delays``; ``links_kept`` when every run
     kept every link with margin ``margin`` r. Stops at the first failure."""
@@ -141,14 +143,23 @@ class Lateness:
     The realtime world applies each slave's newest force at the tick that ends a step
     (``world.pacer``): a force that missed its tick is one period late, and the world holds
     the slave's previous force instead. The pacer slows the world when more than its
-    ``late_fraction`` of a window's steps had a late force, or one later than a period. A
-    design covers ``fraction`` of the steps late (each slave on its own, and every slave at
-    once), and ``burst`` seconds of every force late in a row (what the pacer needs to react).
-    """
+    ``late_fraction`` of a window's steps had a late force, or one later than the design
+    covers. A design covers ``fraction`` of the steps late (each slave on its own, and every
+    slave at once), ``burst`` seconds of every force late in a row, and what the pacer admits
+    without acting (``window``, ``late_fraction``: ``admitted_late_steps`` of every window,
+    every slave, back to back, and ``longest_admitted_run`` steps in a row: the burst is at
+    least that long)."""
 
     fraction: float = 0.2
     burst: float = 1.0
     seed: int = 0
+    window: int = PACER_WINDOW
+    late_fraction: float = PACER_LATE_FRACTION
+
+    def burst_steps(self, period: float) -> int:
+        """Steps of the burst: ``burst`` seconds, and no fewer than the pacer lets through."""
+        return max(1, int(round(self.burst / period)),
+                   longest_admitted_run(self.window, self.late_fraction))
 
     def masks(self, steps: int, n_slaves: int, period: float) -> dict[str, np.ndarray]:
         """The lateness patterns validated (bool, steps + 1 by N: force late), by name."""
@@ -157,22 +168,30 @@ class Lateness:
         together = np.repeat((rng.random(steps + 1) < self.fraction)[:, None], n_slaves, 1)
         burst = np.zeros((steps + 1, n_slaves), dtype=bool)
         start = (steps + 1) // 2
-        burst[start:start + max(1, int(round(self.burst / period)))] = True
+        length = self.burst_steps(period)
+        burst[start:start + length] = True
+        admitted = admitted_late_steps(self.window, self.late_fraction)
+        pacer = np.zeros((steps + 1, n_slaves), dtype=bool)
+        pacer[(np.arange(steps + 1) % self.window) < admitted] = True
         return {f'{self.fraction:.0%} of the forces late, each slave on its own': each,
                 f'{self.fraction:.0%} of the steps with every force late': together,
-                f'every force late for {self.burst:g} s': burst}
+                f'every force late for {length * period:g} s': burst,
+                f'every force late {admitted} steps of every {self.window} (what the pacer '
+                'admits)': pacer}
 
 
 def validate_lateness(scenario: Scenario, design: Design, period: float, relay_delay: int,
                       lateness: Lateness, margin: float = 0.0,
-                      duration: float = FOLLOW_PUSH_TIME) -> dict[str, Any]:
+                      duration: float = FOLLOW_PUSH_TIME,
+                      compute_delay: float = 0) -> dict[str, Any]:
     """Every profile of ``validation_profiles`` under every pattern of ``Lateness.masks``, at
-    the design's relay delay; ``links_kept`` when every run kept every link with margin
-    ``margin`` r. Stops at the first failure."""
+    the design's relay delay and ``compute_delay`` (periods, may be fractional); ``links_kept``
+    when every run kept every link with margin ``margin`` r. Stops at the first failure."""
     steps = int(round(duration / period))
     masks = lateness.masks(steps, scenario.n_slaves, period)
     cases = [({'profile': profile.name, 'lateness': pattern},
-              {'relay_delay': relay_delay, 'feedback': profile.force, 'late': mask})
+              {'relay_delay': relay_delay, 'compute_delay': compute_delay,
+               'feedback': profile.force, 'late': mask})
              for pattern, mask in masks.items()
              for profile in validation_profiles(scenario, design)]
     runs, kept_all = _run_cases(scenario, design, period, duration, margin, cases)
@@ -183,8 +202,20 @@ def validate_lateness(scenario: Scenario, design: Design, period: float, relay_d
 
 
 # pose -> force latency, p99, of the realtime system at N = 24 (bench/results/runtime.md,
-# "Realtime", 18.6 ms; 8-10 ms at N = 6, bench/results/latency.md): what realtime designs assume
+# "Realtime", 18.6 ms; 8-10 ms at N = 6, bench/results/latency.md): what realtime designs
+# assume when the run's own swarm has not been measured yet (experiment: the latency cache)
 MEASURED_LATENCY_P99 = 0.0186
+# a measured p99 is covered with this factor and this many seconds on top (a later run of
+# the same swarm on the same host varies by some ms: docs/design.md, "Realtime")
+LATENCY_MARGIN_FACTOR = 1.25
+LATENCY_MARGIN_S = 0.002
+
+
+def covered_latency(measured_p99: float) -> float:
+    """The pose -> force latency a design covers for a measured p99 [s]: with the margin."""
+    if not measured_p99 >= 0:
+        raise ValueError(f'latency_p99: must be non-negative, got {measured_p99!r}')
+    return LATENCY_MARGIN_FACTOR * measured_p99 + LATENCY_MARGIN_S
 
 
 def realtime_timing(period: float, latency_p99: float = MEASURED_LATENCY_P99
@@ -202,3 +233,18 @@ def realtime_timing(period: float, latency_p99: float = MEASURED_LATENCY_P99
     if not latency_p99 >= 0:
         raise ValueError(f'latency_p99: must be non-negative, got {latency_p99!r}')
     return int(latency_p99 // period), Lateness()
+
+
+def input_delay_periods(period: float, *delays: float) -> float:
+    """The input delay of a plant that does not wait (robots, the emulator), in periods and
+    not rounded: the sum of the path's ``delays`` [s] (motion capture, pose -> force, the
+    command's sending and transport, the robot's response) over h. ``simulate`` and
+    ``analysis.delayed_closed_loop`` apply a fractional delay c + a as u_{k-c-1} for the first
+    a h of a step and u_{k-c} for the rest."""
+    if not period > 0:
+        raise ValueError(f'period: must be positive, got {period!r}')
+    for value in delays:
+        if not (value >= 0 and np.isfinite(value)):
+            raise ValueError(f'input delay: every part must be a non-negative number of '
+                             f'seconds, got {value!r}')
+    return float(sum(delays)) / period

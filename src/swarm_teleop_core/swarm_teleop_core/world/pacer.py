@@ -29,6 +29,20 @@ from dataclasses import dataclass
 import numpy as np
 
 OVERLOAD_POLICIES = ('slow', 'stop', 'warn')
+WINDOW = 25  # steps the pacer judges together
+LATE_FRACTION = 0.1  # a window is overloaded with more than this share of late steps
+
+
+def admitted_late_steps(window: int = WINDOW, late_fraction: float = LATE_FRACTION) -> int:
+    """The most late steps a window may hold without the pacer acting (``observe``: a window
+    is overloaded when its late steps exceed ``late_fraction`` x ``window``)."""
+    return int(late_fraction * window + 1e-9)
+
+
+def longest_admitted_run(window: int = WINDOW, late_fraction: float = LATE_FRACTION) -> int:
+    """The longest run of late steps (each within the design) before the pacer has acted
+    twice: ``admitted_late_steps`` + 1 trigger it, then it judges again only after a window."""
+    return admitted_late_steps(window, late_fraction) + 1 + window
 
 
 @dataclass(frozen=True)
@@ -59,7 +73,7 @@ class OverloadPacer:
     """
 
     def __init__(self, policy: str, nominal_factor: float, covered_delay: int = 1,
-                 window: int = 25, late_fraction: float = 0.1, slow_by: float = 0.7,
+                 window: int = WINDOW, late_fraction: float = LATE_FRACTION, slow_by: float = 0.7,
                  recover_by: float = 0.7, recover_after: int = 25,
                  min_factor: float = 0.02, max_backoff: int = 64) -> None:
         if policy not in OVERLOAD_POLICIES:
