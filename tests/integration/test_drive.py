@@ -149,7 +149,8 @@ def _check_the_record(out: Path, drive: str, pushed: tuple[int, int], released: 
     assert (meta['drive'], meta['clock_mode'], meta['controller']) == \
         (drive, 'realtime', 'tree_connectivity')
     # designed for the realtime loop: forces on time, some of them a period late
-    assert design.compute_delay_steps == 0 and design.covered_lateness_steps == 1
+    assert design.compute_delay_steps == int(design.compute_delay_steps) >= 0  # the simulator
+    assert design.covered_lateness_steps == design.compute_delay_steps + 1
     series = data.series()
     t = (series['t'] * SECOND).round().astype(np.int64)
     f = series['f']

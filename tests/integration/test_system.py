@@ -118,8 +118,18 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     m = run_experiment(tmp_path / 'rt', '--no-plots', '--mode', 'realtime', duration=4.0)
     assert m['mode'] == 'realtime' and m['connectivity_preserved']
     design = Design.from_dict(json.loads((tmp_path / 'rt' / 'design.json').read_text()))
-    assert design.compute_delay_steps == 0 == m['design_compute_delay_steps']
-    assert design.covered_lateness_steps == 1 and m['design_late_fraction_covered'] == 0.2
+    # designed for the latency as covered (measured by an earlier run of this layout in this
+    # test run's cache, else the constant), and the run says what it measured against it
+    from swarm_teleop_core.validation import realtime_timing
+    latency = m['latency']
+    assert latency['source'] in ('measured', 'assumed')
+    assert latency['covered_ms'] >= latency['design_p99_ms'] > 0
+    expected = realtime_timing(0.02, latency['covered_ms'] / 1e3)[0]
+    assert design.compute_delay_steps == expected == m['design_compute_delay_steps']
+    assert design.covered_lateness_steps == expected + 1
+    assert m['design_late_fraction_covered'] == 0.2
+    assert latency['run_p99_ms'] == m['latency_p99_ms']
+    assert latency['exceeded'] == (m['latency_p99_ms'] > latency['covered_ms'])
     assert m['worst_lateness_periods'] >= 0 and m['late_steps'] >= 0
     scenario = load_scenario(DEFAULT_SCENARIO)
     offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,

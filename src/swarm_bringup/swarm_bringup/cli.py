@@ -106,6 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--on-overload', choices=OVERLOAD_POLICIES, default='slow',
                         help='realtime: when forces come later than a period, slow the world '
                         'down until they are in time (default), stop the run, or only warn')
+    parser.add_argument('--latency', type=float, default=None, metavar='SECONDS',
+                        help='realtime: the pose -> force p99 to design for (default: as '
+                        'measured by earlier runs of this layout on this host, else 18.6 ms)')
+    parser.add_argument('--calibrate', type=float, default=0.0, metavar='SECONDS',
+                        help='realtime: measure the pose -> force latency first, in a run of '
+                        'SECONDS (in OUT/calibration), and design for it')
+    parser.add_argument('--on-latency', choices=('warn', 'fail'), default='warn',
+                        help='realtime: when the run measured a p99 above what the design '
+                        'covered, warn (default) or fail (exit 1)')
     parser.add_argument('--live', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='serve the run live to Foxglove on '
                         'ws://localhost:PORT (default 8765; see docs/runs.md, "Viewing a run")')

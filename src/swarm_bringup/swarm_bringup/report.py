@@ -16,6 +16,7 @@ from swarm_teleop_core.metrics import body_link_summary, definitions
 from swarm_teleop_core.scenario import Scenario
 
 from .bag import read_messages
+from .latency_cache import record
 from .recorded_topics import GROUND_TRUTH
 from .rundata import metrics, RunData
 from .runconfig import RunConfig
@@ -66,7 +67,8 @@ def plant_report(out: Path, scenario: Scenario, config: RunConfig,
     out_.update({'state_age_median_ms': status.get('latency_median_ms', math.nan),
                  'state_age_p99_ms': status.get('latency_p99_ms', math.nan),
                  'design_input_delay_steps': config.compute_delay_steps,
-                 'design_input_delay_s': config.compute_delay_steps * scenario.period})
+                 'design_input_delay_s': config.compute_delay_steps * scenario.period,
+                 'design_sampling_s': config.input_delay_parts.get('sampling', math.nan)})
     if config.plant == 'emulated':
         t, centres = [], []
         for _topic, _type, _wall, msg in read_messages(out / 'run.mcap', {GROUND_TRUTH}):
@@ -94,6 +96,53 @@ def _follow_speed(bag: Path, t: np.ndarray, centres: np.ndarray, dim: int) -> fl
     k = np.searchsorted(stamps_, t, side='right') - 1
     held = np.where((k >= 0)[:, None], forces_[np.clip(k, 0, None)], 0.0)
     return run_follow_speed(t, centres, held)
+
+
+EXIT_LATENCY = 1  # --on-latency fail: the run measured more latency than its design covered
+
+
+def latency_report(config: RunConfig, design: Design, result: Mapping[str, Any],
+                   data: RunData) -> dict[str, Any] | None:
+    """metrics.json's ``latency``: the pose -> force latency the design covered (and where the
+    figure came from), the input delay it was designed for, and what the run measured
+    (the world's meter in the simulator, the recorder's state -> force arrivals on a plant);
+    ``exceeded`` when the run's p99 is above what was covered. Realtime only."""
+    if config.mode != 'realtime':
+        return None
+    if config.plant == 'sim':
+        p99, median = result.get('latency_p99_ms'), result.get('latency_median_ms')
+    else:
+        answers = data.answer_latencies()
+        values = np.concatenate(list(answers.values())) if answers else np.zeros(0)
+        p99 = float(np.percentile(values, 99)) if values.size else None
+        median = float(np.median(values)) if values.size else None
+    p99 = p99 if p99 is not None and math.isfinite(p99) else None
+    median = median if median is not None and math.isfinite(median) else None
+    covered = config.design_latency
+    covered_ms = 1e3 * float(covered['covered_s'])
+    return {'source': covered['source'], 'design_p99_ms': 1e3 * float(covered['p99_s']),
+            'measured_runs': covered['runs'], 'covered_ms': covered_ms,
+            'input_delay_periods': design.compute_delay_steps,
+            'input_delay_s': design.compute_delay_steps * config.scenario.period,
+            'input_delay_parts_s': config.input_delay_parts,
+            'not_covered_s': config.uncovered_delay_parts,
+            'run_p99_ms': p99, 'run_median_ms': median,
+            'exceeded': p99 is not None and p99 > covered_ms}
+
+
+def _latency_line(latency: Mapping[str, Any]) -> str:
+    """The summary's latency line: what the run measured against what its design covered."""
+    run = 'not measured' if latency['run_p99_ms'] is None else \
+        f"p99 {latency['run_p99_ms']:.1f} ms (median {latency['run_median_ms']:.1f} ms)"
+    source = {'measured': f"measured {latency['design_p99_ms']:.1f} ms on this host "
+                          f"({latency['measured_runs']} run(s)) with the margin",
+              'declared': f"--latency {latency['design_p99_ms']:.1f} ms with the margin",
+              'assumed': 'assumed (not measured for this host and layout yet; '
+                         '--calibrate SECONDS measures it)'}[latency['source']]
+    delay = f"; designed for an input delay of {latency['input_delay_periods']:.3g} periods " \
+        f"({1e3 * latency['input_delay_s']:.1f} ms)" if latency['input_delay_parts_s'] else ''
+    return (f"latency: pose -> force {run}; the design covered {latency['covered_ms']:.1f} ms, "
+            f"{source}{delay}")
 
 
 def report(out: Path, scenario: Scenario, design: Design, data: RunData,
@@ -128,6 +177,17 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
     if startup is not None:  # the middleware, and how long discovery took
         result['startup'] = startup
     result['plant'] = plant_report(out, scenario, config, data)
+    latency = latency_report(config, design, result, data)
+    if latency is not None:
+        result['latency'] = latency
+        if latency['run_p99_ms'] is not None:
+            record(config.latency_layout, latency['run_p99_ms'], latency['run_median_ms'],
+                   str(out))
+        if latency['exceeded'] and config.on_latency == 'fail' and code == 0:
+            code, reason = EXIT_LATENCY, (f"the run's pose -> force p99 "
+                                          f"{latency['run_p99_ms']:.1f} ms exceeded the "
+                                          f"{latency['covered_ms']:.1f} ms its design covered")
+            result.update({'complete': False, 'end_reason': reason})
     (out / 'metrics.json').write_text(json.dumps(jsonable(result), indent=1))
     figures = []
     if result.get('samples', 0) > 1 and not config.no_plots:
@@ -166,6 +226,13 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
               f'{result["centroid_displacement_along_f"]:.3f} {u} along f; final sync error '
               f'{result["sync_error_final"]:.2e} {u}; {result["missed_steps"]} missed steps; '
               f'{result["sim_time"]:.2f} s simulated in {wall:.1f} s')
+    if latency is not None:
+        print(_latency_line(latency))
+        if latency['exceeded']:
+            print(f"experiment: {'error' if config.on_latency == 'fail' else 'warning'}: the "
+                  f"run's pose -> force p99 {latency['run_p99_ms']:.1f} ms exceeded the "
+                  f"{latency['covered_ms']:.1f} ms its design covered: outside what it was "
+                  'validated for (the next run of this layout designs for it)', file=sys.stderr)
     print(f'results in {out}/: run.mcap, metrics.json, design.json'
           + (', ' + ', '.join(p.name for p in figures) if figures else ''))
     return code

@@ -21,7 +21,7 @@ from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.validation import Lateness
 
 
-def prepare_design(scenario: Scenario, force: bool, compute_delay: int = 0,
+def prepare_design(scenario: Scenario, force: bool, compute_delay: float = 0,
                    lateness: Lateness | None = None, driven: bool = False,
                    budget: float = DEFAULT_BUDGET) -> Design:
     """The design to run, validated for relays ``scenario.relay_delay_steps`` periods late and

@@ -4,7 +4,7 @@ command line and the scenario, and never changed afterwards."""
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 import os
 from pathlib import Path
@@ -18,9 +18,12 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
-from swarm_teleop_core.validation import Lateness, realtime_timing
+from swarm_teleop_core.emulation import DiffDriveParams, MocapParams
+from swarm_teleop_core.validation import covered_latency, input_delay_periods, Lateness, \
+    MEASURED_LATENCY_P99, realtime_timing
 
 from .drive import BRIDGE_MODES, INPUT_TOPICS
+from . import latency_cache
 from .hosts import default_host_map, host_address, load_host_map
 from .middleware import check_rmw, FASTDDS, find_server_tool, Middleware, server_address, \
     ServerAddress, ServerTool
@@ -38,10 +41,7 @@ def default_slaves_per_process(n_slaves: int, cores: int | None = None) -> int:
 
 
 PLANTS = ('sim', 'emulated', 'robots')
-# what an emulated or real plant adds to the design's input delay beyond the pose -> force
-# path: the motion capture's latency (the emulator's default) and the command's fixed-rate
-# sending (up to a period) and transport
-PLANT_LATENCY = {'sim': 0.0, 'emulated': 0.02, 'robots': 0.02}
+MOCAP_RATE = 100.0  # frames per second of the motion capture (the emulator's, vrpn_mocap's)
 
 
 def usage_problem(args: argparse.Namespace) -> str | None:
@@ -91,7 +91,23 @@ def usage_problem(args: argparse.Namespace) -> str | None:
         return '--no-multicast needs --hosts K (it is a property of the emulated network)'
     if not args.startup_timeout > 0:
         return '--startup-timeout must be positive'
+    latency = getattr(args, 'latency', None)
+    if latency is not None and not (math.isfinite(latency) and latency >= 0):
+        return f'--latency must be a non-negative number of seconds, got {latency:g}'
+    calibrate = getattr(args, 'calibrate', 0.0)
+    if not (math.isfinite(calibrate) and calibrate >= 0):
+        return f'--calibrate must be a non-negative number of seconds, got {calibrate:g}'
+    if (calibrate or latency is not None) and mode_of(args) != 'realtime':
+        return '--latency and --calibrate are for realtime runs (lockstep waits for every force)'
+    if calibrate and latency is not None:
+        return '--calibrate measures the latency that --latency declares: give one of them'
     return None
+
+
+def mode_of(args: argparse.Namespace) -> str:
+    """The clock mode the options give: --mode, else realtime when driven or on a plant."""
+    plant = getattr(args, 'plant', 'sim')
+    return args.mode or ('realtime' if args.drive or plant != 'sim' else 'lockstep')
 
 
 @dataclass(frozen=True)
@@ -143,6 +159,11 @@ class RunConfig:
     clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
     hardware_faults: str = ''  # --plant emulated: faults injected into the emulated hardware
     budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
+    latency: float | None = None  # --latency: the pose -> force p99 declared [s]
+    calibrate: float = 0.0  # --calibrate: seconds of a calibration run first (0: none)
+    on_latency: str = 'warn'  # --on-latency: warn, or fail when the run exceeded the design
+    # the layout's pose -> force latency as measured by earlier runs (latency_cache)
+    measured_latency: latency_cache.Measured | None = None
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
     def __post_init__(self) -> None:
@@ -159,7 +180,7 @@ class RunConfig:
             raise UsageError(problem)
         environ = os.environ if environ is None else environ
         plant = getattr(args, 'plant', 'sim')
-        mode = args.mode or ('realtime' if args.drive or plant != 'sim' else 'lockstep')
+        mode = mode_of(args)
         scenario_file = installed_config(args.scenario)
         scenario = _scenario(scenario_file, args.duration, args.relay_delay,
                              args.design_relay_delay)
@@ -198,27 +219,92 @@ class RunConfig:
             except ValueError as exc:
                 raise UsageError(f'--discovery-server: {exc}') from None
             tool = find_server_tool()
-        return cls(scenario_file=scenario_file, scenario=scenario, out=Path(args.out),
-                   mode=mode, domain_id=domain_id,
-                   slaves_per_process=args.slaves_per_process or
-                   default_slaves_per_process(scenario.n_slaves),
-                   placement={h: tuple(ids) for h, ids in placement.items()},
-                   overwrite=args.overwrite, controller=args.controller, drive=args.drive,
-                   keys=args.keys, speed=args.speed, force=args.force, duration=args.duration,
-                   timeout=args.timeout, no_plots=args.no_plots, relay_drop=args.relay_drop,
-                   relay_delay=args.relay_delay, design_relay_delay=args.design_relay_delay,
-                   fault_seed=args.fault_seed, executor=args.executor,
-                   rt_priority=args.rt_priority, monitor_every=args.monitor_every,
-                   on_overload=args.on_overload, live=args.live,
-                   tolerate_slave_death=args.tolerate_slave_death,
-                   safety=not args.no_safety, hosts=hosts,
-                   host_map=args.host_map, namespace=topics.namespace(args.namespace),
-                   rmw=args.rmw, discovery=args.discovery, discovery_server=server,
-                   server_tool=tool, multicast=not args.no_multicast,
-                   startup_timeout=args.startup_timeout, plant=plant, robots=robots,
-                   clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
-                   hardware_faults=faults,
-                   budget=getattr(args, 'budget', DEFAULT_BUDGET), command=tuple(sys.argv))
+        config = cls(scenario_file=scenario_file, scenario=scenario, out=Path(args.out),
+                     mode=mode, domain_id=domain_id,
+                     slaves_per_process=args.slaves_per_process or
+                     default_slaves_per_process(scenario.n_slaves),
+                     placement={h: tuple(ids) for h, ids in placement.items()},
+                     overwrite=args.overwrite, controller=args.controller, drive=args.drive,
+                     keys=args.keys, speed=args.speed, force=args.force, duration=args.duration,
+                     timeout=args.timeout, no_plots=args.no_plots, relay_drop=args.relay_drop,
+                     relay_delay=args.relay_delay, design_relay_delay=args.design_relay_delay,
+                     fault_seed=args.fault_seed, executor=args.executor,
+                     rt_priority=args.rt_priority, monitor_every=args.monitor_every,
+                     on_overload=args.on_overload, live=args.live,
+                     tolerate_slave_death=args.tolerate_slave_death,
+                     safety=not args.no_safety, hosts=hosts,
+                     host_map=args.host_map, namespace=topics.namespace(args.namespace),
+                     rmw=args.rmw, discovery=args.discovery, discovery_server=server,
+                     server_tool=tool, multicast=not args.no_multicast,
+                     startup_timeout=args.startup_timeout, plant=plant, robots=robots,
+                     clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
+                     hardware_faults=faults,
+                     budget=getattr(args, 'budget', DEFAULT_BUDGET),
+                     latency=getattr(args, 'latency', None),
+                     calibrate=getattr(args, 'calibrate', 0.0),
+                     on_latency=getattr(args, 'on_latency', 'warn'), command=tuple(sys.argv))
+        return config.with_measured_latency()
+
+    def with_measured_latency(self) -> RunConfig:
+        """This configuration with its layout's latency as the cache holds it now."""
+        if self.mode != 'realtime':
+            return self
+        return replace(self, measured_latency=latency_cache.measured(self.latency_layout))
+
+    @property
+    def latency_layout(self) -> dict[str, object]:
+        """What the measured latency depends on (``latency_cache.layout_of``)."""
+        return latency_cache.layout_of(self.scenario.n_slaves, self.scenario.period,
+                                       self.slaves_per_process, self.placement, self.rmw,
+                                       self.executor, self.plant)
+
+    @property
+    def design_latency(self) -> dict[str, object]:
+        """The pose -> force latency the design covers [s], and where it comes from:
+        ``declared`` (--latency), ``measured`` (this layout's recent runs on this host) or
+        ``assumed`` (not measured yet: the constant measured once at N = 24). A declared or
+        measured p99 is covered with ``validation.covered_latency``'s margin."""
+        if self.latency is not None:
+            return {'source': 'declared', 'p99_s': self.latency,
+                    'covered_s': covered_latency(self.latency), 'runs': 0}
+        if self.measured_latency is not None:
+            m = self.measured_latency
+            return {'source': 'measured', 'p99_s': m.p99, 'covered_s': covered_latency(m.p99),
+                    'runs': m.runs}
+        return {'source': 'assumed', 'p99_s': MEASURED_LATENCY_P99,
+                'covered_s': MEASURED_LATENCY_P99, 'runs': 0}
+
+    @property
+    def input_delay_parts(self) -> dict[str, float]:
+        """On a plant that does not wait, the path's parts [s] (docs/robots.md, "Delay"):
+        the motion capture's own latency (emulator parameter, robots file ``mocap_latency``),
+        a frame and a bridge period of sampling (the bridge sends the newest pose at its tick),
+        the command (the bridge's next tick after the force came: the covered pose -> force
+        latency rounded up to periods) and the robot's response (the emulator's wheel time
+        constant, robots file ``response_time``). Empty for the simulator. The emulator's wheel
+        response is not covered (``uncovered_delay_parts``)."""
+        if self.plant == 'sim':
+            return {}
+        h = self.scenario.period
+        covered = float(self.design_latency['covered_s'])  # type: ignore[arg-type]
+        if self.plant == 'emulated':
+            mocap, response = MocapParams().latency, 0.0
+        else:
+            from swarm_teleop_core.robots import load_robots
+            robots = load_robots(self.robots or '', self.scenario).values()
+            mocap = max(r.mocap_latency for r in robots)
+            response = max(r.response_time for r in robots)
+        return {'motion_capture': mocap, 'sampling': 1.0 / MOCAP_RATE + h,
+                'command': h * max(1, math.ceil(covered / h - 1e-9)), 'response': response}
+
+    @property
+    def uncovered_delay_parts(self) -> dict[str, float]:
+        """What the path has that the design does not cover [s]: the emulated wheels'
+        first-order response (as an equivalent delay it would leave the unicycle scenario with
+        no design: docs/robots.md, "Delay")."""
+        if self.plant == 'emulated':
+            return {'wheel_time_constant': DiffDriveParams().time_constant}
+        return {}
 
     @property
     def middleware(self) -> Middleware:
@@ -228,7 +314,7 @@ class RunConfig:
                           self.discovery_server, addresses)
 
     @property
-    def compute_delay_steps(self) -> int:
+    def compute_delay_steps(self) -> float:
         """Periods by which every force is late: in realtime what the measured latency gives
         (``validation.realtime_timing``: 0 at h = 20 ms), none in lockstep."""
         return self.timing[0]
@@ -239,21 +325,24 @@ class RunConfig:
         return self.timing[1]
 
     @property
-    def timing(self) -> tuple[int, Lateness | None]:
-        """(compute delay, intermittent lateness) the design is made for. On a plant that
-        does not wait the whole path is an input delay: the motion capture's latency and the
-        command's sending, rounded up to periods, on top of the pose -> force path."""
+    def timing(self) -> tuple[float, Lateness | None]:
+        """(compute delay [periods], intermittent lateness) the design is made for: in the
+        simulator the periods a force at the covered latency misses its tick by
+        (``validation.realtime_timing``); on a plant that does not wait the whole path is an
+        input delay, fractional (``input_delay_parts`` over h, not rounded)."""
         if self.mode != 'realtime':
             return 0, None
-        compute, lateness = realtime_timing(self.scenario.period)
-        extra = PLANT_LATENCY[self.plant] + (self.scenario.period if self.plant != 'sim'
-                                             else 0.0)
-        return compute + math.ceil(extra / self.scenario.period - 1e-9), lateness
+        covered = float(self.design_latency['covered_s'])  # type: ignore[arg-type]
+        compute, lateness = realtime_timing(self.scenario.period, covered)
+        if self.plant == 'sim':
+            return compute, lateness
+        return input_delay_periods(self.scenario.period,
+                                   *self.input_delay_parts.values()), lateness
 
     @property
     def covered_lateness_steps(self) -> int:
         """Periods a force may be late within the design (the world's pacer acts beyond)."""
-        return self.compute_delay_steps + int(self.lateness is not None)
+        return math.ceil(self.compute_delay_steps - 1e-9) + int(self.lateness is not None)
 
     @property
     def input_mode(self) -> str:

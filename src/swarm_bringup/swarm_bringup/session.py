@@ -21,6 +21,7 @@ from std_msgs.msg import UInt32MultiArray
 from swarm_ros_common import LATCHED_QOS, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design, jsonable
+from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.operator_input import describe_tracking
 from swarm_teleop_core.scenario import Scenario
 
@@ -57,7 +58,19 @@ def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
             'relay_delay_steps': str(config.relay_delay_steps),
             'relay_drop_probability': repr(config.relay_drop),
             'duration': repr(config.world_duration), 'plant': config.plant,
-            'command': ' '.join(config.command)}
+            'command': ' '.join(config.command), **latency_metadata(config)}
+
+
+def latency_metadata(config: RunConfig) -> dict[str, str]:
+    """The latency the design covered and where it came from, the input delay (realtime)."""
+    if config.mode != 'realtime':
+        return {}
+    covered = config.design_latency
+    return {'latency_source': str(covered['source']),
+            'latency_design_p99_ms': repr(1e3 * float(covered['p99_s'])),  # type: ignore
+            'latency_covered_ms': repr(1e3 * float(covered['covered_s'])),  # type: ignore
+            'design_input_delay_periods': repr(float(config.compute_delay_steps)),
+            'input_delay_parts_s': json.dumps(config.input_delay_parts)}
 
 
 def run(config: RunConfig) -> int:
@@ -68,10 +81,33 @@ def run(config: RunConfig) -> int:
     if config.hosts:
         HostNetwork.check_privileges()
     check_realtime_priority(config.rt_priority)
+    if config.calibrate:
+        config = calibrate(config)
     with output_folder(config.out):  # removed again if this fails before the run starts
         design, scenario = _design(config)
         write_inputs(config.out, config.scenario_file, design, scenario, config.namespace)
     return _run(config, design, scenario)
+
+
+def calibrate(config: RunConfig) -> RunConfig:
+    """--calibrate: a short run of the same swarm (N, h, processes, middleware, plant) under
+    the scenario's force profile into OUT/calibration, whose measured pose -> force latency
+    goes into the latency cache; then the configuration with the layout's latency."""
+    seconds = config.calibrate
+    short = dataclasses.replace(
+        config, out=config.out / 'calibration', calibrate=0.0, duration=seconds, drive=None,
+        live=None, no_plots=True, overwrite=True, on_latency='warn', timeout=None, force=True)
+    print(f'calibrating: {seconds:g} s of {config.scenario.name} to measure the pose -> force '
+          f'latency of this layout (in {short.out})', flush=True)
+    code = run(short)
+    measured = dataclasses.replace(config, measured_latency=None).with_measured_latency()
+    if measured.measured_latency is None:
+        raise SwarmTeleopError(f'--calibrate: the calibration run (exit {code}) measured no '
+                               f'pose -> force latency; see {short.out}/logs')
+    m = measured.measured_latency
+    print(f'calibrated: pose -> force p99 {1e3 * m.p99:.1f} ms (the largest of the last '
+          f'{m.runs} run(s) of this layout)', flush=True)
+    return measured
 
 
 def _design(config: RunConfig) -> tuple[Design, Scenario]:
@@ -82,9 +118,17 @@ def _design(config: RunConfig) -> tuple[Design, Scenario]:
     print(f'designing {scenario.name} ({config.scenario_file}) for h = {scenario.period:g} s, '
           'relays '
           f'{scenario.relay_delay_steps} period(s) late'
-          f'{f", forces {compute_delay} period(s) late" if compute_delay else ""}'
+          f'{f", forces {compute_delay:.3g} period(s) late" if compute_delay else ""}'
           f'{", some forces a period late (realtime)" if config.lateness else ""} ...',
           flush=True)
+    if config.mode == 'realtime':
+        covered = config.design_latency
+        print(f'the design covers a pose -> force latency of '
+              f'{1e3 * float(covered["covered_s"]):.1f} ms ({covered["source"]}'  # type: ignore
+              + (f': p99 {1e3 * float(covered["p99_s"]):.1f} ms with the margin'  # type: ignore
+                 if covered['source'] != 'assumed' else
+                 ': not measured for this host and layout yet; --calibrate SECONDS measures it')
+              + ')', flush=True)
     design = prepare_design(scenario, config.force, compute_delay, config.lateness,
                             driven=config.drive is not None, budget=config.budget)
     if config.plant != 'sim':

@@ -121,7 +121,13 @@ DEFINITIONS = {
     'design_method': 'auto (searched) or explicit (the scenario\'s parameters)',
     'faults': 'injected relay drop probability, relay delay [periods] and seed',
     'design_relay_delay_steps': 'periods: the relay delay the design was validated for',
-    'design_compute_delay_steps': 'periods: the compute delay the design was validated for',
+    'design_compute_delay_steps': 'periods: the compute delay the design was validated for '
+                                  '(an input delay on a plant: fractional)',
+    'latency': 'realtime: the pose -> force latency the design covered [ms] (covered_ms) and '
+               'where it came from (source: measured on this host for this layout, declared '
+               'by --latency, or assumed), the input delay designed for [periods, s] and its '
+               'parts [s], what the run measured (run_p99_ms, run_median_ms) and whether it '
+               'exceeded what was covered',
     'design_late_fraction_covered': 'realtime: the fraction of forces one period late the '
                                     'design was validated for (and 1 s of every force late)',
     'late_steps': 'count (realtime): steps at whose end some live slave\'s newest force was '

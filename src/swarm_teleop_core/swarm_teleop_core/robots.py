@@ -7,11 +7,15 @@ A robots file (``experiment --plant robots --robots FILE``)::
     robots:
       1: {body: tb3_1, pose_topic: /vrpn_mocap/tb3_1/pose, command_topic: /tb3_1/cmd_vel}
       2: {body: tb3_2, pose_topic: /vrpn_mocap/tb3_2/pose, command_topic: /tb3_2/cmd_vel,
-          pose_type: odometry, command_type: twist, v_max: 0.2, w_max: 2.0}
+          pose_type: odometry, command_type: twist, v_max: 0.2, w_max: 2.0,
+          mocap_latency: 0.015, response_time: 0.05}
 
 Every slave of the scenario needs an entry. ``model`` defaults to the scenario slave's and
 must agree with it; the limits default to the scenario's (unicycle) or are required for a
-holonomic robot (``v_max``). Every problem is reported at once.
+holonomic robot (``v_max``). ``mocap_latency`` [s] (default 0.02: receipt-stamped drivers hide
+it) and ``response_time`` [s] (default 0: the robot's velocity response, e.g. a first-order
+time constant) are part of the input delay the design covers (docs/robots.md, "Delay").
+Every problem is reported at once.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ COMMAND_TYPES = ('twist_stamped', 'twist')  # geometry_msgs/TwistStamped, Twist
 ADAPTED_MODELS = ('unicycle', 'point_mass')  # the bridge's adapter table (robot_bridge)
 ENTRY_KEYS = {'body': True, 'pose_topic': False, 'pose_type': False, 'command_topic': False,
               'command_type': False, 'model': False, 'v_max': False, 'w_max': False,
-              'tracking_error': False}
+              'tracking_error': False, 'mocap_latency': False, 'response_time': False}
+DEFAULT_MOCAP_LATENCY = 0.02  # [s] a motion-capture system's latency, pose to driver
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,8 @@ class Robot:
     v_max: float
     w_max: float  # inf for a holonomic robot
     tracking_error: float  # e_max of a holonomic robot under its controller [m]
+    mocap_latency: float = DEFAULT_MOCAP_LATENCY  # [s] (input delay)
+    response_time: float = 0.0  # [s] the robot's response to a command (input delay)
 
 
 def default_robot(scenario: Scenario, slave_id: int, body: str | None = None) -> Robot:
@@ -114,6 +121,13 @@ def parse_robots(data: Any, scenario: Scenario, source: str) -> dict[int, Robot]
                 problems.append((f'{where}.{name}', f'must be a positive number, got '
                                  f'{value!r}'))
             fields[name] = value
+        for name in ('mocap_latency', 'response_time'):
+            value = entry.get(name, getattr(base, name))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or value < 0:
+                problems.append((f'{where}.{name}', f'must be a non-negative number of '
+                                 f'seconds, got {value!r}'))
+            fields[name] = value
         if fields['model'] == 'point_mass' and not math.isfinite(float(fields['v_max'])):
             problems.append((f'{where}.v_max', 'required for a holonomic robot [m/s]'))
         model = scenario.slave_models[slave_id - 1]
@@ -128,7 +142,11 @@ def parse_robots(data: Any, scenario: Scenario, source: str) -> dict[int, Robot]
         robots[slave_id] = Robot(slave_id, entry['body'], fields['pose_topic'],
                                  fields['pose_type'], fields['command_topic'],
                                  fields['command_type'], fields['model'], number['v_max'],
-                                 number['w_max'], number['tracking_error'])
+                                 number['w_max'], number['tracking_error'],
+                                 float(fields['mocap_latency']) if isinstance(
+                                     fields['mocap_latency'], (int, float)) else math.nan,
+                                 float(fields['response_time']) if isinstance(
+                                     fields['response_time'], (int, float)) else math.nan)
     if problems:
         (field, reason), *more = problems
         raise ScenarioError(source, field, reason, more)
