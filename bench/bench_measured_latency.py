@@ -1,0 +1,106 @@
+"""The latency a realtime design covers, assumed (the constant measured once at N = 24) against
+measured (this host, this layout), and a plant's input delay as a fraction of periods
+against whole periods; both sides of each comparison in one run.
+
+Through the system, for N = 6 (default) and N = 24 (a random planar tree, seed 0): two
+realtime runs of `experiment` in a fresh latency cache: the first designs for the constant
+(nothing measured yet) and records what it measured, the second designs for that figure
+with the margin (``validation.covered_latency``). Per run: where the figure came from, what
+the design covered, its compute delay, its offline follow speed, and what the run measured
+(pose -> force p99 and median), its follow speed and links.
+
+Offline, the emulated unicycles (``config/scenarios/unicycles.yaml``): the design's follow
+speed at the input delay of before (2 whole periods), at today's fractional delay of the
+emulated path (3.5 periods: motion capture 20 ms, a frame and a bridge period of sampling,
+the command at the next bridge tick) and at that delay rounded up to whole periods (4).
+Run: source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import tempfile
+import time
+
+import _common  # noqa: F401  (import paths)
+from _common import experiment, markdown, ROOT, save, write_random_scenario
+
+DURATION = '8'
+DOMAIN = os.environ.get('ROS_DOMAIN_ID', '40')  # this session's domain, not one from the pid
+
+
+def through_the_system(directory: Path) -> list[dict]:
+    rows = []
+    scenarios = {6: ROOT / 'config' / 'scenarios' / 'default.yaml',
+                 24: write_random_scenario(directory, 24, 0)}
+    for n, scenario in scenarios.items():
+        for attempt in ('first run (nothing measured)', 'second run (measured by the first)'):
+            with experiment(scenario, '--mode', 'realtime', '--duration', DURATION,
+                            '--domain-id', DOMAIN) as (m, _):
+                latency = m['latency']
+                rows.append({
+                    'n': n, 'run': attempt, 'source': latency['source'],
+                    'design_p99_ms': latency['design_p99_ms'],
+                    'covered_ms': latency['covered_ms'],
+                    'compute_delay': m['design_compute_delay_steps'],
+                    'design_follow_speed': m['design_follow_speed'],
+                    'run_p99_ms': latency['run_p99_ms'],
+                    'run_median_ms': latency['run_median_ms'],
+                    'exceeded': latency['exceeded'], 'follow_speed': m['follow_speed'],
+                    'links_kept': m['connectivity_preserved'],
+                    'late_steps': m['late_steps'], 'rtf_changes':
+                        len(m.get('real_time_factor_changes') or [])})
+            print(rows[-1], flush=True)
+    return rows
+
+
+def offline() -> list[dict]:
+    from swarm_teleop_core.autodesign import make_design
+    from swarm_teleop_core.scenario import load_scenario
+    from swarm_teleop_core.validation import Lateness
+    s = load_scenario(ROOT / 'config' / 'scenarios' / 'unicycles.yaml')
+    rows = []
+    for label, delay in (('2 whole periods (before)', 2.0),
+                         ('3.5 periods, fractional (now)', 3.5),
+                         ('3.5 rounded up to 4 periods', 4.0)):
+        started = time.perf_counter()
+        d = make_design(s, compute_delay=delay, lateness=Lateness())
+        rows.append({'scenario': 'unicycles', 'input_delay': label, 'periods': delay,
+                     'feasible': d.feasible,
+                     'follow_speed': (d.following or {}).get('follow_speed'),
+                     'design_seconds': time.perf_counter() - started})
+        print(rows[-1], flush=True)
+    return rows
+
+
+def tables(rows: list[dict]) -> str:
+    system = [r for r in rows if 'n' in r]
+    plant = [r for r in rows if 'n' not in r]
+    return (markdown(['N', 'run', 'figure', 'its p99 [ms]', 'covered [ms]', 'compute delay',
+                      'design follow [m/s]', 'run p99 [ms]', 'run median [ms]', 'exceeded',
+                      'run follow [m/s]', 'links kept', 'late steps', 'RTF changes'],
+                     [[r['n'], r['run'], r['source'], r['design_p99_ms'], r['covered_ms'],
+                       r['compute_delay'], r['design_follow_speed'], r['run_p99_ms'],
+                       r['run_median_ms'], r['exceeded'], r['follow_speed'], r['links_kept'],
+                       r['late_steps'], r['rtf_changes']] for r in system])
+            + '\n\n' +
+            markdown(['scenario', 'input delay designed for', 'feasible',
+                      'follow speed [m/s]', 'design [s]'],
+                     [[r['scenario'], r['input_delay'], r['feasible'], r['follow_speed'],
+                       r['design_seconds']] for r in plant])
+            + '\n\nOne run on 2 cores shared with other sessions (loaded): the latencies and '
+            'design times are this machine\'s under that load.')
+
+
+def main() -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ['XDG_CACHE_HOME'] = str(Path(tmp) / 'cache')  # a fresh latency cache
+        rows = through_the_system(Path(tmp)) + offline()
+    save('measured_latency', rows, tables(rows),
+         'source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py')
+    return 0
+
+
+if __name__ == '__main__':
+    _common.main_or_tables('measured_latency', tables, main)
