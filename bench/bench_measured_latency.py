@@ -1,6 +1,8 @@
 """The latency a realtime design covers, assumed (the constant measured once at N = 24) against
 measured (this host, this layout), and a plant's input delay as a fraction of periods
-against whole periods; both sides of each comparison in one run.
+against whole periods; both sides of each comparison in one run. In the simulator the
+measured figure does not change the design (the pacer keeps the forces in time: compute
+delay 0); it gives the real-time factor to expect. On a plant it is part of the input delay.
 
 Through the system, for N = 6 (default) and N = 24 (a random planar tree, seed 0): two
 realtime runs of `experiment` in a fresh latency cache: the first designs for the constant
@@ -49,21 +51,32 @@ def through_the_system(directory: Path) -> list[dict]:
                     'run_median_ms': latency['run_median_ms'],
                     'exceeded': latency['exceeded'], 'follow_speed': m['follow_speed'],
                     'links_kept': m['connectivity_preserved'],
+                    'expected_rtf': latency['expected_real_time_factor'],
                     'late_steps': m['late_steps'], 'rtf_changes':
                         len(m.get('real_time_factor_changes') or [])})
             print(rows[-1], flush=True)
     return rows
 
 
-def offline() -> list[dict]:
+def offline(measured_p99_ms: float | None) -> list[dict]:
+    """The unicycles design at the input delays of before, now (the constant), rounded up,
+    and now with the pose -> force p99 the N = 6 runs measured."""
+    import math
     from swarm_teleop_core.autodesign import make_design
     from swarm_teleop_core.scenario import load_scenario
-    from swarm_teleop_core.validation import Lateness
+    from swarm_teleop_core.validation import covered_latency, Lateness
     s = load_scenario(ROOT / 'config' / 'scenarios' / 'unicycles.yaml')
+    h = s.period
+    cases = [('2 whole periods (before)', 2.0),
+             ('3.5 periods, fractional (now, 18.6 ms assumed)', 3.5),
+             ('3.5 rounded up to 4 periods', 4.0)]
+    if measured_p99_ms is not None:
+        covered = covered_latency(measured_p99_ms / 1e3)
+        delay = (0.02 + 0.01 + h + h * max(1, math.ceil(covered / h - 1e-9))) / h
+        cases.append((f'{delay:g} periods, fractional (now, {measured_p99_ms:.1f} ms '
+                      'measured at N = 6)', delay))
     rows = []
-    for label, delay in (('2 whole periods (before)', 2.0),
-                         ('3.5 periods, fractional (now)', 3.5),
-                         ('3.5 rounded up to 4 periods', 4.0)):
+    for label, delay in cases:
         started = time.perf_counter()
         d = make_design(s, compute_delay=delay, lateness=Lateness())
         rows.append({'scenario': 'unicycles', 'input_delay': label, 'periods': delay,
@@ -79,11 +92,12 @@ def tables(rows: list[dict]) -> str:
     plant = [r for r in rows if 'n' not in r]
     return (markdown(['N', 'run', 'figure', 'its p99 [ms]', 'covered [ms]', 'compute delay',
                       'design follow [m/s]', 'run p99 [ms]', 'run median [ms]', 'exceeded',
-                      'run follow [m/s]', 'links kept', 'late steps', 'RTF changes'],
+                      'run follow [m/s]', 'links kept', 'expected RTF', 'late steps',
+                      'RTF changes'],
                      [[r['n'], r['run'], r['source'], r['design_p99_ms'], r['covered_ms'],
                        r['compute_delay'], r['design_follow_speed'], r['run_p99_ms'],
                        r['run_median_ms'], r['exceeded'], r['follow_speed'], r['links_kept'],
-                       r['late_steps'], r['rtf_changes']] for r in system])
+                       r['expected_rtf'], r['late_steps'], r['rtf_changes']] for r in system])
             + '\n\n' +
             markdown(['scenario', 'input delay designed for', 'feasible',
                       'follow speed [m/s]', 'design [s]'],
@@ -96,7 +110,9 @@ def tables(rows: list[dict]) -> str:
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         os.environ['XDG_CACHE_HOME'] = str(Path(tmp) / 'cache')  # a fresh latency cache
-        rows = through_the_system(Path(tmp)) + offline()
+        system = through_the_system(Path(tmp))
+        measured = [r['run_p99_ms'] for r in system if r['n'] == 6 and r['run_p99_ms']]
+        rows = system + offline(max(measured) if measured else None)
     save('measured_latency', rows, tables(rows),
          'source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py')
     return 0

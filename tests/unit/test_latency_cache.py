@@ -53,7 +53,10 @@ def test_a_realtime_design_covers_the_measured_latency_with_the_margin(tmp_path)
     again = _config(tmp_path, '--mode', 'realtime')
     assert again.design_latency['source'] == 'measured'
     assert again.design_latency['covered_s'] == pytest.approx(1.25 * 0.030 + 0.002)
-    assert again.compute_delay_steps == 1 and again.covered_lateness_steps == 2  # 39.5 ms
+    # 39.5 ms, more than h: the pacer slows the simulated world, no sustained delay
+    assert again.compute_delay_steps == 0 and again.covered_lateness_steps == 1
+    assert again.expected_real_time_factor == pytest.approx(0.02 / 0.0395)
+    assert config.expected_real_time_factor == 1.0
     other = _config(tmp_path, '--mode', 'realtime', '--slaves-per-process', '1')
     assert other.design_latency['source'] == 'assumed'  # another layout: not measured
     declared = _config(tmp_path, '--mode', 'realtime', '--latency', '0.005')

@@ -12,8 +12,8 @@ from swarm_teleop_core.autodesign import make_design
 from swarm_teleop_core.scenario import load_scenario
 from swarm_teleop_core.analysis import delayed_closed_loop
 from swarm_teleop_core.simulate import fractional_split, simulate
-from swarm_teleop_core.validation import covered_latency, input_delay_periods, Lateness, \
-    MEASURED_LATENCY_P99, realtime_timing, validate_lateness
+from swarm_teleop_core.validation import covered_latency, expected_real_time_factor, \
+    input_delay_periods, Lateness, MEASURED_LATENCY_P99, realtime_timing, validate_lateness
 from swarm_teleop_core.world.pacer import admitted_late_steps, longest_admitted_run, \
     OverloadPacer
 
@@ -24,8 +24,12 @@ DEFAULT = load_scenario(ROOT / 'config' / 'scenarios' / 'default.yaml')
 def test_compute_delay_is_the_periods_a_p99_force_misses():
     assert realtime_timing(0.02)[0] == 0  # 18.6 ms: within the period, applied at its tick
     assert MEASURED_LATENCY_P99 < 0.02
-    assert realtime_timing(0.02, 0.0453)[0] == 2  # N = 48's p99: two ticks missed
-    assert realtime_timing(0.01, 0.0186)[0] == 1
+    # later than the period: the pacer slows the world until the forces are in time, so the
+    # simulated world never sees a sustained delay; it costs real time instead
+    assert realtime_timing(0.02, 0.0453)[0] == 0
+    assert realtime_timing(0.01, 0.0186)[0] == 0
+    assert expected_real_time_factor(0.02, 0.0186) == 1.0
+    assert expected_real_time_factor(0.02, 0.04) == pytest.approx(0.5)
     assert realtime_timing(0.02)[1] == Lateness()
     with pytest.raises(ValueError, match='period: must be positive'):
         realtime_timing(0.0)

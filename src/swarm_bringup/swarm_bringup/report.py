@@ -126,6 +126,7 @@ def latency_report(config: RunConfig, design: Design, result: Mapping[str, Any],
             'input_delay_s': design.compute_delay_steps * config.scenario.period,
             'input_delay_parts_s': config.input_delay_parts,
             'not_covered_s': config.uncovered_delay_parts,
+            'expected_real_time_factor': config.expected_real_time_factor,
             'run_p99_ms': p99, 'run_median_ms': median,
             'exceeded': p99 is not None and p99 > covered_ms}
 

@@ -19,8 +19,8 @@ from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.emulation import DiffDriveParams, MocapParams
-from swarm_teleop_core.validation import covered_latency, input_delay_periods, Lateness, \
-    MEASURED_LATENCY_P99, realtime_timing
+from swarm_teleop_core.validation import covered_latency, expected_real_time_factor, \
+    input_delay_periods, Lateness, MEASURED_LATENCY_P99, realtime_timing
 
 from .drive import BRIDGE_MODES, INPUT_TOPICS
 from . import latency_cache
@@ -298,6 +298,15 @@ class RunConfig:
                 'command': h * max(1, math.ceil(covered / h - 1e-9)), 'response': response}
 
     @property
+    def expected_real_time_factor(self) -> float:
+        """Simulated realtime: the real-time factor to expect at the covered latency (the
+        pacer slows the world until the forces are in time; 1 while it is under h)."""
+        if self.mode != 'realtime' or self.plant != 'sim':
+            return 1.0
+        covered = float(self.design_latency['covered_s'])  # type: ignore[arg-type]
+        return expected_real_time_factor(self.scenario.period, covered)
+
+    @property
     def uncovered_delay_parts(self) -> dict[str, float]:
         """What the path has that the design does not cover [s]: the emulated wheels'
         first-order response (as an equivalent delay it would leave the unicycle scenario with
@@ -315,8 +324,8 @@ class RunConfig:
 
     @property
     def compute_delay_steps(self) -> float:
-        """Periods by which every force is late: in realtime what the measured latency gives
-        (``validation.realtime_timing``: 0 at h = 20 ms), none in lockstep."""
+        """Periods by which every force is late (``timing``): none in lockstep and in the
+        simulator, the fractional input delay on a plant."""
         return self.timing[0]
 
     @property
@@ -327,9 +336,10 @@ class RunConfig:
     @property
     def timing(self) -> tuple[float, Lateness | None]:
         """(compute delay [periods], intermittent lateness) the design is made for: in the
-        simulator the periods a force at the covered latency misses its tick by
-        (``validation.realtime_timing``); on a plant that does not wait the whole path is an
-        input delay, fractional (``input_delay_parts`` over h, not rounded)."""
+        simulator none (``validation.realtime_timing``: the pacer keeps the forces in time;
+        the covered latency gives ``expected_real_time_factor``); on a plant that does not
+        wait the whole path is an input delay, fractional (``input_delay_parts`` over h, not
+        rounded)."""
         if self.mode != 'realtime':
             return 0, None
         covered = float(self.design_latency['covered_s'])  # type: ignore[arg-type]

@@ -129,6 +129,10 @@ def _design(config: RunConfig) -> tuple[Design, Scenario]:
                  if covered['source'] != 'assumed' else
                  ': not measured for this host and layout yet; --calibrate SECONDS measures it')
               + ')', flush=True)
+        if config.expected_real_time_factor < 1.0:
+            print(f'note: that is more than the period h = {scenario.period:g} s: the world '
+                  'will slow down until the forces come in time (real-time factor about '
+                  f'{config.expected_real_time_factor:.2g}; --on-overload)', flush=True)
     design = prepare_design(scenario, config.force, compute_delay, config.lateness,
                             driven=config.drive is not None, budget=config.budget)
     if config.plant != 'sim':

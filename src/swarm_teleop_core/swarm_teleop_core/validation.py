@@ -220,19 +220,31 @@ def covered_latency(measured_p99: float) -> float:
 
 def realtime_timing(period: float, latency_p99: float = MEASURED_LATENCY_P99
                     ) -> tuple[int, Lateness]:
-    """The compute delay a realtime design assumes and the lateness it must cover.
+    """The compute delay a realtime design of the simulated world assumes and the lateness
+    it must cover.
 
-    A slave's force for step k reaches the world ``latency`` after the world published state
-    k and is applied at the tick that ends step k when it came within the period; so a force
-    at the latency's p99 is ``floor(p99 / h)`` periods late (0 while p99 < h). That is the
-    sustained compute delay. The tail beyond it (under 1 %, and stalls of a busy machine) is
-    covered as intermittent lateness (``Lateness``), which the world's pacer bounds by slowing
-    the world when more forces come late."""
+    The world applies a slave's force for step k at the tick that ends step k when it came
+    within the period, else it holds the previous one (a period late). A late force counts
+    for the pacer (``world.pacer``): more than ``admitted_late_steps`` of a window, or a
+    force later than the design covers, and it slows the world until the forces come in
+    time. So in the simulator the latency never becomes a sustained delay: the compute delay
+    is 0, and what the pacer lets through is covered as intermittent lateness
+    (``Lateness``). A p99 above the period costs real time instead
+    (``expected_real_time_factor``). Plants that do not wait: ``input_delay_periods``."""
     if not period > 0:
         raise ValueError(f'period: must be positive, got {period!r}')
     if not latency_p99 >= 0:
         raise ValueError(f'latency_p99: must be non-negative, got {latency_p99!r}')
-    return int(latency_p99 // period), Lateness()
+    return 0, Lateness()
+
+
+def expected_real_time_factor(period: float, latency: float) -> float:
+    """The real-time factor the pacer will settle near when forces take ``latency`` [s]:
+    1 while it is under the period h, about h / latency beyond (each step then lasts the
+    latency in wall time)."""
+    if not (period > 0 and latency >= 0):
+        raise ValueError(f'period and latency: must be positive, got {period!r}, {latency!r}')
+    return 1.0 if latency <= period else period / latency
 
 
 def input_delay_periods(period: float, *delays: float) -> float:
