@@ -55,3 +55,13 @@ def pytest_collection_modifyitems(config, items) -> None:
         parts = Path(str(item.fspath)).relative_to(ROOT).parts
         if parts[:2] in (('tests', 'integration'), ('tests', 'faults')):
             item.add_marker(pytest.mark.integration)
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def own_latency_cache(tmp_path_factory, monkeypatch):
+    """Each test its own latency cache (swarm_bringup.latency_cache): a run's design never
+    depends on what another test's run measured under the machine's load."""
+    monkeypatch.setenv('SWARM_TELEOP_LATENCY_CACHE', str(tmp_path_factory.mktemp('latency')))

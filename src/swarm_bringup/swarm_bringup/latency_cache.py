@@ -36,8 +36,15 @@ class Measured:
     runs: int
 
 
+CACHE_VARIABLE = 'SWARM_TELEOP_LATENCY_CACHE'  # a directory instead (the tests: one per test)
+
+
 def cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/swarm_teleop/latency`` (XDG rules, as the design cache)."""
+    """``$SWARM_TELEOP_LATENCY_CACHE`` when set (absolute), else
+    ``$XDG_CACHE_HOME/swarm_teleop/latency`` (XDG rules, as the design cache)."""
+    own = os.environ.get(CACHE_VARIABLE, '')
+    if own and os.path.isabs(own):
+        return Path(own)
     base = os.environ.get('XDG_CACHE_HOME', '')
     root = Path(base) if base and os.path.isabs(base) else Path.home() / '.cache'
     return root / CACHE_SUBDIR
