@@ -96,7 +96,7 @@ def calibrate(config: RunConfig) -> RunConfig:
     seconds = config.calibrate
     short = dataclasses.replace(
         config, out=config.out / 'calibration', calibrate=0.0, duration=seconds, drive=None,
-        live=None, no_plots=True, overwrite=True, on_latency='warn', timeout=None, force=True)
+        live=None, no_plots=True, overwrite=True, on_latency='warn', timeout=None)
     print(f'calibrating: {seconds:g} s of {config.scenario.name} to measure the pose -> force '
           f'latency of this layout (in {short.out})', flush=True)
     code = run(short)
