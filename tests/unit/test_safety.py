@@ -6,7 +6,8 @@ from hypothesis import given, strategies as st
 import numpy as np
 import pytest
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.safety import operator_scale, SafetyLimits, SafetyMonitor
+from swarm_teleop_core.safety import frames_missed, operator_scale, SafetyLimits, \
+    SafetyMonitor
 
 EDGES = ((0, 1), (0, 2))  # slaves 1-2 and 1-3
 LIMITS = SafetyLimits(pose_timeout=0.05, margin_warn=0.2, margin_stop=0.05,
@@ -51,14 +52,43 @@ def test_the_scale_is_in_0_1_and_never_grows_as_the_smallest_margin_shrinks(marg
 
 
 def test_a_stale_pose_stops_the_swarm_naming_the_slave():
+    # slave 2's last pose is from t = 0.02: stale 0.06 s and 3 frames later
     m = healthy()
-    feed(m, 0.03)
-    m.pose(0, 0.06, np.zeros(2))
-    m.pose(2, 0.06, np.zeros(2))  # slave 2's last pose is from t = 0.03
-    assert m.check(0.07) is None  # 0.04 s old: not yet
-    trip = m.check(0.09)
+    feed(m, 0.02)
+    for t in (0.04, 0.06):
+        feed(m, t, skip=(1,))
+    assert m.check(0.06) is None  # 0.04 s, 2 frames: not yet
+    feed(m, 0.08, skip=(1,))
+    trip = m.check(0.08)
     assert trip.rule == 'pose_stale' and trip.slaves == (2,) and m.stopped and m.scale() == 0
     assert 'slaves 2' in trip.reason and '0.05 s' in trip.reason
+
+
+def test_a_stall_that_delays_every_state_alike_is_no_stale_pose():
+    """After a 0.2 s stall of the whole machine the first state to arrive moves the newest
+    stamp by 0.2 s, but by one frame only: the others are not stale before theirs come."""
+    m = healthy()
+    for t in (0.02, 0.04, 0.06):
+        feed(m, t)
+    m.pose(0, 0.26, np.zeros(2))
+    assert m.check(0.26) is None
+    m.pose(1, 0.26, np.zeros(2))
+    m.pose(2, 0.26, np.zeros(2))
+    assert m.check(0.26) is None and not m.stopped
+    m.pose(0, 0.28, np.zeros(2))
+    m.pose(1, 0.28, np.zeros(2))
+    m.pose(0, 0.30, np.zeros(2))
+    m.pose(1, 0.30, np.zeros(2))
+    assert m.check(0.30) is None  # slave 3 two frames behind: not yet
+    m.pose(0, 0.32, np.zeros(2))
+    trip = m.check(0.32)
+    assert trip.rule == 'pose_stale' and trip.slaves == (3,)
+
+
+def test_frames_missed_counts_the_received_frames_newer_than_each_last_sighting():
+    frames = np.array([0.0, 0.02, 0.04, 0.1])
+    missed = frames_missed(np.array([0.1, 0.02, np.nan, -1.0]), frames)
+    assert list(missed) == [0, 2, 0, 4]
 
 
 def test_a_non_finite_pose_stops_at_once():
@@ -148,6 +178,7 @@ def test_no_resume_before_any_pose_and_the_first_trip_is_kept():
 
 @pytest.mark.parametrize('field, value, message', [
     ('pose_timeout', 0.0, 'pose_timeout: must be positive'),
+    ('pose_frames', 0, 'pose_frames: must be an integer >= 1'),
     ('margin_stop', 1.0, r'margin_stop: must be in \[0, 1\)'),
     ('margin_warn', 0.01, r'margin_warn: must be in \[margin_stop, 1\)'),
 ])

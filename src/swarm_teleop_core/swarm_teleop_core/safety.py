@@ -5,7 +5,8 @@ Theorem 1 guarantees the tree for the *continuous-time law on the paper's model*
 also has lost poses, dead processes and robots that do not obey. The rules here turn each of
 those into a reason to stop, and nothing but an explicit resume clears a stop:
 
-- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds) or not finite;
+- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds while the others'
+  states moved on by ``pose_frames`` frames) or not finite;
 - a tree link's margin r - |x_i - x_j| falls below ``margin_stop`` (a fraction of r), or the
   link reaches r; below ``margin_warn`` the operator force is scaled down linearly, to 0 at
   ``margin_stop`` (any scale in [0, 1] keeps |f| <= f_bar, so Assumption 2 still holds);
@@ -35,6 +36,10 @@ class SafetyLimits:
     """The watchdog's thresholds (the defaults suit motion capture at 100 Hz and h = 20 ms)."""
 
     pose_timeout: float = 0.05  # s without a fresh pose of a slave: 5 frames at 100 Hz
+    # and only once the other slaves' states have moved on by this many distinct stamps
+    # (frames the watchdog itself received): after a stall that delayed every state alike,
+    # the first state to arrive moves the newest stamp by the whole stall, but by one frame
+    pose_frames: int = 3
     margin_warn: float = 0.10  # fraction of r: below it the operator force is scaled down
     margin_stop: float = 0.03  # fraction of r: below it, e-stop
     command_timeout: float = 0.25  # s without a force from a slave that has commanded
@@ -51,6 +56,8 @@ class SafetyLimits:
             value = getattr(self, name)
             if not value > 0:
                 problems.append(f'{name}: must be positive, got {value!r}')
+        if not (isinstance(self.pose_frames, int) and self.pose_frames >= 1):
+            problems.append(f'pose_frames: must be an integer >= 1, got {self.pose_frames!r}')
         if not 0.0 <= self.margin_stop < 1.0:
             problems.append(f'margin_stop: must be in [0, 1) (a fraction of r), got '
                             f'{self.margin_stop!r}')
@@ -64,6 +71,9 @@ class SafetyLimits:
         if problems:
             raise SwarmTeleopError('; '.join(problems))
         return self
+
+
+FRAMES_KEPT = 64  # distinct pose stamps the monitor remembers (a count above is 'many')
 
 
 @dataclass(frozen=True)
@@ -101,6 +111,16 @@ def stale(last_seen: np.ndarray, now: float, timeout: float) -> np.ndarray:
     return np.flatnonzero(np.isfinite(last_seen) & (now - last_seen > timeout))
 
 
+def frames_missed(last_seen: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Per index, how many of the received ``frames`` (distinct state stamps, ascending) are
+    newer than its last sighting (NaN: never seen, 0)."""
+    last_seen = np.asarray(last_seen, dtype=float)
+    frames = np.asarray(frames, dtype=float)
+    newer = len(frames) - np.searchsorted(frames, np.nan_to_num(last_seen, nan=np.inf),
+                                          side='right')
+    return np.where(np.isfinite(last_seen), newer, 0)
+
+
 @dataclass
 class SafetyMonitor:
     """The e-stop state machine of one swarm of ``n`` slaves with tree ``edges`` (0-based
@@ -116,6 +136,7 @@ class SafetyMonitor:
         self.limits.validated()
         self.pose_seen = np.full(self.n, np.nan)  # time of the last fresh, finite pose
         self.pose_bad = np.zeros(self.n, dtype=bool)  # the last pose was not finite
+        self.frames: list[float] = []  # the newest distinct pose stamps received, ascending
         self.command_seen = np.full(self.n, np.nan)
         self.tracking = np.zeros(self.n)  # the last reported tracking error [m]
         self.ended: set[int] = set()  # 0-based slaves whose process ended
@@ -132,6 +153,9 @@ class SafetyMonitor:
         self.pose_bad[i] = not finite
         if finite:
             self.pose_seen[i] = t
+        if not self.frames or t > self.frames[-1]:  # a new frame of the swarm
+            self.frames.append(t)
+            del self.frames[:-FRAMES_KEPT]
         if not self.started:
             self.started = True
             self.pose_seen[np.isnan(self.pose_seen)] = t  # counted from the first pose
@@ -156,9 +180,11 @@ class SafetyMonitor:
         self.ended.add(i)
 
     # --- rules --------------------------------------------------------------------------------
-    def problems(self, now: float, wall: float | None = None) -> list[Trip]:
+    def problems(self, now: float, wall: float | None = None, strict: bool = False
+                 ) -> list[Trip]:
         """Every rule that fails at ``now`` (``wall``: the wall clock, for the plant's
-        silence; None: not checked). Empty: all hold."""
+        silence; None: not checked; ``strict``: a pose is stale by its age alone, whatever
+        the frames, as a resume requires). Empty: all hold."""
         lim, found = self.limits, []
 
         def ids(indices) -> tuple[int, ...]:
@@ -169,6 +195,9 @@ class SafetyMonitor:
             found.append(Trip('pose_non_finite', ids(bad), f'non-finite pose of slaves '
                               f'{_names(ids(bad))}', now))
         old = stale(self.pose_seen, now, lim.pose_timeout)
+        if not strict:
+            old = old[frames_missed(self.pose_seen[old], np.array(self.frames))
+                      >= lim.pose_frames]
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
@@ -230,7 +259,7 @@ class SafetyMonitor:
             return True, 'not stopped'
         if not self.started:
             return False, 'refused: no pose has come yet'
-        found = self.problems(now, wall)
+        found = self.problems(now, wall, strict=True)
         if found:
             return False, 'refused: ' + '; '.join(t.reason for t in found)
         cleared, self.trip = self.trip, None
