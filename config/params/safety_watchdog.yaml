@@ -5,6 +5,7 @@
     # scenario_file: on the command line (-p scenario_file:=config/scenarios/X.yaml)
     time_base: stamp              # stamp: the states' own stamps (simulation) | wall: robots
     pose_timeout: 0.05            # s without a fresh state of a slave: e-stop
+    pose_frames: 3                # ... and this many newer states of the others received
     margin_warn: 0.1              # fraction of r: below it the operator force is scaled down
     margin_stop: 0.03             # fraction of r: below it, e-stop (a link at r: e-stop too)
     command_timeout: 0.25         # s without a command from a slave: e-stop

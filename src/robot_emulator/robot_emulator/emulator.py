@@ -9,6 +9,8 @@ system (``swarm_teleop_core.emulation``).
   ``vrpn_mocap/robot_K/pose`` (frame ``world``, best effort, ``mocap_rate`` 100 Hz, stamped
   at publication as vrpn_mocap stamps at receipt) with noise, latency and dropouts, realistic
   by default.
+- Faults (``faults`` parameter, or later as the same text on ``emulator/inject_faults``,
+  std_msgs/String, reliable: added to those already set; times on the run clock).
 - Ground truth, for metrics only (the control path never reads it): geometry_msgs/PoseArray
   on ``emulator/ground_truth`` (reliable; one pose per robot in slave order, stamped with the
   run clock).
@@ -25,6 +27,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, run_node
 from swarm_ros_common.qos import SENSOR_QOS
+from std_msgs.msg import String
 from swarm_ros_common.runclock import declare_run_clock
 from swarm_teleop_core import topics
 from swarm_teleop_core.emulation import DiffDriveFleet, DiffDriveParams, FaultInjector, \
@@ -34,6 +37,7 @@ from swarm_teleop_core.models.unicycle import centre_point
 
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 GROUND_TRUTH = 'emulator/ground_truth'
+INJECT_FAULTS = 'emulator/inject_faults'
 
 
 def body_name(slave_id: int) -> str:
@@ -97,6 +101,7 @@ class RobotEmulator(Node):
         except ValueError as exc:
             raise SwarmTeleopError(f'parameter faults: {exc}') from None
         self.injector = FaultInjector(faults, s.n_slaves)
+        self.create_subscription(String, INJECT_FAULTS, self._on_inject, CONTROL_QOS)
         self.n = s.n_slaves
         self.fleet = DiffDriveFleet(centres, headings, params)
         self.mocap = MocapChannel(self.n, mocap, seed)
@@ -115,6 +120,15 @@ class RobotEmulator(Node):
             f'{self.n} differential-drive robots; motion capture at {rate:g} Hz, noise '
             f'{mocap.noise_position * 1e3:g} mm / {mocap.noise_heading:g} rad, latency '
             f'{mocap.latency * 1e3:g} ms, dropout {mocap.dropout:.1%}')
+
+    def _on_inject(self, msg: String) -> None:
+        try:
+            faults = parse_faults(msg.data, self.n)
+        except ValueError as exc:
+            self.get_logger().error(f'{INJECT_FAULTS}: {exc}: ignored')
+            return
+        self.injector.faults = self.injector.faults + faults
+        self.get_logger().warning(f'{INJECT_FAULTS}: injected {msg.data!r}')
 
     def _on_command(self, i: int, msg: TwistStamped) -> None:
         v, w = msg.twist.linear.x, msg.twist.angular.z

@@ -57,7 +57,8 @@ def run_metadata(config: RunConfig, design: Design) -> dict[str, str]:
             'relay_delay_steps': str(config.relay_delay_steps),
             'relay_drop_probability': repr(config.relay_drop),
             'duration': repr(config.world_duration), 'plant': config.plant,
-            'command': ' '.join(config.command)}
+            'command': ' '.join(config.command),
+            'clock_epoch_ns': str(config.clock_epoch_ns)}
 
 
 def run(config: RunConfig) -> int:

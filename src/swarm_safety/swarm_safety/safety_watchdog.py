@@ -32,6 +32,7 @@ from std_srvs.srv import Trigger
 from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, run_node, stamp, wire
 from swarm_ros_common.ports import slave_ports
+from swarm_ros_common.qos import SENSOR_QOS
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.safety import SafetyLimits, SafetyMonitor, Trip
@@ -54,6 +55,9 @@ class SafetyWatchdog(Node):
         limits = SafetyLimits(
             pose_timeout=declare(self, 'pose_timeout', defaults.pose_timeout,
                                  'Seconds without a fresh state of a slave before e-stop'),
+            pose_frames=declare(self, 'pose_frames', defaults.pose_frames,
+                                'And distinct newer states of the other slaves received '
+                                'meanwhile (a stall that delays all alike is no fault)'),
             margin_warn=declare(self, 'margin_warn', defaults.margin_warn,
                                 'Fraction of r: a link margin below it scales the operator '
                                 'force down (to 0 at margin_stop)'),
@@ -101,11 +105,14 @@ class SafetyWatchdog(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                      MONITOR_QOS)
         self.ports = slave_ports(s)
+        # states and commands best effort: the watchdog judges freshness, and a reliable
+        # reader holds every later sample back while a lost one is repaired (one slave's
+        # states then arrive late in a burst, as seen at start-up on a loaded machine)
         for i, port in enumerate(self.ports):
             self.create_subscription(port.state_type, port.state_topic, self._state(i),
-                                     CONTROL_QOS, raw=True)
+                                     SENSOR_QOS, raw=True)
             self.create_subscription(port.command_type, port.command_topic, self._command(i),
-                                     CONTROL_QOS, raw=True)
+                                     SENSOR_QOS, raw=True)
             self.create_subscription(Float64, topics.tracking_error(i + 1), self._tracking(i),
                                      CONTROL_QOS)
         self.create_subscription(TreeLinks, topics.WORLD_LINKS, self._on_links, MONITOR_QOS)
@@ -120,7 +127,8 @@ class SafetyWatchdog(Node):
         self._publish_status()
         self.get_logger().info(
             f'watching {s.n_slaves} slaves and {len(s.tree.edges)} links on the '
-            f'{self.time_base} time base: pose {limits.pose_timeout:g} s, command '
+            f'{self.time_base} time base: pose {limits.pose_timeout:g} s and '
+            f'{limits.pose_frames} frames, command '
             f'{limits.command_timeout:g} s, plant {limits.plant_timeout:g} s, margins '
             f'warn {limits.margin_warn:g} r / stop {limits.margin_stop:g} r')
 

@@ -1,0 +1,212 @@
+"""The e-stop end to end on emulated hardware: ``experiment --plant emulated --drive twist``
+on the emulated unicycles, pushed at f_bar, with faults injected into the emulator while the
+swarm moves (``emulator/inject_faults``, times on the run clock). For each fault, from the bag
+and metrics.json afterwards: the FIRST e-stop's rule and robot, every robot's ``cmd_vel``
+zero from the e-stop until the resume, the master's force zero, a resume refused while a
+pose is stale and accepted once it is fresh, a hostile ``false`` clearing nothing, the bag
+readable and the metrics written."""
+
+from __future__ import annotations
+
+import json
+import signal
+
+from geometry_msgs.msg import PoseArray, TwistStamped, WrenchStamped
+import numpy as np
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
+from swarm_bringup.bag import read_messages, read_metadata
+from swarm_ros_common import LATCHED_QOS
+from swarm_teleop_core import topics
+from swarm_teleop_interfaces.msg import SafetyStatus
+
+from .test_drive import SECOND, Session
+from .test_robots import GROUND_TRUTH, UNICYCLES
+
+INJECT = 'emulator/inject_faults'
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * SECOND + stamp.nanosec
+
+
+class Driven:
+    """A driven emulated session with a probe that pushes, injects faults and calls the
+    watchdog's services."""
+
+    def __init__(self, out) -> None:
+        self.session = s = Session(out, 'twist', '--plant', 'emulated', scenario=UNICYCLES)
+        self.truth = s.probe.subscribe(GROUND_TRUTH, PoseArray)
+        self.commands = s.probe.subscribe('robot_1/cmd_vel', TwistStamped)
+        self.status: list[SafetyStatus] = []
+        s.probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS,
+                                         self.status.append, LATCHED_QOS)
+        self.push_pub = s.probe.publisher(topics.OPERATOR_COMMAND, TwistStamped)
+        self.inject_pub = s.probe.publisher(INJECT, String)
+        self.hostile = s.probe.node.create_publisher(Bool, topics.SAFETY_ESTOP, LATCHED_QOS)
+        self.push = TwistStamped()
+        self.push.twist.linear.x = 0.2  # f = f_bar along +x
+        self.pushing = True
+        self._last = 0
+
+    def run_clock(self) -> int:
+        """The newest ground-truth stamp: the emulator's run clock [ns]."""
+        return _ns(self.truth[-1].header.stamp) if self.truth else -1
+
+    def spin_until(self, predicate, what: str, timeout: float = 180.0) -> None:
+        def tick() -> bool:
+            if self.pushing and self.run_clock() - self._last >= SECOND // 20:
+                self.push_pub.publish(self.push)
+                self._last = self.run_clock()
+            return predicate()
+        self.session.spin_until(tick, timeout, what)
+
+    def started(self) -> None:
+        self.spin_until(lambda: self.truth and self.commands and self.status and
+                        self.session.forces, "the emulator, the bridges, the watchdog's status "
+                        'and the master')
+
+    def after(self, seconds: float) -> None:
+        """Push on until the run clock is ``seconds`` further."""
+        target = self.run_clock() + int(seconds * SECOND)
+        self.spin_until(lambda: self.run_clock() >= target, f'{seconds} s more of the run')
+
+    def inject(self, robot: int, kind: str, duration: float) -> tuple[int, int]:
+        """A fault half a second of run clock from now; its window [ns] on the run clock."""
+        start = self.run_clock() + SECOND // 2
+        self.inject_pub.publish(String(data=f'{robot}:{kind}:{start / SECOND!r}:{duration}'))
+        return start, start + int(duration * SECOND)
+
+    def stopped(self) -> SafetyStatus:
+        self.spin_until(lambda: self.status and self.status[-1].stopped, 'the e-stop')
+        return self.status[-1]
+
+    def call(self, service: str) -> tuple[Trigger.Response, int, int]:
+        """The answer, and the run clock before the call and when it came."""
+        client = self.session.probe.node.create_client(Trigger, service)
+        self.spin_until(client.service_is_ready, service)
+        before = self.run_clock()
+        future = client.call_async(Trigger.Request())
+        self.spin_until(future.done, f'the answer of {service}')
+        return future.result(), before, self.run_clock()
+
+    def end(self) -> int:
+        return self.session.end(signal.SIGINT)
+
+
+def _commands(path, epoch_ns: int) -> dict[int, np.ndarray]:
+    """Per robot: rows (run clock [ns] of the bridge's own stamp, v, w)."""
+    out: dict[int, list] = {}
+    for topic, _type, _wall, msg in read_messages(path):
+        if topic.startswith('/robot_') and topic.endswith('/cmd_vel'):
+            robot = int(topic.split('/')[1].split('_')[1])
+            out.setdefault(robot, []).append((_ns(msg.header.stamp) - epoch_ns,
+                                               msg.twist.linear.x, msg.twist.angular.z))
+    return {k: np.array(sorted(v)) for k, v in out.items()}
+
+
+def _forces(path) -> np.ndarray:
+    rows = [(_ns(msg.header.stamp), np.linalg.norm([msg.wrench.force.x, msg.wrench.force.y]))
+            for _t, _ty, _w, msg in read_messages(path, {topics.OPERATOR_FORCE})]
+    return np.array(sorted(rows))
+
+
+def _check_stopped_between(out, stops: list[tuple[int, int]]) -> None:
+    """From the bag: for each (e-stop, resume) on the run clock [ns], every robot's command
+    and the master's force become zero after the e-stop (once it reached them) and stay zero
+    until the resume, with commands still coming; and they moved before it."""
+    path = out / 'run.mcap'
+    epoch = int(read_metadata(path)['run']['clock_epoch_ns'])
+    commands, forces = _commands(path, epoch), _forces(path)
+    assert sorted(commands) == [1, 2, 3, 4]
+    for stop, resume in stops:
+        for robot, rows in commands.items():
+            t, moving = rows[:, 0], (rows[:, 1] != 0) | (rows[:, 2] != 0)
+            window = (t >= stop) & (t < resume)
+            zero = np.flatnonzero(window & ~moving)
+            assert zero.size, (robot, 'no stop command after the e-stop')
+            held = window & (t >= t[zero[0]])
+            assert held.sum() >= 5 and not moving[held].any(), (robot, rows[held][:5])
+        t, f = forces[:, 0], forces[:, 1]
+        before = (t < stop) & (t >= stop - SECOND)
+        assert f[before].max() > 0.4, 'the master did not push before the e-stop'
+        window = (t >= stop) & (t < resume)
+        zero = np.flatnonzero(window & (f == 0))
+        assert zero.size and not f[window & (t >= t[zero[0]])].any(), 'force left on'
+
+
+def _metrics(out) -> dict:
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['complete'] and metrics['safety']['watchdog']
+    return metrics
+
+
+def test_a_dropout_stops_every_robot_naming_it_and_a_resume_needs_its_pose_again(tmp_path):
+    """A 1 s dropout of robot 2: the first e-stop is pose_stale naming slave 2 and nothing
+    else; a hostile false clears nothing; resumed after its poses are back. Then an 8 s
+    dropout of robot 3: a resume during it is refused naming slave 3, one after it granted."""
+    out = tmp_path / 'dropout'
+    run = Driven(out)
+    try:
+        run.started()
+        run.after(2.0)
+        assert not run.status[-1].stopped, run.status[-1].reason  # no early trip
+        start, end = run.inject(2, 'dropout', 1.0)
+        first = run.stopped()
+        assert (first.rule, list(first.slaves), first.trips) == ('pose_stale', [2], 1), first
+        assert first.stopped_at * SECOND >= start, 'stopped before the fault'
+        run.hostile.publish(Bool(data=False))  # a second publisher: clears nothing
+        run.spin_until(lambda: run.run_clock() >= end + SECOND, 'robot 2 back in view')
+        assert run.status[-1].stopped and run.status[-1].resumes == 0
+        answer, _, resumed_a = run.call(topics.SAFETY_RESUME)
+        assert answer.success, answer.message
+        run.spin_until(lambda: not run.status[-1].stopped, 'the resume in the status')
+        run.after(2.0)  # the swarm moves again
+        start, end = run.inject(3, 'dropout', 8.0)
+        second = run.stopped()
+        assert (second.rule, list(second.slaves), second.trips) == ('pose_stale', [3], 2)
+        answer, _, answered = run.call(topics.SAFETY_RESUME)
+        assert answered < end, 'the refused resume came after the dropout: cannot tell'
+        assert not answer.success and 'no fresh pose of slaves 3' in answer.message, answer
+        run.spin_until(lambda: run.run_clock() >= end + SECOND, 'robot 3 back in view')
+        answer, _, resumed_b = run.call(topics.SAFETY_RESUME)
+        assert answer.success, answer.message
+        run.after(1.0)
+        assert not run.status[-1].stopped and run.status[-1].resumes == 2
+        stops = [(int(first.stopped_at * SECOND), resumed_a),
+                 (int(second.stopped_at * SECOND), resumed_b)]
+    finally:
+        code = run.end()
+    assert code == 0, run.session.output()[-3000:]
+    events = _metrics(out)['safety']['events']
+    estops = [e for e in events if e['event'] == 'estop']
+    assert [(e['rule'], e['slaves']) for e in estops] == [('pose_stale', [2]),
+                                                          ('pose_stale', [3])], events
+    assert sum(e['event'] == 'resume' for e in events) == 2
+    _check_stopped_between(out, stops)
+
+
+def test_a_nan_pose_stops_every_robot_naming_it(tmp_path):
+    """Robot 3's motion capture reports NaN for 1 s: its bridge drops the poses (non-finite),
+    so the watchdog sees its state stop: the first e-stop is pose_stale naming slave 3."""
+    out = tmp_path / 'nan'
+    run = Driven(out)
+    try:
+        run.started()
+        run.after(2.0)
+        assert not run.status[-1].stopped, run.status[-1].reason
+        start, end = run.inject(3, 'nan', 1.0)
+        first = run.stopped()
+        assert (first.rule, list(first.slaves), first.trips) == ('pose_stale', [3], 1), first
+        assert first.stopped_at * SECOND >= start
+        run.after(2.0)
+        assert run.status[-1].stopped  # latched: no resume asked
+        stop = int(first.stopped_at * SECOND)
+    finally:
+        code = run.end()
+    assert code == 0, run.session.output()[-3000:]
+    metrics = _metrics(out)
+    estops = [e for e in metrics['safety']['events'] if e['event'] == 'estop']
+    assert (estops[0]['rule'], estops[0]['slaves']) == ('pose_stale', [3])
+    assert metrics['safety']['stopped_at_end']
+    _check_stopped_between(out, [(stop, 2**62)])
