@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import signal
 
-from geometry_msgs.msg import PoseArray, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseArray, TwistStamped
 import numpy as np
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
@@ -34,8 +34,9 @@ class Driven:
     """A driven emulated session with a probe that pushes, injects faults and calls the
     watchdog's services."""
 
-    def __init__(self, out) -> None:
-        self.session = s = Session(out, 'twist', '--plant', 'emulated', scenario=UNICYCLES)
+    def __init__(self, out, *extra: str) -> None:
+        self.session = s = Session(out, 'twist', '--plant', 'emulated', *extra,
+                                   scenario=UNICYCLES)
         self.truth = s.probe.subscribe(GROUND_TRUTH, PoseArray)
         self.commands = s.probe.subscribe('robot_1/cmd_vel', TwistStamped)
         self.status: list[SafetyStatus] = []
@@ -63,8 +64,8 @@ class Driven:
 
     def started(self) -> None:
         self.spin_until(lambda: self.truth and self.commands and self.status and
-                        self.session.forces, "the emulator, the bridges, the watchdog's status "
-                        'and the master')
+                        self.session.forces,
+                        "the emulator, the bridges, the watchdog's status and the master")
 
     def after(self, seconds: float) -> None:
         """Push on until the run clock is ``seconds`` further."""
@@ -100,8 +101,8 @@ def _commands(path, epoch_ns: int) -> dict[int, np.ndarray]:
     for topic, _type, _wall, msg in read_messages(path):
         if topic.startswith('/robot_') and topic.endswith('/cmd_vel'):
             robot = int(topic.split('/')[1].split('_')[1])
-            out.setdefault(robot, []).append((_ns(msg.header.stamp) - epoch_ns,
-                                               msg.twist.linear.x, msg.twist.angular.z))
+            row = (_ns(msg.header.stamp) - epoch_ns, msg.twist.linear.x, msg.twist.angular.z)
+            out.setdefault(robot, []).append(row)
     return {k: np.array(sorted(v)) for k, v in out.items()}
 
 
@@ -111,7 +112,7 @@ def _forces(path) -> np.ndarray:
     return np.array(sorted(rows))
 
 
-def _check_stopped_between(out, stops: list[tuple[int, int]]) -> None:
+def _check_stopped_between(out, stops: list[tuple[int, int]], moved: bool = True) -> None:
     """From the bag: for each (e-stop, resume) on the run clock [ns], every robot's command
     and the master's force become zero after the e-stop (once it reached them) and stay zero
     until the resume, with commands still coming; and they moved before it."""
@@ -129,7 +130,7 @@ def _check_stopped_between(out, stops: list[tuple[int, int]]) -> None:
             assert held.sum() >= 5 and not moving[held].any(), (robot, rows[held][:5])
         t, f = forces[:, 0], forces[:, 1]
         before = (t < stop) & (t >= stop - SECOND)
-        assert f[before].max() > 0.4, 'the master did not push before the e-stop'
+        assert not moved or f[before].max() > 0.4, 'the master did not push before the e-stop'
         window = (t >= stop) & (t < resume)
         zero = np.flatnonzero(window & (f == 0))
         assert zero.size and not f[window & (t >= t[zero[0]])].any(), 'force left on'
@@ -210,3 +211,29 @@ def test_a_nan_pose_stops_every_robot_naming_it(tmp_path):
     assert (estops[0]['rule'], estops[0]['slaves']) == ('pose_stale', [3])
     assert metrics['safety']['stopped_at_end']
     _check_stopped_between(out, [(stop, 2**62)])
+
+
+def test_a_margin_below_the_stop_threshold_stops_every_robot_naming_its_links(tmp_path):
+    """``--margin-stop 0.47``: links 1-2 and 1-3 start 0.45 m long in a radius of 0.9 m (the
+    look-ahead points' r - 2d), a margin of 0.45 r, below it as soon as the links come; link
+    2-4 (0.4 m, margin 0.5 r) is not. The first e-stop is ``margin`` naming slaves 1, 2, 3 and
+    those two links; pushing at f_bar then moves nothing, and a resume is refused."""
+    out = tmp_path / 'margin'
+    run = Driven(out, '--margin-stop', '0.47')
+    try:
+        run.started()
+        first = run.stopped()
+        assert (first.rule, list(first.slaves), first.trips) == ('margin', [1, 2, 3], 1), first
+        assert 'tree links 1-2, 1-3 within 0.47 r of r' in first.reason, first.reason
+        run.after(2.0)
+        answer, _, _ = run.call(topics.SAFETY_RESUME)
+        assert not answer.success and 'within 0.47 r of r' in answer.message, answer
+        stop = int(first.stopped_at * SECOND)
+    finally:
+        code = run.end()
+    assert code == 0, run.session.output()[-3000:]
+    metrics = _metrics(out)
+    estops = [e for e in metrics['safety']['events'] if e['event'] == 'estop']
+    assert (estops[0]['rule'], estops[0]['slaves']) == ('margin', [1, 2, 3])
+    assert metrics['safety']['stopped_at_end']
+    _check_stopped_between(out, [(stop, 2**62)], moved=False)

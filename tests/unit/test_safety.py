@@ -85,10 +85,27 @@ def test_a_stall_that_delays_every_state_alike_is_no_stale_pose():
     assert trip.rule == 'pose_stale' and trip.slaves == (3,)
 
 
-def test_frames_missed_counts_the_received_frames_newer_than_each_last_sighting():
-    frames = np.array([0.0, 0.02, 0.04, 0.1])
-    missed = frames_missed(np.array([0.1, 0.02, np.nan, -1.0]), frames)
-    assert list(missed) == [0, 2, 0, 4]
+def test_frames_missed_counts_the_most_newer_states_of_any_other_slave():
+    recent = np.array([[0.0, 0.02, 0.04, 0.06],
+                       [0.0, 0.02, np.nan, np.nan],
+                       [0.01, 0.05, 0.09, np.nan]])
+    missed = frames_missed(np.array([0.06, 0.02, np.nan]), recent)
+    # slave 1: 0.09 of slave 3; slave 2: 2 of slave 1 (0.04, 0.06) and of slave 3; never: 0
+    assert list(missed) == [1, 2, 0]
+
+
+def test_states_thinned_alike_by_a_starved_machine_are_no_stale_pose():
+    """Every bridge publishes only every few periods, each on its own grid steps (seen with
+    both cores busy): the distinct stamps pile up, but no other stream moves on by 3 of its
+    own before slave 2's next state comes."""
+    m = healthy()
+    for i, t in ((1, 0.18), (0, 0.18), (2, 0.20), (0, 0.22), (2, 0.26)):
+        m.pose(i, t, np.zeros(2))
+        m.command(i, t)
+    m.pose(0, 0.30, np.zeros(2))  # 0.12 s after slave 2's last, 2 of slave 1's own
+    assert m.check(0.30) is None
+    m.pose(1, 0.30, np.zeros(2))
+    assert m.check(0.30) is None and not m.stopped
 
 
 def test_a_non_finite_pose_stops_at_once():

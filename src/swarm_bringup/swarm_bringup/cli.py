@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--tolerate-slave-death', action='store_true',
                         help='a slave that dies is recorded and the run goes on without it '
                         '(the world applies zero force for it); default: stop the run')
+    parser.add_argument('--margin-stop', type=float, default=None, metavar='FRACTION',
+                        help='the watchdog\'s stop margin, a fraction of r (default 0.03; '
+                        'the warning margin is raised to it when below)')
     parser.add_argument('--no-safety', action='store_true',
                         help='run without the safety watchdog (its e-stop on stale poses, '
                         'short margins, silent or dead slaves: docs/safety.md)')

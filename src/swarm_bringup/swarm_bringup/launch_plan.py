@@ -215,10 +215,13 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
          'design_file': str(config.design_file)}, executor, prefix=rt,  # velocity tracking
         env=ros_variables(config, 0)))
     if config.safety:
+        margins = {} if config.margin_stop is None else {
+            'margin_stop': config.margin_stop, 'margin_warn': max(0.1, config.margin_stop)}
         specs.append(ProcessSpec(
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
             {**common, **PLANT_SAFETY[config.plant], 'duration': config.world_duration,
-             'stop_on_slave_death': not config.tolerate_slave_death}, executor, prefix=rt,
+             'stop_on_slave_death': not config.tolerate_slave_death, **margins}, executor,
+            prefix=rt,
             env=ros_variables(config, 0)))
     if config.live is not None:
         specs.append(ProcessSpec(

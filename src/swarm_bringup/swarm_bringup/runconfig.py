@@ -142,6 +142,7 @@ class RunConfig:
     robots: str | None = None  # the robots file of --plant robots
     clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
     hardware_faults: str = ''  # --plant emulated: faults injected into the emulated hardware
+    margin_stop: float | None = None  # --margin-stop: the watchdog's stop margin (fraction of r)
     budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
     command: tuple[str, ...] = field(default=(), compare=False)  # the command line, for the bag
 
@@ -176,6 +177,10 @@ class RunConfig:
                 parse_faults(faults, scenario.n_slaves)
             except ValueError as exc:
                 raise UsageError(f'--hardware-faults: {exc}') from None
+        margin_stop = getattr(args, 'margin_stop', None)
+        if margin_stop is not None and not 0.0 <= margin_stop < 1.0:
+            raise UsageError(f'--margin-stop: must be in [0, 1) (a fraction of r), got '
+                             f'{margin_stop:g}')
         if plant == 'emulated' and not all(m.name == 'unicycle' for m in scenario.slave_models):
             raise SwarmTeleopError(f'{scenario_file}: --plant emulated emulates '
                                    'differential-drive robots: every slave must be model: '
@@ -217,7 +222,7 @@ class RunConfig:
                    server_tool=tool, multicast=not args.no_multicast,
                    startup_timeout=args.startup_timeout, plant=plant, robots=robots,
                    clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
-                   hardware_faults=faults,
+                   hardware_faults=faults, margin_stop=margin_stop,
                    budget=getattr(args, 'budget', DEFAULT_BUDGET), command=tuple(sys.argv))
 
     @property

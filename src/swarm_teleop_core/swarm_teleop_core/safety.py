@@ -5,8 +5,8 @@ Theorem 1 guarantees the tree for the *continuous-time law on the paper's model*
 also has lost poses, dead processes and robots that do not obey. The rules here turn each of
 those into a reason to stop, and nothing but an explicit resume clears a stop:
 
-- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds while the others'
-  states moved on by ``pose_frames`` frames) or not finite;
+- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds while another
+  slave's states moved on by ``pose_frames`` of its own) or not finite;
 - a tree link's margin r - |x_i - x_j| falls below ``margin_stop`` (a fraction of r), or the
   link reaches r; below ``margin_warn`` the operator force is scaled down linearly, to 0 at
   ``margin_stop`` (any scale in [0, 1] keeps |f| <= f_bar, so Assumption 2 still holds);
@@ -36,9 +36,9 @@ class SafetyLimits:
     """The watchdog's thresholds (the defaults suit motion capture at 100 Hz and h = 20 ms)."""
 
     pose_timeout: float = 0.05  # s without a fresh pose of a slave: 5 frames at 100 Hz
-    # and only once the other slaves' states have moved on by this many distinct stamps
-    # (frames the watchdog itself received): after a stall that delayed every state alike,
-    # the first state to arrive moves the newest stamp by the whole stall, but by one frame
+    # and only once another slave's states have moved on by this many of its own (received
+    # by the watchdog): after a stall that delayed or thinned every state alike, the first
+    # state to arrive moves the newest stamp by the whole stall, but each stream by one
     pose_frames: int = 3
     margin_warn: float = 0.10  # fraction of r: below it the operator force is scaled down
     margin_stop: float = 0.03  # fraction of r: below it, e-stop
@@ -73,7 +73,7 @@ class SafetyLimits:
         return self
 
 
-FRAMES_KEPT = 64  # distinct pose stamps the monitor remembers (a count above is 'many')
+FRAMES_KEPT = 16  # pose stamps the monitor remembers per slave (a count above is 'many')
 
 
 @dataclass(frozen=True)
@@ -111,14 +111,16 @@ def stale(last_seen: np.ndarray, now: float, timeout: float) -> np.ndarray:
     return np.flatnonzero(np.isfinite(last_seen) & (now - last_seen > timeout))
 
 
-def frames_missed(last_seen: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Per index, how many of the received ``frames`` (distinct state stamps, ascending) are
-    newer than its last sighting (NaN: never seen, 0)."""
+def frames_missed(last_seen: np.ndarray, recent: np.ndarray) -> np.ndarray:
+    """Per slave i, the most states any other slave j sent after i's last sighting: the
+    count of ``recent[j]`` (j's latest stamps, NaN-padded) newer than ``last_seen[i]``,
+    maximised over j != i (NaN: never seen, 0)."""
     last_seen = np.asarray(last_seen, dtype=float)
-    frames = np.asarray(frames, dtype=float)
-    newer = len(frames) - np.searchsorted(frames, np.nan_to_num(last_seen, nan=np.inf),
-                                          side='right')
-    return np.where(np.isfinite(last_seen), newer, 0)
+    recent = np.asarray(recent, dtype=float)
+    with np.errstate(invalid='ignore'):
+        newer = (recent[None, :, :] > last_seen[:, None, None]).sum(axis=2)  # (i, j)
+    np.fill_diagonal(newer, 0)
+    return np.where(np.isfinite(last_seen), newer.max(axis=1, initial=0), 0)
 
 
 @dataclass
@@ -136,7 +138,8 @@ class SafetyMonitor:
         self.limits.validated()
         self.pose_seen = np.full(self.n, np.nan)  # time of the last fresh, finite pose
         self.pose_bad = np.zeros(self.n, dtype=bool)  # the last pose was not finite
-        self.frames: list[float] = []  # the newest distinct pose stamps received, ascending
+        self.recent = np.full((self.n, FRAMES_KEPT), np.nan)  # each slave's latest stamps
+        self.slot = np.zeros(self.n, dtype=int)  # where each slave's next stamp goes
         self.command_seen = np.full(self.n, np.nan)
         self.tracking = np.zeros(self.n)  # the last reported tracking error [m]
         self.ended: set[int] = set()  # 0-based slaves whose process ended
@@ -153,9 +156,8 @@ class SafetyMonitor:
         self.pose_bad[i] = not finite
         if finite:
             self.pose_seen[i] = t
-        if not self.frames or t > self.frames[-1]:  # a new frame of the swarm
-            self.frames.append(t)
-            del self.frames[:-FRAMES_KEPT]
+        self.recent[i, self.slot[i]] = t
+        self.slot[i] = (self.slot[i] + 1) % FRAMES_KEPT
         if not self.started:
             self.started = True
             self.pose_seen[np.isnan(self.pose_seen)] = t  # counted from the first pose
@@ -196,8 +198,7 @@ class SafetyMonitor:
                               f'{_names(ids(bad))}', now))
         old = stale(self.pose_seen, now, lim.pose_timeout)
         if not strict:
-            old = old[frames_missed(self.pose_seen[old], np.array(self.frames))
-                      >= lim.pose_frames]
+            old = old[frames_missed(self.pose_seen, self.recent)[old] >= lim.pose_frames]
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))

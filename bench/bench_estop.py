@@ -1,0 +1,105 @@
+"""E-stop latency on emulated hardware: in one driven session (``experiment --plant emulated
+--drive twist`` on config/scenarios/unicycles.yaml, pushed at f_bar), ROUNDS motion-capture
+dropouts of 1 s (robots 2, 3, 4 in turn), each followed by a resume once the robot is back.
+
+Latency = wall time from the fault's start (the run-clock time from which the emulator drops
+the body's frames: the first missed frame is captured then) to the LAST robot's first zero
+command of the stop, from the stamps the processes write themselves: the bridges' own
+``cmd_vel`` header stamps (system clock at publication), the watchdog's ``stopped_at_wall``
+(``time.time()`` at the trip) and the run's clock epoch; not the recorder's receipt. Split
+into detection (fault to the watchdog's trip) and delivery (trip to the last zero command).
+Target: 3 motion-capture frames plus one control period, 50 ms at 100 Hz and h = 20 ms.
+
+    source install/setup.bash && .venv/bin/python bench/bench_estop.py [ROUNDS]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import sys
+import tempfile
+
+import _common  # noqa: F401  (import paths)
+import numpy as np
+
+sys.path.insert(0, str(_common.ROOT))
+from swarm_bringup.bag import read_metadata  # noqa: E402
+from swarm_teleop_core import topics  # noqa: E402
+from tests.integration.test_safety_emulated import _commands, Driven, SECOND  # noqa: E402
+
+NAME = 'estop'
+TARGET_MS = 50.0
+
+
+def measure(rounds: int, out: Path) -> list[dict]:
+    run = Driven(out)
+    trips = []
+    try:
+        run.started()
+        run.after(2.0)
+        for k in range(rounds):
+            robot = 2 + k % 3
+            start, end = run.inject(robot, 'dropout', 1.0)
+            status = run.stopped()
+            trips.append({'round': k, 'robot': robot, 'fault_start_ns': start,
+                          'rule': status.rule, 'slaves': list(status.slaves),
+                          'stopped_at_wall': status.stopped_at_wall})
+            run.spin_until(lambda: run.run_clock() >= end + SECOND // 2, 'the robot back')
+            answer, _, resumed = run.call(topics.SAFETY_RESUME)
+            if not answer.success:
+                raise SystemExit(f'round {k}: resume refused: {answer.message}')
+            trips[-1]['resumed_ns'] = resumed
+            run.spin_until(lambda: not run.status[-1].stopped, 'the resume')
+            run.after(1.5)
+    finally:
+        code = run.end()
+    if code != 0:
+        raise SystemExit(f'the session failed ({code}):\n{run.session.output()[-2000:]}')
+    path = out / 'run.mcap'
+    epoch = int(read_metadata(path)['run']['clock_epoch_ns'])
+    commands = _commands(path, epoch)
+    rows = []
+    for trip in trips:
+        start, resumed = trip['fault_start_ns'], trip['resumed_ns']
+        zeros = []
+        for robot, cmd in commands.items():
+            t, moving = cmd[:, 0], (cmd[:, 1] != 0) | (cmd[:, 2] != 0)
+            window = np.flatnonzero((t >= start) & (t < resumed))
+            # the first zero command from which this robot stays stopped until the resume
+            last_moving = [i for i in window if moving[i]]
+            first = window[0] if not last_moving else last_moving[-1] + 1
+            zeros.append(int(t[first]))
+        trip_ns = int(round(trip['stopped_at_wall'] * 1e9)) - epoch
+        rows.append({**trip, 'latency_ms': (max(zeros) - start) / 1e6,
+                     'detection_ms': (trip_ns - start) / 1e6,
+                     'delivery_ms': (max(zeros) - trip_ns) / 1e6})
+        print(rows[-1], flush=True)
+    return rows
+
+
+def tables(rows: list[dict]) -> str:
+    lat = np.array([r['latency_ms'] for r in rows])
+    det = np.array([r['detection_ms'] for r in rows])
+    dlv = np.array([r['delivery_ms'] for r in rows])
+    right = sum(r['rule'] == 'pose_stale' and r['slaves'] == [r['robot']] for r in rows)
+    table = _common.markdown(
+        ['', 'median [ms]', 'worst [ms]'],
+        [['fault -> last robot\'s zero command', float(np.median(lat)), float(lat.max())],
+         ['  detection (fault -> watchdog trip)', float(np.median(det)), float(det.max())],
+         ['  delivery (trip -> last zero command)', float(np.median(dlv)), float(dlv.max())],
+         ['target (3 frames at 100 Hz + h = 20 ms)', TARGET_MS, TARGET_MS]])
+    return (f'{len(rows)} dropouts of 1 s in one driven emulated session; {right} of them '
+            f'stopped first on pose_stale naming the robot that was lost. Loaded machine '
+            f'(2 cores shared with other sessions).\n\n{table}')
+
+
+def main() -> int:
+    rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 10
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = measure(rounds, Path(tmp) / 'estop')
+    _common.save(NAME, rows, tables(rows), ' '.join(['.venv/bin/python', *sys.argv]))
+    return 0
+
+
+if __name__ == '__main__':
+    _common.main_or_tables(NAME, tables, main)
