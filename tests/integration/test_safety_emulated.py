@@ -9,10 +9,13 @@ readable and the metrics written."""
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 import signal
 
 from geometry_msgs.msg import PoseArray, TwistStamped
 import numpy as np
+import pytest
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from swarm_bringup.bag import read_messages, read_metadata
@@ -237,3 +240,60 @@ def test_a_margin_below_the_stop_threshold_stops_every_robot_naming_its_links(tm
     assert (estops[0]['rule'], estops[0]['slaves']) == ('margin', [1, 2, 3])
     assert metrics['safety']['stopped_at_end']
     _check_stopped_between(out, [(stop, 2**62)], moved=False)
+
+
+def _child(parent: int, word: str) -> int:
+    """The pid of the run's process (a descendant of ``parent``) whose command line has
+    ``word``."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+            pid = int(entry.name)
+            ancestor = pid
+            while ancestor > 1 and ancestor != parent:
+                stat = (Path('/proc') / str(ancestor) / 'stat').read_text()
+                ancestor = int(stat.rsplit(')', 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        if ancestor == parent and word in cmdline:
+            found.append(pid)
+    assert len(found) == 1, (word, found)
+    return found[0]
+
+
+@pytest.mark.parametrize('word, rule, slaves', [
+    ('slaves 3-4', 'process_ended', [3, 4]),
+    ('swarm_network', 'process_ended', []),
+])
+def test_a_killed_process_stops_every_robot_before_the_run_ends(tmp_path, word, rule, slaves):
+    """SIGKILL to a slave process (slaves 3 and 4) or to the network while the swarm is
+    pushed: the runner tells the watchdog, whose first e-stop names the process (and its
+    slaves); every robot's command is zero from then on, and the record and metrics.json
+    are written (the run ends with the node's death: exit 1)."""
+    out = tmp_path / 'killed'
+    run = Driven(out)
+    try:
+        run.started()
+        run.after(2.0)
+        assert not run.status[-1].stopped, run.status[-1].reason
+        os.kill(_child(run.session.proc.pid, word), signal.SIGKILL)
+        killed = run.run_clock()
+        run.session.probe.spin_until(lambda: run.session.proc.poll() is not None, 180,
+                                     'the run to end after the kill')
+        code = run.session.proc.returncode
+        stops = [m for m in run.status if m.stopped]
+        assert stops, 'no e-stop reached the probe before the run ended'
+        first = stops[0]
+        assert (first.rule, list(first.slaves), first.trips) == (rule, slaves, 1), first
+        assert first.stopped_at * SECOND >= killed - SECOND // 2
+    finally:
+        run.end()
+    assert code == 1, run.session.output()[-3000:]
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['safety']['watchdog'] and 'died' in metrics['end_reason']
+    estops = [e for e in metrics['safety']['events'] if e['event'] == 'estop']
+    assert (estops[0]['rule'], estops[0]['slaves']) == (rule, slaves)
+    _check_stopped_between(out, [(int(first.stopped_at * SECOND), 2**62)])

@@ -202,3 +202,13 @@ def test_no_resume_before_any_pose_and_the_first_trip_is_kept():
 def test_bad_limits_are_refused_naming_the_field(field, value, message):
     with pytest.raises(SwarmTeleopError, match=message):
         SafetyMonitor(3, EDGES, 1.0, SafetyLimits(**{field: value}))
+
+
+def test_a_dead_run_process_stops_the_swarm_even_when_slave_deaths_are_tolerated():
+    m = SafetyMonitor(3, EDGES, radius=1.0,
+                      limits=SafetyLimits(**{**LIMITS.__dict__, 'stop_on_slave_death': False}))
+    feed(m, 0.0)
+    m.process_died('swarm_network')
+    trip = m.check(0.0)
+    assert trip.rule == 'process_ended' and trip.slaves == ()
+    assert trip.reason == 'process swarm_network ended'

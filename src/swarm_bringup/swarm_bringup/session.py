@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import UInt32MultiArray
+from std_msgs.msg import String, UInt32MultiArray
 from swarm_ros_common import LATCHED_QOS, make_executor
 from swarm_teleop_core import topics
 from swarm_teleop_core.design import Design, jsonable
@@ -39,7 +39,7 @@ from .report import hosts_report, report
 from .rundata import load_bag, RunData
 from .runconfig import RunConfig
 from .run_files import output_folder, prepare_design, prepare_output, write_inputs
-from .supervisor import Supervisor
+from .supervisor import EXIT_NODE_DIED, Supervisor
 
 EXIT_INTERRUPTED = 130
 TEARDOWN_LIMIT = 10.0  # wall seconds the ROS teardown may take at the end of a run
@@ -177,6 +177,8 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
         deaths = recorder.create_publisher(UInt32MultiArray, topics.WORLD_DEAD_SLAVES,
                                            LATCHED_QOS)
         supervisor.on_slave_death = lambda ids: deaths.publish(UInt32MultiArray(data=ids))
+        dead_processes = recorder.create_publisher(String, topics.WORLD_DEAD_PROCESSES,
+                                                   LATCHED_QOS)
         if config.drive == 'keyboard':
             keyboard = TerminalKeyboard(recorder, scenario, config.keys, config.speed)
         for spec in plan.processes:
@@ -215,6 +217,8 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                     traffic_before):
                 break
             if not supervisor.poll(wall, lambda: drain(executor, recorder, 0.3)):
+                if config.safety and supervisor.code == EXIT_NODE_DIED:
+                    _stop_on_death(supervisor, dead_processes, executor, recorder, live)
                 break
     except KeyboardInterrupt:
         if config.drive:  # how an operator ends a session: not an error
@@ -286,6 +290,26 @@ def _starting(config: RunConfig, recorder: Recorder, live: RunData, supervisor: 
                 f'{config.discovery_server}: can each host reach it?')
     supervisor.startup_timed_out(wall, recorder.unmatched(), config.startup_timeout, hint)
     return False
+
+
+def _stop_on_death(supervisor: Supervisor, publisher: Any, executor: Any, recorder: Recorder,
+                   live: RunData, wait: float = 3.0, hold: float = 0.5) -> None:
+    """A run process died and the run ends: first tell the watchdog which (it raises the
+    e-stop), wait for its stop in the status (at most ``wait`` wall seconds) and record
+    ``hold`` seconds of the bridges' stop commands, so that the robots are stopped by the
+    swarm, not by their own command time-outs, and the record shows it."""
+    names = [e['node'] for e in supervisor.events if e['event'] == 'node_died']
+    slaves = sorted({i for name in names for i in supervisor.slaves_of.get(name, ())})
+    if slaves and supervisor.on_slave_death is not None:
+        supervisor.on_slave_death(slaves)
+    publisher.publish(String(data=','.join(names)))
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline and not (
+            live.safety_status is not None and live.safety_status.stopped):
+        drain(executor, recorder, 0.0)
+    end = time.monotonic() + hold
+    while time.monotonic() < end:
+        drain(executor, recorder, 0.0)
 
 
 def _tracking_status(keyboard: TerminalKeyboard | None, live: RunData, recorder: Recorder,

@@ -27,7 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Bool, Float64, UInt32MultiArray
+from std_msgs.msg import Bool, Float64, String, UInt32MultiArray
 from std_srvs.srv import Trigger
 from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, run_node, stamp, wire
@@ -118,6 +118,8 @@ class SafetyWatchdog(Node):
         self.create_subscription(TreeLinks, topics.WORLD_LINKS, self._on_links, MONITOR_QOS)
         self.create_subscription(UInt32MultiArray, topics.WORLD_DEAD_SLAVES, self._on_deaths,
                                  LATCHED_QOS)
+        self.create_subscription(String, topics.WORLD_DEAD_PROCESSES, self._on_dead_processes,
+                                 LATCHED_QOS)
         self.create_subscription(Bool, topics.SAFETY_ESTOP, self._on_estop, LATCHED_QOS)
         self.create_service(Trigger, topics.SAFETY_STOP, self._on_stop)
         self.create_service(Trigger, topics.SAFETY_RESUME, self._on_resume)
@@ -173,6 +175,11 @@ class SafetyWatchdog(Node):
         for slave_id in msg.data:
             if 1 <= slave_id <= self.scenario.n_slaves:
                 self.monitor.process_ended(int(slave_id) - 1)
+
+    def _on_dead_processes(self, msg: String) -> None:
+        for name in filter(None, (n.strip() for n in msg.data.split(','))):
+            self.monitor.process_died(name)
+        self._check()  # at once: the runner ends the run right after
 
     def _on_estop(self, msg: Bool) -> None:
         if self.monitor.stopped and not msg.data:

@@ -143,6 +143,7 @@ class SafetyMonitor:
         self.command_seen = np.full(self.n, np.nan)
         self.tracking = np.zeros(self.n)  # the last reported tracking error [m]
         self.ended: set[int] = set()  # 0-based slaves whose process ended
+        self.ended_processes: set[str] = set()  # any run process the runner reports ended
         self.margins = np.full(len(self.edges), np.inf)
         self.started = False  # a pose has come: from now on every slave's pose must come
         self.plant_seen = np.nan  # wall time of the plant's last message
@@ -181,6 +182,10 @@ class SafetyMonitor:
     def process_ended(self, i: int) -> None:
         self.ended.add(i)
 
+    def process_died(self, name: str) -> None:
+        """A run process (a network, a bridge, slaves) ended: always a reason to stop."""
+        self.ended_processes.add(name)
+
     # --- rules --------------------------------------------------------------------------------
     def problems(self, now: float, wall: float | None = None, strict: bool = False
                  ) -> list[Trip]:
@@ -217,6 +222,10 @@ class SafetyMonitor:
             gone = tuple(sorted(i + 1 for i in self.ended))
             found.append(Trip('process_ended', gone, f'the process of slaves {_names(gone)} '
                               'ended', now))
+        if self.ended_processes:
+            found.append(Trip('process_ended', tuple(sorted(i + 1 for i in self.ended)),
+                              f'process {", ".join(sorted(self.ended_processes))} ended',
+                              now))
         at_r = np.flatnonzero(~(self.margins > 0.0))  # NaN counts as at r
         low = np.flatnonzero(self.margins < lim.margin_stop * self.radius)
         for rule, which, what in (('link_at_r', at_r, 'at or beyond r'),

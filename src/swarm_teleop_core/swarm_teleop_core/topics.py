@@ -23,6 +23,8 @@ DIAGNOSTICS = 'diagnostics'
 WORLD_START = 'world/start'  # std_msgs/Empty: a recorder is listening to every topic
 # std_msgs/UInt32MultiArray, latched: the 1-based ids of slaves whose process the runner saw end
 WORLD_DEAD_SLAVES = 'world/dead_slaves'
+# std_msgs/String, latched: the runner's names of every run process that ended, comma-joined
+WORLD_DEAD_PROCESSES = 'world/dead_processes'
 # the safety layer (safety_watchdog): std_msgs/Bool latched e-stop, its SafetyStatus, the
 # operator-force scale (std_msgs/Float64, latched) and the std_srvs/Trigger services
 SAFETY_ESTOP = 'safety/estop'
