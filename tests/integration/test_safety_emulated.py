@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 import signal
 
@@ -94,8 +95,25 @@ class Driven:
         self.spin_until(future.done, f'the answer of {service}')
         return future.result(), before, self.run_clock()
 
+    def resume_after_dropout(self, robot: int, tries: int = 5) -> int:
+        """Ask for a resume (as an operator would, again while another robot's pose is a
+        moment late on the loaded machine; a resume wants every pose fresh by its age); never
+        refused for ``robot`` once it is back. The run clock when it was granted."""
+        for _ in range(tries):
+            answer, _, granted = self.call(topics.SAFETY_RESUME)
+            if answer.success:
+                return granted
+            assert robot not in _stale_named(answer.message), answer.message
+        raise AssertionError(f'resume refused {tries} times: {answer.message}')
+
     def end(self) -> int:
         return self.session.end(signal.SIGINT)
+
+
+def _stale_named(message: str) -> list[int]:
+    """The slaves a refused resume names as stale."""
+    found = re.search(r'no fresh pose of slaves ([\d, ]+) for', message)
+    return [int(k) for k in found.group(1).split(',')] if found else []
 
 
 def _commands(path, epoch_ns: int) -> dict[int, np.ndarray]:
@@ -136,7 +154,9 @@ def _check_stopped_between(out, stops: list[tuple[int, int]], moved: bool = True
         assert not moved or f[before].max() > 0.4, 'the master did not push before the e-stop'
         window = (t >= stop) & (t < resume)
         zero = np.flatnonzero(window & (f == 0))
-        assert zero.size and not f[window & (t >= t[zero[0]])].any(), 'force left on'
+        # none at all: the master sent nothing (a dead network stops its /clock)
+        assert not window.any() or zero.size and not f[window & (t >= t[zero[0]])].any(), \
+            'force left on'
 
 
 def _metrics(out) -> dict:
@@ -162,8 +182,7 @@ def test_a_dropout_stops_every_robot_naming_it_and_a_resume_needs_its_pose_again
         run.hostile.publish(Bool(data=False))  # a second publisher: clears nothing
         run.spin_until(lambda: run.run_clock() >= end + SECOND, 'robot 2 back in view')
         assert run.status[-1].stopped and run.status[-1].resumes == 0
-        answer, _, resumed_a = run.call(topics.SAFETY_RESUME)
-        assert answer.success, answer.message
+        resumed_a = run.resume_after_dropout(2)
         run.spin_until(lambda: not run.status[-1].stopped, 'the resume in the status')
         run.after(2.0)  # the swarm moves again
         start, end = run.inject(3, 'dropout', 8.0)
@@ -171,10 +190,9 @@ def test_a_dropout_stops_every_robot_naming_it_and_a_resume_needs_its_pose_again
         assert (second.rule, list(second.slaves), second.trips) == ('pose_stale', [3], 2)
         answer, _, answered = run.call(topics.SAFETY_RESUME)
         assert answered < end, 'the refused resume came after the dropout: cannot tell'
-        assert not answer.success and 'no fresh pose of slaves 3' in answer.message, answer
+        assert not answer.success and 3 in _stale_named(answer.message), answer
         run.spin_until(lambda: run.run_clock() >= end + SECOND, 'robot 3 back in view')
-        answer, _, resumed_b = run.call(topics.SAFETY_RESUME)
-        assert answer.success, answer.message
+        resumed_b = run.resume_after_dropout(3)
         run.after(1.0)
         assert not run.status[-1].stopped and run.status[-1].resumes == 2
         stops = [(int(first.stopped_at * SECOND), resumed_a),

@@ -212,3 +212,26 @@ def test_a_dead_run_process_stops_the_swarm_even_when_slave_deaths_are_tolerated
     trip = m.check(0.0)
     assert trip.rule == 'process_ended' and trip.slaves == ()
     assert trip.reason == 'process swarm_network ended'
+
+
+def test_a_first_pose_may_come_later_than_the_others_within_the_start_up_allowance():
+    limits = SafetyLimits(**{**LIMITS.__dict__, 'pose_startup': 0.5})
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
+    for k in range(1, 31):  # slaves 1 and 2 for 0.3 s; slave 3's first pose not yet
+        t = 0.01 * k
+        for i in (0, 1):
+            m.pose(i, t, np.zeros(2))
+            m.command(i, t)
+        assert m.check(t) is None
+    assert m.stop(0.3) and not m.resume(0.3)[0]  # a resume needs every slave's pose
+    assert 'slaves 3' in m.resume(0.3)[1]
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
+    for k in range(1, 80):  # slave 3 never comes: stale from 0.01 + 0.5 + 0.05 s on
+        t = 0.01 * k
+        for i in (0, 1):
+            m.pose(i, t, np.zeros(2))
+            m.command(i, t)
+        trip = m.check(t)
+        if trip is not None:
+            break
+    assert trip.rule == 'pose_stale' and trip.slaves == (3,) and t > 0.55

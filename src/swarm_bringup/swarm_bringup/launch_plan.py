@@ -18,12 +18,12 @@ RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no star
 # so a loaded machine that slows every state alike is no fault. The plant's silence counts on
 # the wall clock: 5 s for a simulator (a lockstep world re-sends its step every 0.2 s while
 # it waits), 1 s for emulated robots, the default 0.25 s for robots; emulated robots may lag
-# each other on a machine that also runs the emulator (one robot's state misses up to 3
-# periods while the others' come, measured under load: poses 0.1 s and 3 frames; commands
-# 1 s; docs/safety.md).
+# each other on a machine that also runs the emulator (one robot's state missed up to 4
+# periods while the others' came, with both cores busy: poses 0.1 s and 3 frames, first
+# poses 2 s after the first; commands 1 s; docs/safety.md).
 PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
-                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.1, 'command_timeout': 1.0,
-                             'plant_timeout': 1.0},
+                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.1, 'pose_startup': 2.0,
+                             'command_timeout': 1.0, 'plant_timeout': 1.0},
                 'robots': {'time_base': 'stamp'}}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
 NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)

@@ -58,6 +58,9 @@ class SafetyWatchdog(Node):
             pose_frames=declare(self, 'pose_frames', defaults.pose_frames,
                                 'And distinct newer states of the other slaves received '
                                 'meanwhile (a stall that delays all alike is no fault)'),
+            pose_startup=declare(self, 'pose_startup', defaults.pose_startup,
+                                 'Seconds after the first pose that the other slaves\' first '
+                                 'poses may take'),
             margin_warn=declare(self, 'margin_warn', defaults.margin_warn,
                                 'Fraction of r: a link margin below it scales the operator '
                                 'force down (to 0 at margin_stop)'),

@@ -40,6 +40,9 @@ class SafetyLimits:
     # by the watchdog): after a stall that delayed or thinned every state alike, the first
     # state to arrive moves the newest stamp by the whole stall, but each stream by one
     pose_frames: int = 3
+    # s after the first pose of any slave that the others' first poses may take (each bridge
+    # or driver finds its pose source on its own at start-up)
+    pose_startup: float = 1.0
     margin_warn: float = 0.10  # fraction of r: below it the operator force is scaled down
     margin_stop: float = 0.03  # fraction of r: below it, e-stop
     command_timeout: float = 0.25  # s without a force from a slave that has commanded
@@ -52,7 +55,8 @@ class SafetyLimits:
     def check(self) -> list[str]:
         """The problems with these limits, as 'field: reason' (empty when they are fine)."""
         problems = []
-        for name in ('pose_timeout', 'command_timeout', 'plant_timeout', 'tracking_error'):
+        for name in ('pose_timeout', 'pose_startup', 'command_timeout', 'plant_timeout',
+                     'tracking_error'):
             value = getattr(self, name)
             if not value > 0:
                 problems.append(f'{name}: must be positive, got {value!r}')
@@ -138,6 +142,7 @@ class SafetyMonitor:
         self.limits.validated()
         self.pose_seen = np.full(self.n, np.nan)  # time of the last fresh, finite pose
         self.pose_bad = np.zeros(self.n, dtype=bool)  # the last pose was not finite
+        self.pose_came = np.zeros(self.n, dtype=bool)  # a fresh pose has come
         self.recent = np.full((self.n, FRAMES_KEPT), np.nan)  # each slave's latest stamps
         self.slot = np.zeros(self.n, dtype=int)  # where each slave's next stamp goes
         self.command_seen = np.full(self.n, np.nan)
@@ -157,11 +162,13 @@ class SafetyMonitor:
         self.pose_bad[i] = not finite
         if finite:
             self.pose_seen[i] = t
+            self.pose_came[i] = True
         self.recent[i, self.slot[i]] = t
         self.slot[i] = (self.slot[i] + 1) % FRAMES_KEPT
         if not self.started:
             self.started = True
-            self.pose_seen[np.isnan(self.pose_seen)] = t  # counted from the first pose
+            # the others' counted from the first pose, after the start-up allowance
+            self.pose_seen[np.isnan(self.pose_seen)] = t + self.limits.pose_startup
 
     def command(self, i: int, t: float) -> None:
         """Slave i commanded a force at time t (a slave whose process had ended is back)."""
@@ -204,6 +211,8 @@ class SafetyMonitor:
         old = stale(self.pose_seen, now, lim.pose_timeout)
         if not strict:
             old = old[frames_missed(self.pose_seen, self.recent)[old] >= lim.pose_frames]
+        elif self.started:  # a resume needs a pose of every slave
+            old = np.union1d(old, np.flatnonzero(~self.pose_came)).astype(int)
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
