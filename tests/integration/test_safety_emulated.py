@@ -235,20 +235,21 @@ def test_a_nan_pose_stops_every_robot_naming_it(tmp_path):
 
 
 def test_a_margin_below_the_stop_threshold_stops_every_robot_naming_its_links(tmp_path):
-    """``--margin-stop 0.47``: links 1-2 and 1-3 start 0.45 m long in a radius of 0.9 m (the
-    look-ahead points' r - 2d), a margin of 0.45 r, below it as soon as the links come; link
-    2-4 (0.4 m, margin 0.5 r) is not. The first e-stop is ``margin`` naming slaves 1, 2, 3 and
-    those two links; pushing at f_bar then moves nothing, and a resume is refused."""
+    """``--margin-stop 0.52``: links 1-2 and 1-3 start 0.45 m long in the radius of 0.9 m
+    (the look-ahead points' r - 2d), a margin of 0.5 r, below it as soon as the links come;
+    link 2-4 (0.4 m, a margin of 0.56 r) is not. The first e-stop is ``margin`` naming
+    slaves 1, 2, 3 and those two links; pushing at f_bar then moves nothing, and a resume is
+    refused."""
     out = tmp_path / 'margin'
-    run = Driven(out, '--margin-stop', '0.47')
+    run = Driven(out, '--margin-stop', '0.52')
     try:
         run.started()
         first = run.stopped()
         assert (first.rule, list(first.slaves), first.trips) == ('margin', [1, 2, 3], 1), first
-        assert 'tree links 1-2, 1-3 within 0.47 r of r' in first.reason, first.reason
+        assert 'tree links 1-2, 1-3 within 0.52 r of r' in first.reason, first.reason
         run.after(2.0)
         answer, _, _ = run.call(topics.SAFETY_RESUME)
-        assert not answer.success and 'within 0.47 r of r' in answer.message, answer
+        assert not answer.success and 'within 0.52 r of r' in answer.message, answer
         stop = int(first.stopped_at * SECOND)
     finally:
         code = run.end()
