@@ -13,6 +13,7 @@ import os
 import re
 from pathlib import Path
 import signal
+import time
 
 from geometry_msgs.msg import PoseArray, TwistStamped
 import numpy as np
@@ -41,7 +42,8 @@ class Driven:
     def __init__(self, out, *extra: str) -> None:
         self.session = s = Session(out, 'twist', '--plant', 'emulated', *extra,
                                    scenario=UNICYCLES)
-        self.truth = s.probe.subscribe(GROUND_TRUTH, PoseArray)
+        self.epoch = None  # the run clock's epoch as the probe sees it (least lag) [ns]
+        self.truth = s.probe.subscribe(GROUND_TRUTH, PoseArray, self._on_truth)
         self.commands = s.probe.subscribe('robot_1/cmd_vel', TwistStamped)
         self.status: list[SafetyStatus] = []
         s.probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS,
@@ -53,6 +55,10 @@ class Driven:
         self.push.twist.linear.x = 0.2  # f = f_bar along +x
         self.pushing = True
         self._last = 0
+
+    def _on_truth(self, msg: PoseArray) -> None:
+        offset = time.time_ns() - _ns(msg.header.stamp)
+        self.epoch = offset if self.epoch is None else min(self.epoch, offset)
 
     def run_clock(self) -> int:
         """The newest ground-truth stamp: the emulator's run clock [ns]."""
@@ -78,7 +84,7 @@ class Driven:
 
     def inject(self, robot: int, kind: str, duration: float) -> tuple[int, int]:
         """A fault half a second of run clock from now; its window [ns] on the run clock."""
-        start = self.run_clock() + SECOND // 2
+        start = time.time_ns() - self.epoch + SECOND // 2  # not behind the probe's lag
         self.inject_pub.publish(String(data=f'{robot}:{kind}:{start / SECOND!r}:{duration}'))
         return start, start + int(duration * SECOND)
 
