@@ -167,7 +167,19 @@ def run(install: Path, scenario: Path, mode: str, extra: list[str]) -> dict:
                 walls.append(wall_time / 1e9)
     return {'metrics': metrics, 'samples': samples, 'steps': np.array(steps),
             'walls': np.array(walls), 'counts': counts, 'memory_mib': sum(peak.values()),
-            'extra': extra, 'trajectory_digest': trajectory_digest(states)}
+            'extra': extra, 'trajectory_digest': trajectory_digest(states),
+            'final_digest': trajectory_digest(final_states(states)),
+            'states_recorded': len(states)}
+
+
+def final_states(states: dict[tuple[str, int], tuple[float, ...]]
+                 ) -> dict[tuple[str, int], tuple[float, ...]]:
+    """Each slave's last state (the world waits for every subscriber's acknowledgement of it
+    before it exits, so every run's bag has it, where a loaded recorder may lose others)."""
+    last: dict[str, int] = {}
+    for topic, stamp in states:
+        last[topic] = max(stamp, last.get(topic, stamp))
+    return {(topic, stamp): states[(topic, stamp)] for topic, stamp in last.items()}
 
 
 def trajectory_digest(states: dict[tuple[str, int], tuple[float, ...]]) -> str:
@@ -230,6 +242,8 @@ def summarise(result: dict, n: int) -> dict:
         'memory_mib': result['memory_mib'],
         'memory_per_slave_mib': result['memory_mib'] / n,
         'trajectory_digest': result.get('trajectory_digest'),
+        'final_digest': result.get('final_digest'),
+        'states_recorded': result.get('states_recorded'),
         'missed_steps': m.get('missed_steps')}
 
 
@@ -276,13 +290,13 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
             factors = [1e3 * 0.02 / r['wall_per_step_ms'] for r in mine]
             table.append([name, ', '.join(f'{f:.2f}' for f in factors),
                           f'{np.median(factors):.2f}', cpu_text,
-                          ', '.join(f"{r['trajectory_digest'][:12]} ({r['missed_steps']})"
-                                    for r in mine)])
+                          ', '.join(f"{r['final_digest'][:12]} ({r['missed_steps']}, "
+                                    f"{r['states_recorded']})" for r in mine)])
         else:
             table.append([name, *realtime_cells(mine), cpu_text])
     cpu_header = 'CPU ms/step world, slaves, runner (medians)'
     header = (['build', 'steady real-time factors (runs in order)', 'median', cpu_header,
-               'trajectory digest (SHA-256 of every state) (missed steps), runs in order']
+               'final states digest (missed steps, states in the bag), runs in order']
               if mode == 'lockstep' else
               ['build', *REALTIME_COLUMNS, cpu_header])
     result = ('runtime_ab' if commit == PREVIOUS and mode == 'lockstep' and not extra else
@@ -294,9 +308,11 @@ def alternate(n: int, repeats: int, commit: str = PREVIOUS, mode: str = 'lockste
         # a missed step (a force not in within step_timeout: a loaded machine) takes the
         # step without it, which changes the trajectory; runs without one must be identical
         clean = [r for r in rows if r['missed_steps'] == 0]
-        same = len({r['trajectory_digest'] for r in clean}) == 1
-        identical = (f'\n\nEvery state bit-identical across the {len(clean)} runs (both '
-                     f'builds) without a missed step: {"yes" if same else "NO"}.')
+        same = len({r['final_digest'] for r in clean}) == 1
+        identical = (f'\n\nThe final states (every slave\'s, exact doubles) bit-identical '
+                     f'across the {len(clean)} runs (both builds) without a missed step: '
+                     f'{"yes" if same else "NO"}. (A loaded recorder may lose a state on the '
+                     f'way, so the digest of every state is not compared.)')
     save(result, rows, f'N = {n}, {mode}, h = 20 ms, {DURATION[mode]:g} s, {repeats} '
          f'alternated pairs{", options " + " ".join(extra) if extra else ""}\n\n'
          + markdown(header, table) + identical,

@@ -6,7 +6,8 @@ from hypothesis import given, strategies as st
 import numpy as np
 import pytest
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.safety import operator_scale, SafetyLimits, SafetyMonitor
+from swarm_teleop_core.safety import frames_missed, operator_scale, SafetyLimits, \
+    SafetyMonitor
 
 EDGES = ((0, 1), (0, 2))  # slaves 1-2 and 1-3
 LIMITS = SafetyLimits(pose_timeout=0.05, margin_warn=0.2, margin_stop=0.05,
@@ -51,14 +52,60 @@ def test_the_scale_is_in_0_1_and_never_grows_as_the_smallest_margin_shrinks(marg
 
 
 def test_a_stale_pose_stops_the_swarm_naming_the_slave():
+    # slave 2's last pose is from t = 0.02: stale 0.06 s and 3 frames later
     m = healthy()
-    feed(m, 0.03)
-    m.pose(0, 0.06, np.zeros(2))
-    m.pose(2, 0.06, np.zeros(2))  # slave 2's last pose is from t = 0.03
-    assert m.check(0.07) is None  # 0.04 s old: not yet
-    trip = m.check(0.09)
+    feed(m, 0.02)
+    for t in (0.04, 0.06):
+        feed(m, t, skip=(1,))
+    assert m.check(0.06) is None  # 0.04 s, 2 frames: not yet
+    feed(m, 0.08, skip=(1,))
+    trip = m.check(0.08)
     assert trip.rule == 'pose_stale' and trip.slaves == (2,) and m.stopped and m.scale() == 0
     assert 'slaves 2' in trip.reason and '0.05 s' in trip.reason
+
+
+def test_a_stall_that_delays_every_state_alike_is_no_stale_pose():
+    """After a 0.2 s stall of the whole machine the first state to arrive moves the newest
+    stamp by 0.2 s, but by one frame only: the others are not stale before theirs come."""
+    m = healthy()
+    for t in (0.02, 0.04, 0.06):
+        feed(m, t)
+    m.pose(0, 0.26, np.zeros(2))
+    assert m.check(0.26) is None
+    m.pose(1, 0.26, np.zeros(2))
+    m.pose(2, 0.26, np.zeros(2))
+    assert m.check(0.26) is None and not m.stopped
+    m.pose(0, 0.28, np.zeros(2))
+    m.pose(1, 0.28, np.zeros(2))
+    m.pose(0, 0.30, np.zeros(2))
+    m.pose(1, 0.30, np.zeros(2))
+    assert m.check(0.30) is None  # slave 3 two frames behind: not yet
+    m.pose(0, 0.32, np.zeros(2))
+    trip = m.check(0.32)
+    assert trip.rule == 'pose_stale' and trip.slaves == (3,)
+
+
+def test_frames_missed_counts_the_most_newer_states_of_any_other_slave():
+    recent = np.array([[0.0, 0.02, 0.04, 0.06],
+                       [0.0, 0.02, np.nan, np.nan],
+                       [0.01, 0.05, 0.09, np.nan]])
+    missed = frames_missed(np.array([0.06, 0.02, np.nan]), recent)
+    # slave 1: 0.09 of slave 3; slave 2: 2 of slave 1 (0.04, 0.06) and of slave 3; never: 0
+    assert list(missed) == [1, 2, 0]
+
+
+def test_states_thinned_alike_by_a_starved_machine_are_no_stale_pose():
+    """Every bridge publishes only every few periods, each on its own grid steps (seen with
+    both cores busy): the distinct stamps pile up, but no other stream moves on by 3 of its
+    own before slave 2's next state comes."""
+    m = healthy()
+    for i, t in ((1, 0.18), (0, 0.18), (2, 0.20), (0, 0.22), (2, 0.26)):
+        m.pose(i, t, np.zeros(2))
+        m.command(i, t)
+    m.pose(0, 0.30, np.zeros(2))  # 0.12 s after slave 2's last, 2 of slave 1's own
+    assert m.check(0.30) is None
+    m.pose(1, 0.30, np.zeros(2))
+    assert m.check(0.30) is None and not m.stopped
 
 
 def test_a_non_finite_pose_stops_at_once():
@@ -148,9 +195,43 @@ def test_no_resume_before_any_pose_and_the_first_trip_is_kept():
 
 @pytest.mark.parametrize('field, value, message', [
     ('pose_timeout', 0.0, 'pose_timeout: must be positive'),
+    ('pose_frames', 0, 'pose_frames: must be an integer >= 1'),
     ('margin_stop', 1.0, r'margin_stop: must be in \[0, 1\)'),
     ('margin_warn', 0.01, r'margin_warn: must be in \[margin_stop, 1\)'),
 ])
 def test_bad_limits_are_refused_naming_the_field(field, value, message):
     with pytest.raises(SwarmTeleopError, match=message):
         SafetyMonitor(3, EDGES, 1.0, SafetyLimits(**{field: value}))
+
+
+def test_a_dead_run_process_stops_the_swarm_even_when_slave_deaths_are_tolerated():
+    m = SafetyMonitor(3, EDGES, radius=1.0,
+                      limits=SafetyLimits(**{**LIMITS.__dict__, 'stop_on_slave_death': False}))
+    feed(m, 0.0)
+    m.process_died('swarm_network')
+    trip = m.check(0.0)
+    assert trip.rule == 'process_ended' and trip.slaves == ()
+    assert trip.reason == 'process swarm_network ended'
+
+
+def test_a_first_pose_may_come_later_than_the_others_within_the_start_up_allowance():
+    limits = SafetyLimits(**{**LIMITS.__dict__, 'pose_startup': 0.5})
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
+    for k in range(1, 31):  # slaves 1 and 2 for 0.3 s; slave 3's first pose not yet
+        t = 0.01 * k
+        for i in (0, 1):
+            m.pose(i, t, np.zeros(2))
+            m.command(i, t)
+        assert m.check(t) is None
+    assert m.stop(0.3) and not m.resume(0.3)[0]  # a resume needs every slave's pose
+    assert 'slaves 3' in m.resume(0.3)[1]
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
+    for k in range(1, 80):  # slave 3 never comes: stale from 0.01 + 0.5 + 0.05 s on
+        t = 0.01 * k
+        for i in (0, 1):
+            m.pose(i, t, np.zeros(2))
+            m.command(i, t)
+        trip = m.check(t)
+        if trip is not None:
+            break
+    assert trip.rule == 'pose_stale' and trip.slaves == (3,) and t > 0.55

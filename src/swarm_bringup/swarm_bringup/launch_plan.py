@@ -18,11 +18,12 @@ RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no star
 # so a loaded machine that slows every state alike is no fault. The plant's silence counts on
 # the wall clock: 5 s for a simulator (a lockstep world re-sends its step every 0.2 s while
 # it waits), 1 s for emulated robots, the default 0.25 s for robots; emulated robots may lag
-# each other (poses 0.2 s, the bridges' own stale_after; commands 1 s) on a machine that also
-# runs the emulator (docs/safety.md).
+# each other on a machine that also runs the emulator (one robot's state missed up to 4
+# periods while the others' came, with both cores busy: poses 0.1 s and 3 frames, first
+# poses 2 s after the first; commands 1 s; docs/safety.md).
 PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
-                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.2, 'command_timeout': 1.0,
-                             'plant_timeout': 1.0},
+                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.1, 'pose_startup': 2.0,
+                             'command_timeout': 1.0, 'plant_timeout': 1.0},
                 'robots': {'time_base': 'stamp'}}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
 NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)
@@ -214,10 +215,13 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
          'design_file': str(config.design_file)}, executor, prefix=rt,  # velocity tracking
         env=ros_variables(config, 0)))
     if config.safety:
+        margins = {} if config.margin_stop is None else {
+            'margin_stop': config.margin_stop, 'margin_warn': max(0.1, config.margin_stop)}
         specs.append(ProcessSpec(
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
             {**common, **PLANT_SAFETY[config.plant], 'duration': config.world_duration,
-             'stop_on_slave_death': not config.tolerate_slave_death}, executor, prefix=rt,
+             'stop_on_slave_death': not config.tolerate_slave_death, **margins}, executor,
+            prefix=rt,
             env=ros_variables(config, 0)))
     if config.live is not None:
         specs.append(ProcessSpec(

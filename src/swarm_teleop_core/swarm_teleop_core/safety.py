@@ -5,7 +5,8 @@ Theorem 1 guarantees the tree for the *continuous-time law on the paper's model*
 also has lost poses, dead processes and robots that do not obey. The rules here turn each of
 those into a reason to stop, and nothing but an explicit resume clears a stop:
 
-- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds) or not finite;
+- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds while another
+  slave's states moved on by ``pose_frames`` of its own) or not finite;
 - a tree link's margin r - |x_i - x_j| falls below ``margin_stop`` (a fraction of r), or the
   link reaches r; below ``margin_warn`` the operator force is scaled down linearly, to 0 at
   ``margin_stop`` (any scale in [0, 1] keeps |f| <= f_bar, so Assumption 2 still holds);
@@ -35,6 +36,13 @@ class SafetyLimits:
     """The watchdog's thresholds (the defaults suit motion capture at 100 Hz and h = 20 ms)."""
 
     pose_timeout: float = 0.05  # s without a fresh pose of a slave: 5 frames at 100 Hz
+    # and only once another slave's states have moved on by this many of its own (received
+    # by the watchdog): after a stall that delayed or thinned every state alike, the first
+    # state to arrive moves the newest stamp by the whole stall, but each stream by one
+    pose_frames: int = 3
+    # s after the first pose of any slave that the others' first poses may take (each bridge
+    # or driver finds its pose source on its own at start-up)
+    pose_startup: float = 1.0
     margin_warn: float = 0.10  # fraction of r: below it the operator force is scaled down
     margin_stop: float = 0.03  # fraction of r: below it, e-stop
     command_timeout: float = 0.25  # s without a force from a slave that has commanded
@@ -47,10 +55,13 @@ class SafetyLimits:
     def check(self) -> list[str]:
         """The problems with these limits, as 'field: reason' (empty when they are fine)."""
         problems = []
-        for name in ('pose_timeout', 'command_timeout', 'plant_timeout', 'tracking_error'):
+        for name in ('pose_timeout', 'pose_startup', 'command_timeout', 'plant_timeout',
+                     'tracking_error'):
             value = getattr(self, name)
             if not value > 0:
                 problems.append(f'{name}: must be positive, got {value!r}')
+        if not (isinstance(self.pose_frames, int) and self.pose_frames >= 1):
+            problems.append(f'pose_frames: must be an integer >= 1, got {self.pose_frames!r}')
         if not 0.0 <= self.margin_stop < 1.0:
             problems.append(f'margin_stop: must be in [0, 1) (a fraction of r), got '
                             f'{self.margin_stop!r}')
@@ -64,6 +75,9 @@ class SafetyLimits:
         if problems:
             raise SwarmTeleopError('; '.join(problems))
         return self
+
+
+FRAMES_KEPT = 16  # pose stamps the monitor remembers per slave (a count above is 'many')
 
 
 @dataclass(frozen=True)
@@ -101,6 +115,18 @@ def stale(last_seen: np.ndarray, now: float, timeout: float) -> np.ndarray:
     return np.flatnonzero(np.isfinite(last_seen) & (now - last_seen > timeout))
 
 
+def frames_missed(last_seen: np.ndarray, recent: np.ndarray) -> np.ndarray:
+    """Per slave i, the most states any other slave j sent after i's last sighting: the
+    count of ``recent[j]`` (j's latest stamps, NaN-padded) newer than ``last_seen[i]``,
+    maximised over j != i (NaN: never seen, 0)."""
+    last_seen = np.asarray(last_seen, dtype=float)
+    recent = np.asarray(recent, dtype=float)
+    with np.errstate(invalid='ignore'):
+        newer = (recent[None, :, :] > last_seen[:, None, None]).sum(axis=2)  # (i, j)
+    np.fill_diagonal(newer, 0)
+    return np.where(np.isfinite(last_seen), newer.max(axis=1, initial=0), 0)
+
+
 @dataclass
 class SafetyMonitor:
     """The e-stop state machine of one swarm of ``n`` slaves with tree ``edges`` (0-based
@@ -116,9 +142,13 @@ class SafetyMonitor:
         self.limits.validated()
         self.pose_seen = np.full(self.n, np.nan)  # time of the last fresh, finite pose
         self.pose_bad = np.zeros(self.n, dtype=bool)  # the last pose was not finite
+        self.pose_came = np.zeros(self.n, dtype=bool)  # a fresh pose has come
+        self.recent = np.full((self.n, FRAMES_KEPT), np.nan)  # each slave's latest stamps
+        self.slot = np.zeros(self.n, dtype=int)  # where each slave's next stamp goes
         self.command_seen = np.full(self.n, np.nan)
         self.tracking = np.zeros(self.n)  # the last reported tracking error [m]
         self.ended: set[int] = set()  # 0-based slaves whose process ended
+        self.ended_processes: set[str] = set()  # any run process the runner reports ended
         self.margins = np.full(len(self.edges), np.inf)
         self.started = False  # a pose has come: from now on every slave's pose must come
         self.plant_seen = np.nan  # wall time of the plant's last message
@@ -132,9 +162,13 @@ class SafetyMonitor:
         self.pose_bad[i] = not finite
         if finite:
             self.pose_seen[i] = t
+            self.pose_came[i] = True
+        self.recent[i, self.slot[i]] = t
+        self.slot[i] = (self.slot[i] + 1) % FRAMES_KEPT
         if not self.started:
             self.started = True
-            self.pose_seen[np.isnan(self.pose_seen)] = t  # counted from the first pose
+            # the others' counted from the first pose, after the start-up allowance
+            self.pose_seen[np.isnan(self.pose_seen)] = t + self.limits.pose_startup
 
     def command(self, i: int, t: float) -> None:
         """Slave i commanded a force at time t (a slave whose process had ended is back)."""
@@ -155,10 +189,16 @@ class SafetyMonitor:
     def process_ended(self, i: int) -> None:
         self.ended.add(i)
 
+    def process_died(self, name: str) -> None:
+        """A run process (a network, a bridge, slaves) ended: always a reason to stop."""
+        self.ended_processes.add(name)
+
     # --- rules --------------------------------------------------------------------------------
-    def problems(self, now: float, wall: float | None = None) -> list[Trip]:
+    def problems(self, now: float, wall: float | None = None, strict: bool = False
+                 ) -> list[Trip]:
         """Every rule that fails at ``now`` (``wall``: the wall clock, for the plant's
-        silence; None: not checked). Empty: all hold."""
+        silence; None: not checked; ``strict``: a pose is stale by its age alone, whatever
+        the frames, as a resume requires). Empty: all hold."""
         lim, found = self.limits, []
 
         def ids(indices) -> tuple[int, ...]:
@@ -169,6 +209,10 @@ class SafetyMonitor:
             found.append(Trip('pose_non_finite', ids(bad), f'non-finite pose of slaves '
                               f'{_names(ids(bad))}', now))
         old = stale(self.pose_seen, now, lim.pose_timeout)
+        if not strict:
+            old = old[frames_missed(self.pose_seen, self.recent)[old] >= lim.pose_frames]
+        elif self.started:  # a resume needs a pose of every slave
+            old = np.union1d(old, np.flatnonzero(~self.pose_came)).astype(int)
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
@@ -187,6 +231,10 @@ class SafetyMonitor:
             gone = tuple(sorted(i + 1 for i in self.ended))
             found.append(Trip('process_ended', gone, f'the process of slaves {_names(gone)} '
                               'ended', now))
+        if self.ended_processes:
+            found.append(Trip('process_ended', tuple(sorted(i + 1 for i in self.ended)),
+                              f'process {", ".join(sorted(self.ended_processes))} ended',
+                              now))
         at_r = np.flatnonzero(~(self.margins > 0.0))  # NaN counts as at r
         low = np.flatnonzero(self.margins < lim.margin_stop * self.radius)
         for rule, which, what in (('link_at_r', at_r, 'at or beyond r'),
@@ -230,7 +278,7 @@ class SafetyMonitor:
             return True, 'not stopped'
         if not self.started:
             return False, 'refused: no pose has come yet'
-        found = self.problems(now, wall)
+        found = self.problems(now, wall, strict=True)
         if found:
             return False, 'refused: ' + '; '.join(t.reason for t in found)
         cleared, self.trip = self.trip, None
