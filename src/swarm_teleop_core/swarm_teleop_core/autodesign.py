@@ -41,14 +41,14 @@ from .anytime import Budget, chunks, DEFAULT_BUDGET, EXPLORE_SHARE, SearchProgre
 from .controllers import swarm_controller
 from .design import Design, HeuristicParameters, theorem1_design
 from .el_plant import plant_for
-from .following import FOLLOW_PUSH_TIME, follow_speed as follow_speed_run, \
+from .following import FOLLOW_PUSH_TIME, follow_speed as follow_speed_run, follow_speeds, \
     following_figure
 from .metrics import displacement_along, link_report, potential_series, push_direction
 from .optimiser import Evaluated, Evaluator, Limits, objective, optimise
 from .period import shorter_period_design
 from .robot import RobotModel
 from .scenario import ForceSegment, Scenario
-from .simulate import simulate
+from .simulate import Run, simulate, Trajectory, simulate_many
 from .validation import Lateness, validate_lateness, validate_profiles, validation_delays
 
 # log10 ranges of the searched parameters; the Q fraction is searched linearly.
@@ -126,6 +126,30 @@ def validate(scenario: Scenario, design: Design, period: float,
     run = simulate(scenario, controller, period=period, duration=duration,
                    profile=validation_profile(scenario), stop_distance=scenario.radius,
                    relay_delay=relay_delay, compute_delay=compute_delay)
+    return _validation_report(scenario, design, run, period, duration, margin, relay_delay,
+                              compute_delay)
+
+
+def validate_many(scenario: Scenario, designs: Sequence[Design], period: float,
+                  margin: float = 0.0, relay_delay: int = 0, compute_delay: int = 0
+                  ) -> list[dict[str, Any]]:
+    """``validate`` of several designs, their runs integrated as one stacked plant
+    (``simulate.simulate_many``); the same reports."""
+    duration = min(scenario.duration, MAX_VALIDATION_TIME)
+    profile = validation_profile(scenario)
+    runs = [Run(swarm_controller('tree_connectivity', design, scenario.tree,
+                                 scenario.positions), duration, profile=profile)
+            for design in designs]
+    done = simulate_many(scenario, runs, period=period, stop_distance=scenario.radius,
+                         relay_delay=relay_delay, compute_delay=compute_delay)
+    return [_validation_report(scenario, design, run, period, duration, margin, relay_delay,
+                               compute_delay) for design, run in zip(designs, done)]
+
+
+def _validation_report(scenario: Scenario, design: Design, run: Trajectory, period: float,
+                       duration: float, margin: float, relay_delay: int, compute_delay: int
+                       ) -> dict[str, Any]:
+    """What ``validate`` returns, from its run."""
     report = link_report(run.x, scenario.tree, scenario.radius)
     complete = (not run.diverged) and run.t[-1] >= duration - 0.5 * period
     vp = potential_series(run.x, scenario.tree, design.P, design.Q, design.r)
@@ -250,36 +274,37 @@ def _nelder_mead(scenario: Scenario, h: float, predictor_delay: int, compute_del
     return evaluator.evaluated
 
 
-def _confirm(scenario: Scenario, design: Design, h: float, delay: int, compute_delay: int,
-             lateness: Lateness | None, margin: float, radii: tuple[float, float, float],
-             threshold: float) -> dict[str, Any]:
-    """The nonlinear confirmation of one candidate, cheapest run first (a worker's task): the
-    follow run (its speed ranks the candidates; below ``threshold``, the fastest confirmed so
-    far, the candidate cannot win and is not validated further: ``pruned``), the scenario at
-    f_bar, and with late data every profile of ``validation``, with lateness its patterns."""
-    follow = follow_speed_run(scenario, design, period=h, relay_delay=delay,
-                              compute_delay=compute_delay)
-    check: dict[str, Any] = {'spectral_radius': radii[0], 'settle_spectral_radius': radii[1],
-                             'steady_follow_speed': radii[2],
-                             'follow_speed': follow['follow_speed'], 'follow_run': follow,
-                             'period': h, 'pruned': False}
-    if not follow['links_kept']:
-        check.update({'links_kept': False, 'failed_run': 'the follow run (f_bar push)'})
-        return check
-    if follow['follow_speed'] < threshold:
-        check.update({'links_kept': False, 'pruned': True})
-        return check
-    check.update(validate(scenario, design, h, margin=margin, relay_delay=delay,
-                          compute_delay=compute_delay))
-    check['spectral_radius'] = radii[0]
-    ok = check['links_kept']
-    if ok and (delay or compute_delay):
-        check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
-                                              margin=margin)
-        ok = check['profiles']['links_kept']
-    ok = ok and _covers_lateness(scenario, design, h, lateness, check, margin)
-    check['links_kept'] = bool(ok)
-    return check
+def _follow_batch(scenario: Scenario, designs: Sequence[Design], h: float, delay: int,
+                  compute_delay: int) -> list[dict[str, Any]]:
+    """The follow runs of several candidates, one stacked plant (a worker's task): the
+    cheapest run of the confirmation, whose speed ranks the candidates."""
+    return follow_speeds(scenario, designs, h, delay, compute_delay)
+
+
+def _validate_batch(scenario: Scenario, designs: Sequence[Design], h: float, delay: int,
+                    compute_delay: int, lateness: Lateness | None, margin: float
+                    ) -> list[dict[str, Any]]:
+    """The rest of the confirmation of several candidates (a worker's task): the scenario
+    at f_bar (one stacked plant), then for each that kept every link, with late data every
+    profile of ``validation`` and, with lateness, its patterns."""
+    checks = validate_many(scenario, designs, h, margin=margin, relay_delay=delay,
+                           compute_delay=compute_delay)
+    for design, check in zip(designs, checks):
+        ok = check['links_kept']
+        if ok and (delay or compute_delay):
+            check['profiles'] = validate_profiles(scenario, design, h, delay, compute_delay,
+                                                  margin=margin)
+            ok = check['profiles']['links_kept']
+        ok = ok and _covers_lateness(scenario, design, h, lateness, check, margin)
+        check['links_kept'] = bool(ok)
+    return checks
+
+
+# candidates per worker and batch: a small arm swarm's plant costs far more per step than
+# its law, so its runs go in batches (``simulate_many``); point masses' runs cost their law,
+# so they go one per worker, as many ahead as there are workers
+FOLLOW_BATCH = {'point_masses': 1, 'models': 4}
+VALIDATE_BATCH = {'point_masses': 1, 'models': 2}
 
 
 def _search_following(scenario: Scenario, period: float | None, opts: AutoOptions,
@@ -404,45 +429,72 @@ def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay
     """Confirm ``good`` fastest first until ``opts.confirm`` candidates passed (confirmed, or
     kept every link of the follow run but slower than one confirmed), ``opts.max_runs`` were
     tried, or the budget is spent with one confirmed. A candidate within 7 % of one that failed
-    is skipped (walk down the speeds: sturdier designs). Confirmations run ahead on the
-    workers; results are taken in order: (confirmed (speed, design), tried, pruned)."""
+    is skipped (walk down the speeds: sturdier designs). Each candidate's follow run comes
+    first; the full validation only for one at least as fast as the fastest confirmed.
+
+    The runs are made ahead in batches (``FOLLOW_BATCH``, ``VALIDATE_BATCH`` per worker,
+    stacked plants, ``simulate_many``) for the candidates the walk may reach; the walk takes
+    their results in order, as the one-process walk would, so the design depends neither on
+    the batches nor on the number of workers: (confirmed (speed, design), tried, pruned)."""
     workers, budget, progress = ctx.workers, ctx.budget, ctx.progress
+    kind = 'point_masses' if scenario.point_masses_only else 'models'
+    follow_ahead = FOLLOW_BATCH[kind] * workers.parallel
+    validate_ahead = VALIDATE_BATCH[kind] * workers.parallel
     confirmed: list[tuple[float, Design]] = []
     tried = passed = pruned = 0
     rejected_below, best = math.inf, -math.inf
-    pending: dict[int, tuple[Any, tuple]] = {}
-    upcoming = 0
+    follows: dict[int, dict[str, Any]] = {}
+    checks: dict[int, dict[str, Any]] = {}
 
-    def args(i: int) -> tuple:
-        item = good[i]
-        return (scenario, item.design, h, delay, compute_delay, lateness, opts.link_margin,
-                (item.radius, item.settle_radius, item.speed), best)
+    def run_batches(task: Any, indices: list[int], extra: tuple) -> list[dict[str, Any]]:
+        parts = list(chunks(indices, workers.parallel))
+        results = workers.map(task, [(scenario, [good[i].design for i in part], h, delay,
+                                      compute_delay, *extra) for part in parts])
+        return [r for part in results for r in part]
 
-    def finished() -> bool:
-        return passed >= opts.confirm or tried >= opts.max_runs or \
-            (bool(confirmed) and budget.expired())
-    while not finished():
-        while len(pending) < workers.parallel and upcoming < len(good) and \
-                tried + len(pending) < opts.max_runs:
-            i = upcoming
-            upcoming += 1
-            if good[i].speed < rejected_below:
-                task = args(i)
-                pending[i] = (workers.submit(_confirm, *task), task)
-        if not pending:
+    def fetch_follows(i: int) -> None:
+        # i and the next candidates the walk may reach (not skipped by now)
+        ahead = [j for j in range(i, len(good)) if j not in follows and
+                 good[j].speed < rejected_below][:min(follow_ahead, opts.max_runs - tried)]
+        for j, run in zip(ahead, run_batches(_follow_batch, ahead, ())):
+            follows[j] = run
+
+    def fetch_checks(i: int) -> None:
+        # i and the next whose follow run is known and fast enough to need validating
+        # whatever the outcome of i's (best only grows, rejected_below only shrinks)
+        ahead = [i] + [j for j in range(i + 1, len(good)) if j in follows and j not in checks
+                       and follows[j]['links_kept'] and follows[j]['follow_speed'] >= best
+                       and good[j].speed < rejected_below][:validate_ahead - 1]
+        for j, check in zip(ahead, run_batches(_validate_batch, ahead,
+                                               (lateness, opts.link_margin))):
+            checks[j] = check
+
+    for i, item in enumerate(good):
+        if passed >= opts.confirm or tried >= opts.max_runs or \
+                (bool(confirmed) and budget.expired()):
             break
-        i = min(pending)
-        future, task = pending.pop(i)
-        check = workers.result(future, _confirm, *task)
-        item = good[i]
         if item.speed >= rejected_below:
             continue  # a near copy of a candidate that failed (known once it had failed)
+        if i not in follows:
+            fetch_follows(i)
+        follow = follows[i]
         tried += 1
-        if check['pruned'] or (check['follow_run']['links_kept'] and
-                               check['follow_speed'] < best):
+        if follow['links_kept'] and follow['follow_speed'] < best:
             pruned += 1
             passed += 1
             continue
+        check: dict[str, Any] = {'spectral_radius': item.radius,
+                                 'settle_spectral_radius': item.settle_radius,
+                                 'steady_follow_speed': item.speed,
+                                 'follow_speed': follow['follow_speed'], 'follow_run': follow,
+                                 'period': h, 'pruned': False}
+        if not follow['links_kept']:
+            check.update({'links_kept': False, 'failed_run': 'the follow run (f_bar push)'})
+        else:
+            if i not in checks:
+                fetch_checks(i)
+            check.update(checks[i])
+            check['spectral_radius'] = item.radius
         if check['links_kept']:
             confirmed.append((check['follow_speed'], item.design.replace(validation=check)))
             best = max(best, check['follow_speed'])
@@ -450,8 +502,6 @@ def _confirm_in_order(scenario: Scenario, good: list[Evaluated], h: float, delay
         else:
             rejected_below = 0.93 * item.speed
         progress.update(tried=0, best=best if confirmed else None)
-    for future, _ in pending.values():
-        future.cancel()
     return confirmed, tried, pruned
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from .design import Design
 from .graph import Tree
 from .law import swarm_coupling_gain
 from .scenario import Scenario
-from .simulate import simulate
+from .simulate import Run, simulate, simulate_many, Trajectory
 
 FOLLOW_PUSH_TIME = 8.0
 
@@ -176,11 +176,8 @@ def follow_speed(scenario: Scenario, design: Design, direction: np.ndarray | Non
                  controller: SwarmController | None = None) -> dict[str, Any]:
     """The follow speed (module docstring) measured by a sampled run; delays and period
     default to the design's. Returns speed, links_kept, max_link_distance, direction."""
-    h = (design.period or scenario.period) if period is None else period
-    relay = design.relay_delay_steps if relay_delay is None else relay_delay
-    comp = design.compute_delay_steps if compute_delay is None else compute_delay
-    unit = push_direction_of(scenario) if direction is None else \
-        np.asarray(direction, dtype=float) / float(np.linalg.norm(direction))
+    h, relay, comp = _follow_timing(scenario, design, period, relay_delay, compute_delay)
+    unit = _follow_direction(scenario, direction)
     push = scenario.f_bar * unit
     if controller is None:
         controller = swarm_controller(controller_name, design, scenario.tree,
@@ -188,6 +185,44 @@ def follow_speed(scenario: Scenario, design: Design, direction: np.ndarray | Non
     run = simulate(scenario, controller, period=h, duration=push_time,
                    profile=lambda t: push, stop_distance=scenario.radius,
                    relay_delay=relay, compute_delay=comp)
+    return _follow_report(scenario, run, unit, push_time, h, relay, comp)
+
+
+def follow_speeds(scenario: Scenario, designs: Sequence[Design], period: float,
+                  relay_delay: int, compute_delay: int,
+                  push_time: float = FOLLOW_PUSH_TIME) -> list[dict[str, Any]]:
+    """``follow_speed`` of several designs at one period and delay pair, their runs
+    integrated as one stacked plant (``simulate.simulate_many``); the same reports."""
+    unit = _follow_direction(scenario, None)
+    push = scenario.f_bar * unit
+    runs = [Run(swarm_controller('tree_connectivity', design, scenario.tree,
+                                 scenario.positions), push_time, profile=lambda t: push)
+            for design in designs]
+    done = simulate_many(scenario, runs, period=period, stop_distance=scenario.radius,
+                         relay_delay=relay_delay, compute_delay=compute_delay)
+    return [_follow_report(scenario, run, unit, push_time, period, relay_delay, compute_delay)
+            for run in done]
+
+
+def _follow_timing(scenario: Scenario, design: Design, period: float | None,
+                   relay_delay: int | None, compute_delay: int | None
+                   ) -> tuple[float, int, int]:
+    """(period, relay delay, compute delay) of a follow run: the design's unless given."""
+    h = (design.period or scenario.period) if period is None else period
+    relay = design.relay_delay_steps if relay_delay is None else relay_delay
+    comp = design.compute_delay_steps if compute_delay is None else compute_delay
+    return h, relay, comp
+
+
+def _follow_direction(scenario: Scenario, direction: np.ndarray | None) -> np.ndarray:
+    """The unit push direction of a follow run (the scenario's push unless given)."""
+    return push_direction_of(scenario) if direction is None else \
+        np.asarray(direction, dtype=float) / float(np.linalg.norm(direction))
+
+
+def _follow_report(scenario: Scenario, run: Trajectory, unit: np.ndarray, push_time: float,
+                   h: float, relay: int, comp: int) -> dict[str, Any]:
+    """What ``follow_speed`` returns, from its run."""
     complete = (not run.diverged) and run.t[-1] >= push_time - 0.5 * h
     e = scenario.tree.edge_array
     lengths = np.linalg.norm(run.x[:, e[:, 0]] - run.x[:, e[:, 1]], axis=-1)

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 from .controllers import SwarmController
 from .el_plant import default_backend
-from .physics import PhysicsBackend, substeps
+from .physics import PhysicsBackend, PointMassBackend, substeps
 from .scenario import Scenario
 from .world.inbox import clip_force
 
@@ -94,3 +94,105 @@ def simulate(scenario: Scenario, controller: SwarmController, period: float | No
         backend.step(forces, h)
     last = k + 1
     return Trajectory(t[:last], xs[:last], vs[:last], us[:last], Ks[:last], fs[:last], diverged)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One closed loop of ``simulate_many``: its controller and the ``simulate`` keywords
+    that may differ between the loops of one batch."""
+
+    controller: SwarmController
+    duration: float
+    profile: ForceProfile | None = None
+    feedback: ForceFeedback | None = None
+    late: np.ndarray | None = None
+
+
+def _tiled_backend(scenario: Scenario, period: float, count: int) -> PhysicsBackend:
+    """``count`` copies of the scenario's plant side by side (the slaves of copy c are
+    c N .. c N + N - 1): point masses exactly, any other model by RK4 (``el_plant``)."""
+    from .el_plant import ELBackend
+    if scenario.point_masses_only:
+        return PointMassBackend(np.tile(scenario.masses, count), scenario.dim, period)
+    return ELBackend(list(scenario.slave_models) * count, scenario.dim, scenario.timestep)
+
+
+def simulate_many(scenario: Scenario, runs: Sequence[Run], period: float | None = None,
+                  stop_distance: float | None = None, relay_delay: int = 0,
+                  compute_delay: int = 0) -> list[Trajectory]:
+    """``simulate`` of several closed loops of one scenario at once: the plants of the loops
+    still running are integrated as one stacked plant (one RK4 over all their slaves, so the
+    per-step cost of a small swarm is paid once for the batch), each loop with its own
+    controller, duration, operator and lateness. Each trajectory is the one ``simulate``
+    returns for that loop alone (same steps, same early stops)."""
+    if not runs:
+        return []
+    h = scenario.period if period is None else period
+    n, d = scenario.n_slaves, scenario.dim
+    edges = scenario.tree.edge_array
+    steps = [int(round(run.duration / h)) for run in runs]
+    xs = [np.full((s + 1, n, d), np.nan) for s in steps]
+    vs = [np.full((s + 1, n, d), np.nan) for s in steps]
+    us = [np.full((s + 1, n, d), np.nan) for s in steps]
+    Ks = [np.full((s + 1, n), np.nan) for s in steps]
+    fs = [np.zeros((s + 1, d)) for s in steps]
+    previous = [np.zeros((n, d)) for _ in runs]
+    diverged = [False] * len(runs)
+    last = [0] * len(runs)
+    active = list(range(len(runs)))
+    x_all = np.tile(np.asarray(scenario.positions, dtype=float), (len(runs), 1))
+    v_all = np.tile(np.asarray(scenario.velocities, dtype=float), (len(runs), 1))
+    size = len(active)
+    backend = _tiled_backend(scenario, h, size)
+    substeps(h, backend.timestep)
+    backend.reset(x_all, v_all)
+    k = 0
+    while active:
+        x_all, v_all = backend.positions, backend.velocities
+        forces = np.zeros_like(x_all)
+        going: list[int] = []
+        for slot, m in enumerate(active):
+            run = runs[m]
+            x, v = x_all[slot * n:(slot + 1) * n], v_all[slot * n:(slot + 1) * n]
+            xs[m][k], vs[m][k] = x, v
+            own = k - compute_delay
+            if own < 0:
+                u, K = np.zeros_like(x), np.zeros(n)
+            elif relay_delay == 0 and compute_delay == 0:
+                u, K = run.controller(x, v)
+            else:
+                u, K = run.controller(xs[m][own], vs[m][own], xs[m][max(own - relay_delay, 0)])
+            if run.late is not None and k < len(run.late):
+                u, previous[m] = np.where(run.late[k][:, None], previous[m], u), u
+            force_at = scenario.operator_force if run.profile is None else run.profile
+            f = clip_force(force_at(k * h) if run.feedback is None else run.feedback(k * h, x, v),
+                           scenario.f_bar)
+            us[m][k], Ks[m][k], fs[m][k] = u, K, f
+            last[m] = k + 1
+            if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x))):
+                diverged[m] = True
+                continue
+            if stop_distance is not None:
+                lengths = np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1)
+                if np.any(lengths >= stop_distance):
+                    continue
+            if k == steps[m]:
+                continue
+            forces[slot * n:(slot + 1) * n] = u
+            forces[slot * n] += f
+            going.append(slot)
+        if len(going) != len(active):  # drop the loops that ended: a smaller stacked plant
+            keep = np.concatenate([np.arange(s * n, (s + 1) * n) for s in going]) \
+                if going else np.zeros(0, dtype=int)
+            active = [active[s] for s in going]
+            x_all, v_all, forces = x_all[keep], v_all[keep], forces[keep]
+            if not active:
+                break
+            size = len(active)
+            backend = _tiled_backend(scenario, h, size)
+            backend.reset(x_all, v_all)
+        backend.step(forces, h)
+        k += 1
+    t = np.arange(max(steps, default=0) + 1) * h
+    return [Trajectory(t[:last[m]], xs[m][:last[m]], vs[m][:last[m]], us[m][:last[m]],
+                       Ks[m][:last[m]], fs[m][:last[m]], diverged[m]) for m in range(len(runs))]
