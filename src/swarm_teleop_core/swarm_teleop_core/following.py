@@ -146,27 +146,41 @@ def steady_push_state(design: Design, tree: Tree, force: np.ndarray,
                       converged=converged)
 
 
+_LINKS_TO_POSITIONS: dict[tuple, np.ndarray] = {}
+
+
+def _links_to_positions(tree: Tree) -> np.ndarray:
+    """S (N, E) with positions = S links (slave 1 at the origin, x_head - x_tail = links[e]):
+    each slave's path from slave 1, signed by the links' orientation; cached per tree."""
+    key = (tree.n_nodes, tuple(map(tuple, tree.edge_array.tolist())))
+    if key not in _LINKS_TO_POSITIONS:
+        e = tree.edge_array
+        S = np.zeros((tree.n_nodes, len(e)))
+        known = np.zeros(tree.n_nodes, dtype=bool)
+        known[0] = True
+        remaining = list(range(len(e)))
+        while remaining:
+            left = []
+            for k in remaining:
+                a, b = e[k]
+                if known[a]:
+                    S[b], known[b] = S[a], True
+                    S[b, k] -= 1.0
+                elif known[b]:
+                    S[a], known[a] = S[b], True
+                    S[a, k] += 1.0
+                else:
+                    left.append(k)
+            if len(left) == len(remaining):
+                raise ValueError('the tree is not connected')
+            remaining = left
+        _LINKS_TO_POSITIONS[key] = S
+    return _LINKS_TO_POSITIONS[key]
+
+
 def _positions_from_links(tree: Tree, links: np.ndarray) -> np.ndarray:
     """Positions (slave 1 at the origin) with x_head - x_tail = links[e] along the tree."""
-    n_nodes = tree.n_nodes
-    x = np.full((n_nodes, links.shape[1]), np.nan)
-    x[0] = 0.0
-    e = tree.edge_array
-    remaining = list(range(len(e)))
-    while remaining:
-        left = []
-        for k in remaining:
-            a, b = e[k]
-            if not np.isnan(x[a, 0]):
-                x[b] = x[a] - links[k]
-            elif not np.isnan(x[b, 0]):
-                x[a] = x[b] + links[k]
-            else:
-                left.append(k)
-        if len(left) == len(remaining):
-            raise ValueError('the tree is not connected')
-        remaining = left
-    return x
+    return _links_to_positions(tree) @ links
 
 
 def follow_speed(scenario: Scenario, design: Design, direction: np.ndarray | None = None,
