@@ -49,6 +49,9 @@ search = design.search or {}
 print(json.dumps({'seconds': seconds, 'feasible': bool(design.feasible),
                   'follow_speed': following.get('follow_speed'),
                   'period': design.period, 'confirmed': search.get('confirmed'),
+                  'psi_max': design.psi_max,
+                  'gains': [float(design.rho), float(design.sigma), float(design.Q),
+                            float(design.P), float(sum(design.B)), float(sum(design.D))],
                   'validation_runs': search.get('validation_runs'),
                   'budget': search.get('budget')}))
 '''
@@ -105,11 +108,27 @@ def speed_text(row: dict[str, Any]) -> str:
     return 'none' if speed is None else f'{speed:.3f}'
 
 
+def same_text(row: dict[str, Any]) -> str:
+    """Whether both builds chose the same design (gains and psi_max; '-' when one has none)."""
+    old, new = row['old'], row['new']
+    if old.get('seconds') is None or new.get('seconds') is None or 'gains' not in old:
+        return '-'
+    keys = [old.get('psi_max')] + list(old['gains']), [new.get('psi_max')] + list(new['gains'])
+    return 'yes' if np.allclose(*keys, rtol=1e-9, atol=0.0) else 'no'
+
+
+def psi_text(row: dict[str, Any]) -> str:
+    psi = row.get('psi_max')
+    return '-' if row.get('seconds') is None or psi is None else f'{psi:.4g}'
+
+
 def tables(rows: list[dict[str, Any]]) -> str:
     return markdown(
-        ['kind', 'case', 'N', 'before [s]', 'now [s]', 'follow speed before', 'follow speed now'],
+        ['kind', 'case', 'N', 'before [s]', 'now [s]', 'follow speed before', 'follow speed now',
+         'psi_max before', 'psi_max now', 'same design'],
         [(r['kind'], r['case'], r['n_slaves'], seconds_text(r['old']), seconds_text(r['new']),
-          speed_text(r['old']), speed_text(r['new'])) for r in rows])
+          speed_text(r['old']), speed_text(r['new']), psi_text(r['old']), psi_text(r['new']),
+          same_text(r)) for r in rows])
 
 
 def main() -> int:
