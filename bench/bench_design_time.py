@@ -91,6 +91,17 @@ def design_once(root: Path, scenario: Path, timeout: float) -> dict[str, Any]:
     return row
 
 
+def median_try(tries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The try of median time (a stopped or failed try counts as the slowest), with every
+    try's seconds."""
+    def key(row: dict[str, Any]) -> float:
+        return row['seconds'] if row.get('seconds') is not None else float('inf')
+    ordered = sorted(tries, key=key)
+    row = dict(ordered[(len(ordered) - 1) // 2])
+    row['all_seconds'] = [t.get('seconds') for t in tries]
+    return row
+
+
 def seconds_text(row: dict[str, Any]) -> str:
     if row.get('timed_out'):
         return f'> {row["timed_out"]:g}'
@@ -139,7 +150,10 @@ def main() -> int:
     parser.add_argument('--timeout', type=float, default=150.0,
                         help='seconds a build may take per case (default 150)')
     parser.add_argument('--only', default=None, help='run the cases whose name contains this '
-                        '(saved as design_time_rerun)')
+                        '(saved as design_time_rerun unless --name)')
+    parser.add_argument('--repeat', type=int, default=1, help='designs per build and case, '
+                        'the builds alternating (the table gives the medians; default 1)')
+    parser.add_argument('--name', default=None, help='results file name (bench/results)')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(args.old) if args.old else None
@@ -159,9 +173,14 @@ def main() -> int:
                 if args.only and args.only not in name:
                     continue
                 n = len(yaml.safe_load(path.read_text())['slaves'])
+                tries: dict[str, list[dict[str, Any]]] = {'old': [], 'new': []}
+                for _ in range(max(1, args.repeat)):
+                    tries['old'].append(design_once(old, path, args.timeout))
+                    tries['new'].append(design_once(ROOT, path, args.timeout))
                 row = {'kind': kind, 'case': name, 'n_slaves': n,
-                       'old': design_once(old, path, args.timeout),
-                       'new': design_once(ROOT, path, args.timeout)}
+                       'old': median_try(tries['old']), 'new': median_try(tries['new'])}
+                if args.repeat > 1:
+                    row['tries'] = tries
                 rows.append(row)
                 print(json.dumps(row), flush=True)
         finally:
@@ -170,11 +189,15 @@ def main() -> int:
                                 str(old)], capture_output=True)
     command = ('.venv/bin/python bench/bench_design_time.py ' +
                (f'--old-commit {args.old_commit}' if args.old_commit else f'--old {args.old}')
-               + f' --timeout {args.timeout:g}' + (f' --only "{args.only}"' if args.only else ''))
+               + f' --timeout {args.timeout:g}' + (f' --only "{args.only}"' if args.only else '')
+               + (f' --repeat {args.repeat}' if args.repeat > 1 else '')
+               + (f' --name {args.name}' if args.name else ''))
     for row in rows:
         row['builds'] = {'old': commit, 'new': now}
-    name = 'design_time' if not args.only else 'design_time_rerun'
-    save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; '
+    name = args.name or ('design_time' if not args.only else 'design_time_rerun')
+    repeat = f'{args.repeat} designs per build and case, the median shown; ' \
+        if args.repeat > 1 else ''
+    save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; {repeat}'
          f'each design in its own process, the two builds alternating; the machine (2 cores) '
          'was shared with other jobs while it ran.', command)
     return 0
