@@ -23,6 +23,7 @@ DEFAULT = load_scenario(ROOT / 'config' / 'scenarios' / 'default.yaml')
 ROW3 = NOTE_PICKS[2][0]
 
 
+@settings(deadline=None)  # no timing: it failed at 315 ms on the loaded machine
 @given(st.floats(0.0, 1e6), st.floats(0.01, 10.0), st.floats(0.001, 1.0), st.floats(0.3, 3.0))
 def test_link_length_inverts_the_barrier_spring(force, P, Q, r):
     d = link_length_for_force(np.array([force]), P, Q, r)[0]
