@@ -195,7 +195,8 @@ def main() -> int:
     for row in rows:
         row['builds'] = {'old': commit, 'new': now}
     name = args.name or ('design_time' if not args.only else 'design_time_rerun')
-    repeat = f'{args.repeat} designs per build and case, the median shown; ' \
+    repeat = f'{args.repeat} designs per build and case, the median shown (of two: the ' \
+        'faster); ' \
         if args.repeat > 1 else ''
     save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; {repeat}'
          f'each design in its own process, the two builds alternating; the machine (2 cores) '
