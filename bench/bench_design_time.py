@@ -49,6 +49,9 @@ search = design.search or {}
 print(json.dumps({'seconds': seconds, 'feasible': bool(design.feasible),
                   'follow_speed': following.get('follow_speed'),
                   'period': design.period, 'confirmed': search.get('confirmed'),
+                  'psi_max': design.psi_max,
+                  'gains': [float(design.rho), float(design.sigma), float(design.Q),
+                            float(design.P), float(sum(design.B)), float(sum(design.D))],
                   'validation_runs': search.get('validation_runs'),
                   'budget': search.get('budget')}))
 '''
@@ -88,6 +91,17 @@ def design_once(root: Path, scenario: Path, timeout: float) -> dict[str, Any]:
     return row
 
 
+def median_try(tries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The try of median time (a stopped or failed try counts as the slowest), with every
+    try's seconds."""
+    def key(row: dict[str, Any]) -> float:
+        return row['seconds'] if row.get('seconds') is not None else float('inf')
+    ordered = sorted(tries, key=key)
+    row = dict(ordered[(len(ordered) - 1) // 2])
+    row['all_seconds'] = [t.get('seconds') for t in tries]
+    return row
+
+
 def seconds_text(row: dict[str, Any]) -> str:
     if row.get('timed_out'):
         return f'> {row["timed_out"]:g}'
@@ -105,11 +119,27 @@ def speed_text(row: dict[str, Any]) -> str:
     return 'none' if speed is None else f'{speed:.3f}'
 
 
+def same_text(row: dict[str, Any]) -> str:
+    """Whether both builds chose the same design (gains and psi_max; '-' when one has none)."""
+    old, new = row['old'], row['new']
+    if old.get('seconds') is None or new.get('seconds') is None or 'gains' not in old:
+        return '-'
+    keys = [old.get('psi_max')] + list(old['gains']), [new.get('psi_max')] + list(new['gains'])
+    return 'yes' if np.allclose(*keys, rtol=1e-9, atol=0.0) else 'no'
+
+
+def psi_text(row: dict[str, Any]) -> str:
+    psi = row.get('psi_max')
+    return '-' if row.get('seconds') is None or psi is None else f'{psi:.4g}'
+
+
 def tables(rows: list[dict[str, Any]]) -> str:
     return markdown(
-        ['kind', 'case', 'N', 'before [s]', 'now [s]', 'follow speed before', 'follow speed now'],
+        ['kind', 'case', 'N', 'before [s]', 'now [s]', 'follow speed before', 'follow speed now',
+         'psi_max before', 'psi_max now', 'same design'],
         [(r['kind'], r['case'], r['n_slaves'], seconds_text(r['old']), seconds_text(r['new']),
-          speed_text(r['old']), speed_text(r['new'])) for r in rows])
+          speed_text(r['old']), speed_text(r['new']), psi_text(r['old']), psi_text(r['new']),
+          same_text(r)) for r in rows])
 
 
 def main() -> int:
@@ -120,7 +150,10 @@ def main() -> int:
     parser.add_argument('--timeout', type=float, default=150.0,
                         help='seconds a build may take per case (default 150)')
     parser.add_argument('--only', default=None, help='run the cases whose name contains this '
-                        '(saved as design_time_rerun)')
+                        '(saved as design_time_rerun unless --name)')
+    parser.add_argument('--repeat', type=int, default=1, help='designs per build and case, '
+                        'the builds alternating (the table gives the medians; default 1)')
+    parser.add_argument('--name', default=None, help='results file name (bench/results)')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(args.old) if args.old else None
@@ -140,9 +173,14 @@ def main() -> int:
                 if args.only and args.only not in name:
                     continue
                 n = len(yaml.safe_load(path.read_text())['slaves'])
+                tries: dict[str, list[dict[str, Any]]] = {'old': [], 'new': []}
+                for _ in range(max(1, args.repeat)):
+                    tries['old'].append(design_once(old, path, args.timeout))
+                    tries['new'].append(design_once(ROOT, path, args.timeout))
                 row = {'kind': kind, 'case': name, 'n_slaves': n,
-                       'old': design_once(old, path, args.timeout),
-                       'new': design_once(ROOT, path, args.timeout)}
+                       'old': median_try(tries['old']), 'new': median_try(tries['new'])}
+                if args.repeat > 1:
+                    row['tries'] = tries
                 rows.append(row)
                 print(json.dumps(row), flush=True)
         finally:
@@ -151,11 +189,16 @@ def main() -> int:
                                 str(old)], capture_output=True)
     command = ('.venv/bin/python bench/bench_design_time.py ' +
                (f'--old-commit {args.old_commit}' if args.old_commit else f'--old {args.old}')
-               + f' --timeout {args.timeout:g}' + (f' --only "{args.only}"' if args.only else ''))
+               + f' --timeout {args.timeout:g}' + (f' --only "{args.only}"' if args.only else '')
+               + (f' --repeat {args.repeat}' if args.repeat > 1 else '')
+               + (f' --name {args.name}' if args.name else ''))
     for row in rows:
         row['builds'] = {'old': commit, 'new': now}
-    name = 'design_time' if not args.only else 'design_time_rerun'
-    save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; '
+    name = args.name or ('design_time' if not args.only else 'design_time_rerun')
+    repeat = f'{args.repeat} designs per build and case, the median shown (of two: the ' \
+        'faster); ' \
+        if args.repeat > 1 else ''
+    save(name, rows, tables(rows) + f'\n\nbefore: {commit}, now: {now}; {repeat}'
          f'each design in its own process, the two builds alternating; the machine (2 cores) '
          'was shared with other jobs while it ran.', command)
     return 0
