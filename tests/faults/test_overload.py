@@ -64,8 +64,9 @@ def test_realtime_with_48_slaves_slows_down_instead_of_losing_links(tmp_path: Pa
     assert m['samples'] == int(round(DURATION / 0.02)) + 1 and m['incomplete_samples'] == 0
     assert m['runtime']['on_overload'] == 'slow'
     assert m['connectivity_preserved'] and m['max_link_distance'] < 1.0
-    summary = done.stdout.splitlines()[-2]
-    assert 'every link kept' in summary
+    # the summary line (a realtime run prints its latency line after it)
+    summary = [line for line in done.stdout.splitlines() if ', realtime]: ' in line]
+    assert summary and 'every link kept' in summary[-1], done.stdout[-2000:]
     rate, nominal = m['control_rate_median_hz'], m['nominal_control_rate_hz']
     assert nominal == 50.0 and 0 < m['control_rate_min_hz'] <= rate
     changes = m['real_time_factor_changes']
