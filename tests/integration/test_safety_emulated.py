@@ -29,6 +29,7 @@ from .test_drive import SECOND, Session
 from .test_robots import GROUND_TRUTH, UNICYCLES
 
 INJECT = 'emulator/inject_faults'
+PERIOD_NS = 20_000_000  # the unicycles scenario's control period h
 
 
 def _ns(stamp) -> int:
@@ -104,11 +105,12 @@ class Driven:
     def resume_after_dropout(self, robot: int, tries: int = 5) -> int:
         """Ask for a resume (as an operator would, again while another robot's pose is a
         moment late on the loaded machine; a resume wants every pose fresh by its age); never
-        refused for ``robot`` once it is back. The run clock when it was granted."""
+        refused for ``robot`` once it is back. The run clock when the granted request was
+        sent: the e-stop may clear (and the master push again) before the answer arrives."""
         for _ in range(tries):
-            answer, _, granted = self.call(topics.SAFETY_RESUME)
+            answer, sent, _ = self.call(topics.SAFETY_RESUME)
             if answer.success:
-                return granted
+                return sent
             assert robot not in _stale_named(answer.message), answer.message
         raise AssertionError(f'resume refused {tries} times: {answer.message}')
 
@@ -145,6 +147,9 @@ def _check_stopped_between(out, stops: list[tuple[int, int]], moved: bool = True
     until the resume, with commands still coming; and they moved before it."""
     path = out / 'run.mcap'
     epoch = int(read_metadata(path)['run']['clock_epoch_ns'])
+    # a force or command stamped with the period a resume falls in may already be on:
+    # each window ends one period before the resume's request
+    stops = [(stop, resume - PERIOD_NS) for stop, resume in stops]
     commands, forces = _commands(path, epoch), _forces(path)
     assert sorted(commands) == [1, 2, 3, 4]
     for stop, resume in stops:
