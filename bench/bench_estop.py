@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(_common.ROOT))
 from swarm_bringup.bag import read_metadata  # noqa: E402
 from swarm_teleop_core import topics  # noqa: E402
-from tests.integration.test_safety_emulated import _commands, Driven, SECOND  # noqa: E402
+from tests.integration.safety_emulated_cases import _commands, Driven, SECOND  # noqa: E402
 
 NAME = 'estop'
 TARGET_MS = 50.0
