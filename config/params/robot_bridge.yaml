@@ -9,5 +9,6 @@
     clock_epoch_ns: 0             # system time [ns] that is t = 0 of the run (0: now)
     stale_after: 0.2              # wall s without a pose after which the robot stops
     force_timeout: 0.2            # wall s after which the slave's force is too old to apply
+    wait_for_watchdog: false      # stop command until the safety watchdog's status is heard
     velocity_filter_tau: 0.05     # s, time constant of the velocity estimate
     command_period: 0.02          # s between states and commands (default: the scenario's h)

@@ -102,10 +102,10 @@ def test_a_stale_pose_stops_the_swarm_and_resume_waits_for_fresh_poses(system, t
     plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
     last = status[-1]
     assert last.rule == 'pose_stale' and list(last.slaves) == [2]
-    # more than 0.05 s (2.5 periods) without a pose and 3 of slave 1's own states since:
-    # tripped at 0.06 s by the rules (swarm_teleop_core.safety); the node's 10 ms check may
-    # come a state later against this probe's fast steps (seen: 0.08 s, every time)
-    assert t_last / 1e9 + 0.06 - 1e-9 <= last.stopped_at <= t_last / 1e9 + 0.08 + 1e-9
+    # overdue 0.05 s (2.5 periods) after its last pose, then 3 of slave 1's own states
+    # after that (t_last + 0.06, 0.08, 0.10): tripped at 0.10 s by the rules
+    # (swarm_teleop_core.safety); the node's 10 ms check may come a state later
+    assert t_last / 1e9 + 0.10 - 1e-9 <= last.stopped_at <= t_last / 1e9 + 0.12 + 1e-9
     answer = plant.call(topics.SAFETY_RESUME)
     assert not answer.success and 'no fresh pose of slaves 2' in answer.message
     assert estop[-1].data is True
@@ -175,3 +175,48 @@ def test_the_bridge_sends_zero_force_on_estop_and_a_hostile_false_clears_nothing
     watchdog.popen.kill()
     watchdog.popen.wait(timeout=30)
     hostile_false_for_20_steps(zero_from)
+
+
+def _forces_of(probe) -> dict[int, np.ndarray]:
+    forces: dict[int, np.ndarray] = {}
+    probe.node.create_subscription(
+        WrenchStamped, topics.OPERATOR_FORCE,
+        lambda m: forces.__setitem__(stamp_ns(m.header.stamp), np.array(
+            [m.wrench.force.x, m.wrench.force.y])), 100)
+    return forces
+
+
+def test_a_bridge_that_waits_for_the_watchdog_pushes_only_once_it_is_heard(system, tmp_path):
+    """Fail-safe start-up (``wait_for_watchdog``): no watchdog yet, so zero force for many
+    ticks; the watchdog comes up, not stopped, and the operator's force goes out."""
+    data = dict(TWO_SLAVES, operator={'f_bar': 2.0,
+                                      'profile': [{'until': 1000.0, 'force': [1.0, 0.0]}]})
+    scenario = write_scenario(tmp_path, data)
+    system.start('master_bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(scenario), mode='profile', wait_for_watchdog=True)
+    probe = system.probe
+    forces = _forces_of(probe)
+    plant = Plant(system)
+    plant.run_until(lambda: len(forces) >= 30, '30 forces of the bridge')
+    assert not any(f.any() for f in forces.values()), 'a force before the watchdog was heard'
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=0.05, command_timeout=0.25,
+                 plant_timeout=60.0)
+    plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force', steps=20000)
+
+
+def test_a_bridge_started_after_a_stop_obeys_it_from_its_first_force(system, tmp_path):
+    """The watchdog stopped before the bridge came up: with ``wait_for_watchdog`` every
+    force the bridge ever sends is zero, however late it matches the latched topics; the
+    resume then lets the operator's force through."""
+    plant, estop, status = _start(system, tmp_path)
+    assert plant.call(topics.SAFETY_STOP).success
+    plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
+    scenario = tmp_path / 'scenario.yaml'
+    system.start('master_bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(scenario), mode='profile', wait_for_watchdog=True)
+    forces = _forces_of(system.probe)
+    plant.run_until(lambda: len(forces) >= 30, '30 forces of the bridge')
+    assert not any(f.any() for f in forces.values()), 'a force while stopped'
+    assert plant.call(topics.SAFETY_RESUME).success
+    plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force back')

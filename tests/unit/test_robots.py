@@ -114,6 +114,20 @@ def test_emulated_plan_has_network_bridges_emulator_and_no_simulator(tmp_path):
     assert len(epochs) == 1
 
 
+def test_robot_runs_hold_the_bridges_until_the_watchdog_is_heard(tmp_path):
+    """With a watchdog the master and robot bridges start stopped (fail-safe start-up); in
+    sim the master does not wait (a lockstep run's forces must not depend on discovery), and
+    without a watchdog nothing waits for one."""
+    def waits(*argv, scenario=UNICYCLES):
+        plan = launch_plan(_config(tmp_path, *argv, scenario=scenario))
+        return {name: plan[name].parameters.get('wait_for_watchdog') for name in
+                ('master_bridge', 'robot_bridge') if name in plan.names}
+    assert waits('--plant', 'emulated') == {'master_bridge': True, 'robot_bridge': True}
+    assert waits('--plant', 'emulated', '--no-safety') == \
+        {'master_bridge': False, 'robot_bridge': False}
+    assert waits(scenario=DEFAULT) == {'master_bridge': False}
+
+
 def test_plant_options_checked(tmp_path):
     parser = build_parser()
     args = parser.parse_args([str(UNICYCLES), '--out', str(tmp_path), '--plant', 'robots'])

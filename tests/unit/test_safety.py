@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from hypothesis import given, strategies as st
 import numpy as np
 import pytest
@@ -12,10 +14,11 @@ from swarm_teleop_core.safety import frames_missed, operator_scale, SafetyLimits
 EDGES = ((0, 1), (0, 2))  # slaves 1-2 and 1-3
 LIMITS = SafetyLimits(pose_timeout=0.05, margin_warn=0.2, margin_stop=0.05,
                       command_timeout=0.25, plant_timeout=0.5, tracking_error=0.1)
+STALL_LIMITS = replace(LIMITS, command_timeout=1.0)  # commands stall too (emulated: 1 s)
 
 
-def healthy(t: float = 0.0) -> SafetyMonitor:
-    m = SafetyMonitor(3, EDGES, radius=1.0, limits=LIMITS)
+def healthy(t: float = 0.0, limits: SafetyLimits = LIMITS) -> SafetyMonitor:
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
     feed(m, t)
     return m
 
@@ -52,14 +55,15 @@ def test_the_scale_is_in_0_1_and_never_grows_as_the_smallest_margin_shrinks(marg
 
 
 def test_a_stale_pose_stops_the_swarm_naming_the_slave():
-    # slave 2's last pose is from t = 0.02: stale 0.06 s and 3 frames later
+    # slave 2's last pose is from t = 0.02: overdue at 0.07 (pose_timeout 0.05), stale once
+    # another slave sent 3 states after that (0.08, 0.10, 0.12)
     m = healthy()
     feed(m, 0.02)
-    for t in (0.04, 0.06):
+    for t in (0.04, 0.06, 0.08, 0.10):
         feed(m, t, skip=(1,))
-    assert m.check(0.06) is None  # 0.04 s, 2 frames: not yet
-    feed(m, 0.08, skip=(1,))
-    trip = m.check(0.08)
+    assert m.check(0.10) is None  # overdue, but 2 frames since: not yet
+    feed(m, 0.12, skip=(1,))
+    trip = m.check(0.12)
     assert trip.rule == 'pose_stale' and trip.slaves == (2,) and m.stopped and m.scale() == 0
     assert 'slaves 2' in trip.reason and '0.05 s' in trip.reason
 
@@ -67,7 +71,7 @@ def test_a_stale_pose_stops_the_swarm_naming_the_slave():
 def test_a_stall_that_delays_every_state_alike_is_no_stale_pose():
     """After a 0.2 s stall of the whole machine the first state to arrive moves the newest
     stamp by 0.2 s, but by one frame only: the others are not stale before theirs come."""
-    m = healthy()
+    m = healthy(limits=STALL_LIMITS)
     for t in (0.02, 0.04, 0.06):
         feed(m, t)
     m.pose(0, 0.26, np.zeros(2))
@@ -75,14 +79,28 @@ def test_a_stall_that_delays_every_state_alike_is_no_stale_pose():
     m.pose(1, 0.26, np.zeros(2))
     m.pose(2, 0.26, np.zeros(2))
     assert m.check(0.26) is None and not m.stopped
-    m.pose(0, 0.28, np.zeros(2))
-    m.pose(1, 0.28, np.zeros(2))
-    m.pose(0, 0.30, np.zeros(2))
-    m.pose(1, 0.30, np.zeros(2))
-    assert m.check(0.30) is None  # slave 3 two frames behind: not yet
-    m.pose(0, 0.32, np.zeros(2))
-    trip = m.check(0.32)
+    for t in (0.28, 0.30, 0.32, 0.34):  # slave 3 overdue at 0.31
+        feed(m, t, skip=(2,))
+    assert m.check(0.34) is None  # 2 frames of the others since: not yet
+    feed(m, 0.36, skip=(1, 2))
+    trip = m.check(0.36)
     assert trip.rule == 'pose_stale' and trip.slaves == (3,)
+
+
+def test_states_sent_before_a_stall_are_no_evidence_against_a_slave_behind():
+    """Seen on emulated robots with a loaded machine: slave 3's last two states before a
+    0.35 s stall of every process never came; after it slave 1 delivers a late state and one
+    fresh one before slave 3's fresh one. Slave 1 is 3 states ahead of slave 3's last, but
+    only 1 ahead of the time slave 3 became overdue: no trip."""
+    m = healthy(limits=STALL_LIMITS)
+    for t in (0.02, 0.04):
+        feed(m, t)
+    for t in (0.06, 0.08):
+        feed(m, t, skip=(2,))
+    feed(m, 0.42, skip=(1, 2))  # after the stall
+    assert m.check(0.42) is None
+    feed(m, 0.44)
+    assert m.check(0.44) is None and not m.stopped
 
 
 def test_frames_missed_counts_the_most_newer_states_of_any_other_slave():
@@ -90,7 +108,8 @@ def test_frames_missed_counts_the_most_newer_states_of_any_other_slave():
                        [0.0, 0.02, np.nan, np.nan],
                        [0.01, 0.05, 0.09, np.nan]])
     missed = frames_missed(np.array([0.06, 0.02, np.nan]), recent)
-    # slave 1: 0.09 of slave 3; slave 2: 2 of slave 1 (0.04, 0.06) and of slave 3; never: 0
+    # since 0.06 for slave 1: 0.09 of slave 3; since 0.02 for slave 2: 2 of slave 1 (0.04,
+    # 0.06) and of slave 3; never seen: 0
     assert list(missed) == [1, 2, 0]
 
 

@@ -133,7 +133,9 @@ class MasterBridge(Node):
         self.force_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FORCE, CONTROL_QOS)
         self.feedback_pub = self.create_publisher(WrenchStamped, topics.OPERATOR_FEEDBACK,
                                                   MONITOR_QOS)
-        self.safety = EstopListener(self)
+        self.safety = EstopListener(self, wait_for_watchdog=declare(
+            self, 'wait_for_watchdog', False, "Zero force from the start until the safety "
+            "watchdog's status is heard once (the runner sets it when a watchdog runs)"))
         self.twist_sub = None
         if self.mode == 'topic':
             self.create_subscription(WrenchStamped, self.wrench_topic, self._on_wrench,

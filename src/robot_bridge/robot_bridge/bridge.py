@@ -204,7 +204,10 @@ class RobotBridge(Node):
         if k == 1:
             self.create_subscription(WrenchStamped, topics.OPERATOR_FORCE, self._on_operator,
                                      CONTROL_QOS, raw=True)
-        self.safety = EstopListener(self, self._on_estop)
+        self.safety = EstopListener(self, self._on_estop, wait_for_watchdog=declare(
+            self, 'wait_for_watchdog', False, "The stop command from the start until the "
+            "safety watchdog's status is heard once (the runner sets it when a watchdog "
+            "runs)"))
         self.create_timer(self.period, self._tick, clock=STEADY)
         self.get_logger().info(
             f'{topics.slave_name(k)} is robot {self.robot.body!r} ({self.robot.model}): pose '

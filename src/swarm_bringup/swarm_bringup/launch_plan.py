@@ -19,10 +19,11 @@ RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no star
 # the wall clock: 5 s for a simulator (a lockstep world re-sends its step every 0.2 s while
 # it waits), 1 s for emulated robots, the default 0.25 s for robots; emulated robots may lag
 # each other on a machine that also runs the emulator (one robot's state missed up to 4
-# periods while the others' came, with both cores busy: poses 0.1 s and 3 frames, first
-# poses 2 s after the first; commands 1 s; docs/safety.md).
+# periods while the others' came, with both cores busy: poses overdue after 0.06 s and
+# stale 3 frames of the others later, so up to 5 missed periods pass; first poses 2 s after
+# the first; commands 1 s; docs/safety.md).
 PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
-                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.1, 'pose_startup': 2.0,
+                'emulated': {'time_base': 'stamp', 'pose_timeout': 0.06, 'pose_startup': 2.0,
                              'command_timeout': 1.0, 'plant_timeout': 1.0},
                 'robots': {'time_base': 'stamp'}}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
@@ -160,7 +161,7 @@ def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str,
                                   **({'faults': config.hardware_faults}
                                      if config.hardware_faults else {})}, executor,
                                  prefix=rt, env=env))
-    bridge = {**common, **epoch}
+    bridge = {**common, **epoch, 'wait_for_watchdog': config.safety}
     if config.robots:
         bridge['robots_file'] = str(config.robots)
     specs.append(ProcessSpec('robot_bridge', 'robot_bridge', 'robot_bridge', bridge,
@@ -212,7 +213,10 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
     specs.append(ProcessSpec(
         'master_bridge', 'master_bridge_node', 'master_bridge',
         {**common, 'mode': config.input_mode, 'use_sim_time': True,
-         'design_file': str(config.design_file)}, executor, prefix=rt,  # velocity tracking
+         'design_file': str(config.design_file),  # velocity tracking
+         # robots: no force before the watchdog's word; not in sim, where a lockstep run's
+         # first forces must not depend on how fast discovery was (bit-identical reruns)
+         'wait_for_watchdog': config.safety and config.plant != 'sim'}, executor, prefix=rt,
         env=ros_variables(config, 0)))
     if config.safety:
         margins = {} if config.margin_stop is None else {

@@ -22,15 +22,25 @@ class EstopListener:
     the stop ends only when ``safety/status`` reports a resume the watchdog granted after
     this stop (its ``resumes`` count went up). ``on_change`` (optional) is called with the
     new state, so that a bridge can act within the period.
+
+    ``wait_for_watchdog``: stopped from the start until the watchdog's status is heard once
+    (fail-safe start-up: a latched stop raised before this node matched the watchdog's
+    topics, which may take seconds on a loaded machine, is obeyed from the first period).
     """
 
-    def __init__(self, node: Node, on_change: Callable[[bool], None] | None = None) -> None:
+    def __init__(self, node: Node, on_change: Callable[[bool], None] | None = None,
+                 wait_for_watchdog: bool = False) -> None:
         self.node = node
-        self.stopped = False
+        self.waiting = wait_for_watchdog  # stopped until the watchdog's status comes
+        self.stopped = wait_for_watchdog
+        self.estop_heard = False  # a true on safety/estop while waiting
         self.scale = 1.0
         self.resumes = 0  # the watchdog's resume count, as last reported
         self.resumes_at_stop = 0
         self.on_change = on_change
+        if wait_for_watchdog:
+            node.get_logger().info(f'stopped until the safety watchdog\'s '
+                                   f'{topics.SAFETY_STATUS} is heard')
         node.create_subscription(Bool, topics.SAFETY_ESTOP, self._on_estop, LATCHED_QOS)
         node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, self._on_status,
                                  LATCHED_QOS)
@@ -38,7 +48,9 @@ class EstopListener:
                                  LATCHED_QOS)
 
     def _on_estop(self, msg: Bool) -> None:
-        if msg.data:
+        if msg.data and self.waiting:
+            self.estop_heard = True
+        elif msg.data:
             self._stop('e-stop')
         elif self.stopped:
             self.node.get_logger().info(f'{topics.SAFETY_ESTOP}: false; still stopped until '
@@ -47,7 +59,18 @@ class EstopListener:
 
     def _on_status(self, msg: SafetyStatus) -> None:
         self.resumes = max(self.resumes, int(msg.resumes))
-        if msg.stopped:
+        if self.waiting:  # the first word of the watchdog: stopped already, or free to go
+            self.waiting = False
+            self.resumes_at_stop = self.resumes
+            if msg.stopped or self.estop_heard:
+                reason = msg.reason if msg.stopped else 'a true on ' + topics.SAFETY_ESTOP
+                self.node.get_logger().error(f'e-stop ({reason}) when the watchdog was first '
+                                             f'heard: stopped')
+                self._set(True)
+            else:
+                self.node.get_logger().info('safety watchdog heard: not stopped')
+                self._set(False)
+        elif msg.stopped:
             self._stop(f'e-stop ({msg.reason})')
         elif self.stopped and self.resumes > self.resumes_at_stop:
             self.node.get_logger().warning('e-stop cleared by the safety watchdog')

@@ -5,8 +5,9 @@ Theorem 1 guarantees the tree for the *continuous-time law on the paper's model*
 also has lost poses, dead processes and robots that do not obey. The rules here turn each of
 those into a reason to stop, and nothing but an explicit resume clears a stop:
 
-- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds while another
-  slave's states moved on by ``pose_frames`` of its own) or not finite;
+- a slave's pose is stale (no fresh frame for ``pose_timeout`` seconds, and another slave
+  sent ``pose_frames`` states of its own since then: a stall of the whole machine delays
+  every stream alike and trips nothing) or not finite;
 - a tree link's margin r - |x_i - x_j| falls below ``margin_stop`` (a fraction of r), or the
   link reaches r; below ``margin_warn`` the operator force is scaled down linearly, to 0 at
   ``margin_stop`` (any scale in [0, 1] keeps |f| <= f_bar, so Assumption 2 still holds);
@@ -115,16 +116,19 @@ def stale(last_seen: np.ndarray, now: float, timeout: float) -> np.ndarray:
     return np.flatnonzero(np.isfinite(last_seen) & (now - last_seen > timeout))
 
 
-def frames_missed(last_seen: np.ndarray, recent: np.ndarray) -> np.ndarray:
-    """Per slave i, the most states any other slave j sent after i's last sighting: the
-    count of ``recent[j]`` (j's latest stamps, NaN-padded) newer than ``last_seen[i]``,
-    maximised over j != i (NaN: never seen, 0)."""
-    last_seen = np.asarray(last_seen, dtype=float)
+def frames_missed(since: np.ndarray, recent: np.ndarray) -> np.ndarray:
+    """Per slave i, the most states any other slave j sent after ``since[i]`` (the time
+    i's pose became overdue: its last sighting plus the timeout): the count of
+    ``recent[j]`` (j's latest stamps, NaN-padded) newer than ``since[i]``, maximised over
+    j != i (NaN: never seen, 0). Counting from the deadline, not from the last sighting,
+    matters after a stall of the whole machine: the states the others sent before it are
+    no evidence that i is gone."""
+    since = np.asarray(since, dtype=float)
     recent = np.asarray(recent, dtype=float)
     with np.errstate(invalid='ignore'):
-        newer = (recent[None, :, :] > last_seen[:, None, None]).sum(axis=2)  # (i, j)
+        newer = (recent[None, :, :] > since[:, None, None]).sum(axis=2)  # (i, j)
     np.fill_diagonal(newer, 0)
-    return np.where(np.isfinite(last_seen), newer.max(axis=1, initial=0), 0)
+    return np.where(np.isfinite(since), newer.max(axis=1, initial=0), 0)
 
 
 @dataclass
@@ -210,7 +214,8 @@ class SafetyMonitor:
                               f'{_names(ids(bad))}', now))
         old = stale(self.pose_seen, now, lim.pose_timeout)
         if not strict:
-            old = old[frames_missed(self.pose_seen, self.recent)[old] >= lim.pose_frames]
+            overdue = self.pose_seen + lim.pose_timeout
+            old = old[frames_missed(overdue, self.recent)[old] >= lim.pose_frames]
         elif self.started:  # a resume needs a pose of every slave
             old = np.union1d(old, np.flatnonzero(~self.pose_came)).astype(int)
         if old.size:
