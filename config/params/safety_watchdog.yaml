@@ -16,3 +16,4 @@
     stop_on_slave_death: true     # a slave's process ended: e-stop (false: go on without it)
     check_period: 0.01            # wall s between rule checks
     status_period: 1.0            # wall s between status reports besides changes
+    silent_until_inputs: false    # no status until every pose and a link table came (robots)

@@ -36,6 +36,7 @@ class Plant:
         self.silent: set[int] = set()  # slaves (1-based) whose state is not published
         self.position_of = {1: [0.0, 0.0], 2: [0.5, 0.0]}
         self.margin = 0.5
+        self.send_links = True
 
     def step(self) -> int:
         t = self.k * H
@@ -50,7 +51,8 @@ class Plant:
         links = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[1.0 - self.margin],
                           rate=[0.0], margin=[self.margin])
         links.header.stamp = stamp(t)
-        self.links.publish(links)
+        if self.send_links:
+            self.links.publish(links)
         self.clock.publish(Clock(clock=stamp(t)))
         self.k += 1
         self.probe.executor.spin_once(timeout_sec=0.005)
@@ -220,3 +222,34 @@ def test_a_bridge_started_after_a_stop_obeys_it_from_its_first_force(system, tmp
     assert not any(f.any() for f in forces.values()), 'a force while stopped'
     assert plant.call(topics.SAFETY_RESUME).success
     plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force back')
+
+
+def test_a_watchdog_silent_until_its_inputs_came_holds_a_waiting_bridge(system, tmp_path):
+    """``silent_until_inputs`` (robots): no status while slave 2's pose or the link table
+    has not come, so a bridge that waits for the watchdog sends only zero force; once both
+    came the status goes out, not stopped, and the operator's force with it."""
+    data = dict(TWO_SLAVES, operator={'f_bar': 2.0,
+                                      'profile': [{'until': 1000.0, 'force': [1.0, 0.0]}]})
+    scenario = write_scenario(tmp_path, data)
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=0.05, command_timeout=0.25,
+                 plant_timeout=60.0, pose_startup=1000.0, silent_until_inputs=True)
+    system.start('master_bridge', 'master_bridge_node', 'master_bridge',
+                 scenario_file=str(scenario), mode='profile', wait_for_watchdog=True)
+    probe = system.probe
+    status: list[SafetyStatus] = []
+    probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                   LATCHED_QOS)
+    forces = _forces_of(probe)
+    plant = Plant(system)
+    plant.silent.add(2)
+    plant.send_links = False
+    plant.run_until(lambda: len(forces) >= 30, '30 forces of the bridge')
+    plant.silent.clear()  # slave 2's poses, still no link table
+    plant.run_until(lambda: len(forces) >= 60, '30 more forces')
+    assert not status, status[-1]
+    assert not any(f.any() for f in forces.values()), 'a force before the watchdog reported'
+    plant.send_links = True
+    plant.run_until(lambda: status, 'the status once every input came')
+    assert not status[-1].stopped, status[-1].reason
+    plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force')

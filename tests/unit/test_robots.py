@@ -126,6 +126,10 @@ def test_robot_runs_hold_the_bridges_until_the_watchdog_is_heard(tmp_path):
     assert waits('--plant', 'emulated', '--no-safety') == \
         {'master_bridge': False, 'robot_bridge': False}
     assert waits(scenario=DEFAULT) == {'master_bridge': False}
+    emulated = launch_plan(_config(tmp_path, '--plant', 'emulated'))
+    assert emulated['safety_watchdog'].parameters['silent_until_inputs'] is True
+    sim = launch_plan(_config(tmp_path, scenario=DEFAULT))
+    assert sim['safety_watchdog'].parameters.get('silent_until_inputs', False) is False
 
 
 def test_plant_options_checked(tmp_path):

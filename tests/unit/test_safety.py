@@ -254,3 +254,16 @@ def test_a_first_pose_may_come_later_than_the_others_within_the_start_up_allowan
         if trip is not None:
             break
     assert trip.rule == 'pose_stale' and trip.slaves == (3,) and t > 0.55
+
+
+def test_the_monitor_names_the_inputs_it_has_not_seen_until_every_one_came():
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=LIMITS)
+    assert m.missing_inputs() == ['a pose of slave 1', 'a pose of slave 2',
+                                  'a pose of slave 3', 'a link table']
+    m.pose(0, 0.0, np.zeros(2))
+    m.pose(2, 0.0, np.array([np.nan, 0.0]))  # not finite: not seen
+    m.links(np.array([0.5, 0.5]), 0.0)
+    assert m.missing_inputs() == ['a pose of slave 2', 'a pose of slave 3']
+    m.pose(1, 0.02, np.zeros(2))
+    m.pose(2, 0.02, np.zeros(2))
+    assert m.missing_inputs() == []

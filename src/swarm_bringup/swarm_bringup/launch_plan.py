@@ -21,11 +21,13 @@ RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no star
 # each other on a machine that also runs the emulator (one robot's state missed up to 4
 # periods while the others' came, with both cores busy: poses overdue after 0.06 s and
 # stale 3 frames of the others later, so up to 5 missed periods pass; first poses 2 s after
-# the first; commands 1 s; docs/safety.md).
+# the first; commands 1 s; docs/safety.md). On robots the bridges hold still until the
+# watchdog reports, and it reports once every pose and a link table came.
 PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
                 'emulated': {'time_base': 'stamp', 'pose_timeout': 0.06, 'pose_startup': 2.0,
-                             'command_timeout': 1.0, 'plant_timeout': 1.0},
-                'robots': {'time_base': 'stamp'}}
+                             'command_timeout': 1.0, 'plant_timeout': 1.0,
+                             'silent_until_inputs': True},
+                'robots': {'time_base': 'stamp', 'silent_until_inputs': True}}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
 NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)
 

@@ -85,6 +85,11 @@ class SafetyWatchdog(Node):
                                     'Wall seconds between rule checks')
         self.status_period = declare(self, 'status_period', 1.0,
                                      'Wall seconds between status reports besides changes')
+        self.silent_until_inputs = declare(
+            self, 'silent_until_inputs', False,
+            'No status until every slave\'s pose and a link table came (a stop is still '
+            'reported at once): bridges that wait for the watchdog hold their robots until '
+            'every rule judges real data (the runner sets it on robots)')
         if self.time_base not in TIME_BASES:
             raise SwarmTeleopError(f'parameter time_base: must be one of '
                                    f'{", ".join(TIME_BASES)}, got {self.time_base!r}')
@@ -128,6 +133,7 @@ class SafetyWatchdog(Node):
         self.create_service(Trigger, topics.SAFETY_RESUME, self._on_resume)
         self.create_timer(self.check_period, self._check, clock=STEADY)
         self.create_timer(self.status_period, self._publish_status, clock=STEADY)
+        self.speaking = not self.silent_until_inputs  # the status goes out
         self._publish_estop()
         self._publish_status()
         self.get_logger().info(
@@ -207,12 +213,18 @@ class SafetyWatchdog(Node):
         trip = self.monitor.check(self._rule_time(), wall=time.monotonic())
         if trip is not None:
             self._tripped(trip)
+        elif not self.speaking and not self.monitor.missing_inputs():
+            self.speaking = True
+            self.get_logger().info('every slave\'s pose and a link table came: the status '
+                                   'goes out')
+            self._publish_status()
         scale = self.monitor.margin_scale()  # the stop itself goes on safety/estop
         if scale != self.scale:  # published on change (latched)
             self.scale = scale
             self.scale_pub.publish(Float64(data=scale))
 
     def _tripped(self, trip: Trip) -> None:
+        self.speaking = True  # a stop is reported whatever came
         self.trip_wall = time.time()
         self.get_logger().error(f'E-STOP ({trip.rule}) at t = {trip.t:.3f} s: {trip.reason}')
         self._publish_estop()
@@ -265,14 +277,20 @@ class SafetyWatchdog(Node):
         msg.smallest_margin = self.smallest_margin
         msg.trips = len(m.history)
         msg.resumes = self.resumes
+        if not self.speaking:  # the diagnostics say what it waits for
+            msg.reason = 'waiting for ' + ', '.join(m.missing_inputs())
+            self.diagnostics_pub.publish(self._diagnostics(msg, waiting=True))
+            return
         self.status_pub.publish(msg)
         self.diagnostics_pub.publish(self._diagnostics(msg))
 
-    def _diagnostics(self, status: SafetyStatus) -> DiagnosticArray:
+    def _diagnostics(self, status: SafetyStatus, waiting: bool = False) -> DiagnosticArray:
+        level = DiagnosticStatus.ERROR if status.stopped else \
+            DiagnosticStatus.WARN if waiting else DiagnosticStatus.OK
+        message = f'E-STOP: {status.reason}' if status.stopped else \
+            status.reason if waiting else 'running'
         entry = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR if status.stopped else DiagnosticStatus.OK,
-            name='safety_watchdog: e-stop', hardware_id='swarm',
-            message=f'E-STOP: {status.reason}' if status.stopped else 'running',
+            level=level, name='safety_watchdog: e-stop', hardware_id='swarm', message=message,
             values=[KeyValue(key=k, value=str(v)) for k, v in (
                 ('rule', status.rule), ('slaves', list(status.slaves)),
                 ('stopped_at', status.stopped_at), ('operator_scale', status.operator_scale),

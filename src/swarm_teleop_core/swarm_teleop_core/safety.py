@@ -154,6 +154,7 @@ class SafetyMonitor:
         self.ended: set[int] = set()  # 0-based slaves whose process ended
         self.ended_processes: set[str] = set()  # any run process the runner reports ended
         self.margins = np.full(len(self.edges), np.inf)
+        self.links_came = False  # a link table has come
         self.started = False  # a pose has come: from now on every slave's pose must come
         self.plant_seen = np.nan  # wall time of the plant's last message
         self.trip: Trip | None = None
@@ -182,6 +183,7 @@ class SafetyMonitor:
     def links(self, margins: np.ndarray, t: float) -> None:
         """The tree links' margins r - |x_i - x_j| [m], in ``edges`` order."""
         self.margins = np.asarray(margins, dtype=float)
+        self.links_came = True
 
     def plant_alive(self, wall: float) -> None:
         """The plant published something at wall time ``wall``."""
@@ -292,6 +294,12 @@ class SafetyMonitor:
     @property
     def stopped(self) -> bool:
         return self.trip is not None
+
+    def missing_inputs(self) -> list[str]:
+        """What the rules have not seen yet (empty: every slave's pose and a link table
+        came, so every rule judges real data): until then a robot must not move."""
+        missing = [f'a pose of slave {i + 1}' for i in np.flatnonzero(~self.pose_came)]
+        return missing + ([] if self.links_came else ['a link table'])
 
     def margin_scale(self) -> float:
         """The operator-force factor from the link margins alone (the stop is separate)."""
