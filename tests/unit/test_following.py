@@ -3,6 +3,7 @@ sampled run and of a recorded one (README, "Following")."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from hypothesis import given, HealthCheck, settings, strategies as st
@@ -108,3 +109,24 @@ def test_the_follow_speed_of_a_recorded_run():
     assert run_follow_speed(t, x, f) == pytest.approx(0.3, rel=1e-9)
     assert run_follow_speed(t, np.zeros_like(x), f) == 0.0
     assert np.isnan(run_follow_speed(t, x, np.zeros_like(f)))
+
+
+def test_a_driven_push_whose_force_wobbles_is_one_push():
+    """Velocity tracking turns the force a few degrees every period: still one push, measured
+    along its mean direction; a force that turns by 90 degrees starts another push, and one
+    that keeps turning is cut every PUSH_ANGLE."""
+    from swarm_teleop_core.following import PUSH_ANGLE
+    t = np.arange(0.0, 10.01, 0.1)
+    wobble = np.radians(5.0) * np.sin(7.0 * t)  # within +-5 degrees of +x
+    f = np.stack([np.cos(wobble), np.sin(wobble)], axis=1)
+    x = np.stack([np.c_[0.2 * t, 0.01 * np.sin(t)]] * 2, axis=1)
+    assert run_follow_speed(t, x, f) == pytest.approx(0.2, rel=1e-2)
+    turned = f.copy()
+    turned[t > 6.0] = [0.0, 1.0]  # the longer push is the first 6 s, along +x
+    assert run_follow_speed(t, x, turned) == pytest.approx(0.2, rel=1e-2)
+    angle = np.radians(1.0) * np.arange(len(t))  # 1 degree a sample
+    turning = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    pushes = np.floor(angle / PUSH_ANGLE + 1e-9)
+    assert pushes[-1] >= 6  # so the longest push spans about 15 samples, not 100
+    v = run_follow_speed(t, np.stack([np.c_[0.2 * t, 0.0 * t]] * 2, axis=1), turning)
+    assert v < 0.2 * math.cos(np.radians(7.0))  # measured along a direction off +x

@@ -276,13 +276,20 @@ def push_time_text() -> str:
     return f'{FOLLOW_PUSH_TIME:g} s'
 
 
+PUSH_ANGLE = math.radians(15.0)  # a push's force stays within this of its first direction
+
+
 def run_follow_speed(t: np.ndarray, positions: np.ndarray, forces: np.ndarray) -> float:
     """The follow speed of a recorded run: the centroid's mean speed along the operator's force
     over the last half of the run's longest push (consecutive samples with the force on and
-    in the same direction); NaN when the operator never pushed.
+    within ``PUSH_ANGLE`` of the push's first direction, measured along the push's mean
+    direction); NaN when the operator never pushed.
 
     The same figure as ``follow_speed`` when the run's push is a sustained f_bar push of
-    ``FOLLOW_PUSH_TIME``, measured on whatever the run recorded (``metrics.json``)."""
+    ``FOLLOW_PUSH_TIME``, measured on whatever the run recorded (``metrics.json``). The angle
+    matters for a driven run: velocity tracking turns the force a little every period (with
+    the measured velocity of slave 1), so an exact direction would cut the push into pieces
+    a period long; a profile's pieces differ by more (none of the shipped ones by less)."""
     t = np.asarray(t, dtype=float)
     f = np.asarray(forces, dtype=float)
     if len(t) < 2:
@@ -290,21 +297,23 @@ def run_follow_speed(t: np.ndarray, positions: np.ndarray, forces: np.ndarray) -
     norm = np.linalg.norm(f, axis=-1)
     on = norm > 0
     unit = np.where(on[:, None], f / np.where(on, norm, 1.0)[:, None], 0.0)
-    same = np.r_[False, on[1:] & on[:-1] & (np.einsum('ij,ij->i', unit[1:], unit[:-1])
-                                            > 1.0 - 1e-9)]
-    best, start, best_span = None, None, 0.0
+    cos_max = math.cos(PUSH_ANGLE)
+    best, best_span, start = None, 0.0, None
     for k in range(len(t)):
-        if on[k] and not same[k]:
+        if not on[k]:
+            start = None
+            continue
+        if start is None or unit[k] @ unit[start] < cos_max:
             start = k
-        if on[k] and (k + 1 == len(t) or not same[k + 1]):
-            span = t[k] - t[start]
-            if span > best_span:
-                best, best_span = (start, k), span
+        if t[k] - t[start] > best_span:
+            best, best_span = (start, k), t[k] - t[start]
     if best is None:
         return math.nan
     first, last = best
     half = int(np.searchsorted(t, 0.5 * (t[first] + t[last])))
     if t[last] <= t[half]:
         return math.nan
-    centroid = np.asarray(positions, dtype=float).mean(axis=1) @ unit[first]
+    direction = unit[first:last + 1].sum(axis=0)
+    direction /= np.linalg.norm(direction)
+    centroid = np.asarray(positions, dtype=float).mean(axis=1) @ direction
     return float((centroid[last] - centroid[half]) / (t[last] - t[half]))
