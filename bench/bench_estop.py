@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(_common.ROOT))
 from swarm_bringup.bag import read_metadata  # noqa: E402
 from swarm_teleop_core import topics  # noqa: E402
-from tests.integration.safety_emulated_cases import _commands, Driven, SECOND  # noqa: E402
+from tests.integration.test_safety_emulated import _commands, Driven, SECOND  # noqa: E402
 
 NAME = 'estop'
 TARGET_MS = 50.0
@@ -36,7 +36,7 @@ def measure(rounds: int, out: Path) -> list[dict]:
     trips = []
     try:
         run.started()
-        run.after(2.0)
+        run.settle()  # a stop at start-up on a starved machine: resumed first
         for k in range(rounds):
             robot = 2 + k % 3
             start, end = run.inject(robot, 'dropout', 1.0)
@@ -50,7 +50,7 @@ def measure(rounds: int, out: Path) -> list[dict]:
                 raise SystemExit(f'round {k}: resume refused: {answer.message}')
             trips[-1]['resumed_ns'] = resumed
             run.spin_until(lambda: not run.status[-1].stopped, 'the resume')
-            run.after(1.5)
+            run.settle(1.5)
     finally:
         code = run.end()
     if code != 0:

@@ -27,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
 from std_msgs.msg import Bool, Float64, String, UInt32MultiArray
 from std_srvs.srv import Trigger
 from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
@@ -39,6 +40,12 @@ from swarm_teleop_core.safety import SafetyLimits, SafetyMonitor, Trip
 from swarm_teleop_interfaces.msg import SafetyStatus, TreeLinks
 
 TIME_BASES = ('stamp', 'wall')
+# The e-stop and the status as latched topics, but with a history of 10 on the writer's side:
+# with 1, a stop and its resume a moment later left a slow reader (the recorder on a loaded
+# machine) only the resumed status, and the stop's rule and reason were missing from
+# metrics.json. Compatible with every depth-1 latched reader (depth is not matched).
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=LATCHED_QOS.reliability, durability=LATCHED_QOS.durability)
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
 
@@ -105,8 +112,8 @@ class SafetyWatchdog(Node):
         self.resumes = 0
         self.smallest_margin = math.nan
 
-        self.estop_pub = self.create_publisher(Bool, topics.SAFETY_ESTOP, LATCHED_QOS)
-        self.status_pub = self.create_publisher(SafetyStatus, topics.SAFETY_STATUS, LATCHED_QOS)
+        self.estop_pub = self.create_publisher(Bool, topics.SAFETY_ESTOP, EVENT_QOS)
+        self.status_pub = self.create_publisher(SafetyStatus, topics.SAFETY_STATUS, EVENT_QOS)
         self.scale_pub = self.create_publisher(Float64, topics.SAFETY_OPERATOR_SCALE,
                                                LATCHED_QOS)
         self.scale = math.nan  # the last one published
