@@ -31,7 +31,10 @@ def test_the_cache_keeps_the_last_runs_of_a_layout_and_forgets_old_ones():
     for k, p99 in enumerate([9.0, 14.0, 11.0]):
         latency_cache.record(layout, p99, p99 / 2, f'run {k}', now=1000.0 + k)
     got = latency_cache.measured(layout, now=1003.0)
-    assert got == latency_cache.Measured(0.014, 0.007, 3)  # the largest p99 of the runs
+    assert got == latency_cache.Measured(0.011, 0.0055, 3)  # the median p99 of the runs
+    latency_cache.record(layout, 233.0, 20.0, 'a loaded run', now=1003.5)
+    got = latency_cache.measured(layout, now=1004.0)  # one outlier does not decide
+    assert got == latency_cache.Measured(0.014, 0.007, 4)  # upper median of 9, 11, 14, 233
     for k in range(latency_cache.KEPT_RUNS):  # refreshed: the old runs drop out
         latency_cache.record(layout, 5.0, 2.0, 'new', now=2000.0 + k)
     kept = latency_cache.KEPT_RUNS

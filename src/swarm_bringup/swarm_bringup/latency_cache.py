@@ -4,8 +4,10 @@ Every realtime run records the pose -> force latency it measured (median and p99
 ``$XDG_CACHE_HOME/swarm_teleop/latency/`` (``~/.cache`` when unset or not absolute), one JSON
 file per *layout*: the host name, N, h, slaves per process, the placement on hosts, the
 middleware, the executor and the plant (``layout_of``). A later run of the same layout designs
-for the largest p99 of the last ``KEPT_RUNS`` runs younger than ``MAX_AGE_S``, with the margin of
-``validation.covered_latency``; ``experiment --calibrate SECONDS`` measures it first in a short
+for the (upper) median p99 of the last ``KEPT_RUNS`` runs younger than ``MAX_AGE_S``, with the
+margin of ``validation.covered_latency``: one run on a loaded machine (a p99 of 233 ms among
+runs of 11 to 23 ms was seen) does not make every later design cover it, or fail for it; a
+run whose own p99 exceeds what its design covered says so (``--on-latency``); ``experiment --calibrate SECONDS`` measures it first in a short
 run (docs/design.md, "Realtime: the latency as measured").
 """
 
@@ -21,15 +23,15 @@ import socket
 import tempfile
 from typing import Any, Mapping
 
-KEPT_RUNS = 5  # the runs of a layout kept: the design covers the largest p99 among them
+KEPT_RUNS = 5  # the runs of a layout kept: the design covers their median p99
 MAX_AGE_S = 7 * 24 * 3600.0  # a measurement older than a week is not used (refreshed)
 CACHE_SUBDIR = Path('swarm_teleop') / 'latency'
 
 
 @dataclass(frozen=True)
 class Measured:
-    """The latency of a layout as measured: the largest p99 of the kept runs [s], their
-    median [s] and how many runs it comes from."""
+    """The latency of a layout as measured: the upper median of the kept runs' p99 [s] and of
+    their medians [s], and how many runs it comes from."""
 
     p99: float
     median: float
@@ -88,7 +90,10 @@ def measured(layout: Mapping[str, Any], now: float | None = None) -> Measured | 
             fresh.append((p99, median))
     if not fresh:
         return None
-    return Measured(max(p for p, _ in fresh) / 1e3, max(m for _, m in fresh) / 1e3, len(fresh))
+    def upper_median(values: list[float]) -> float:
+        return sorted(values)[len(values) // 2]
+    return Measured(upper_median([p for p, _ in fresh]) / 1e3,
+                    upper_median([m for _, m in fresh]) / 1e3, len(fresh))
 
 
 def record(layout: Mapping[str, Any], p99_ms: float, median_ms: float, source: str,
