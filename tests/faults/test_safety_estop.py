@@ -253,3 +253,66 @@ def test_a_watchdog_silent_until_its_inputs_came_holds_a_waiting_bridge(system, 
     plant.run_until(lambda: status, 'the status once every input came')
     assert not status[-1].stopped, status[-1].reason
     plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force')
+
+
+def test_a_holonomic_robot_off_its_reference_stops_the_swarm_on_tracking(system, tmp_path):
+    """Two holonomic robots under a robot bridge (reference model m x'' = u streamed as a
+    setpoint) whose bodies do not move (the probe's motion capture holds them): slave 1,
+    pushed, runs away from its robot, and its bridge's ``slave_1/tracking_error`` grows past
+    the e_max of 0.05 m, where the watchdog stops the swarm on ``tracking`` naming slave 1;
+    slave 2, not pushed, stays on its reference."""
+    import time
+
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64
+
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    robots = tmp_path / 'robots.yaml'
+    robots.write_text('robots:\n' + ''.join(
+        f'  {i}: {{body: b{i}, pose_topic: mocap/b{i}, command_topic: b{i}/cmd_vel, '
+        f'command_type: twist, model: point_mass, v_max: 1.0, tracking_error: 0.05}}\n'
+        for i in (1, 2)))
+    system.start('robot_bridge', 'robot_bridge', 'robot_bridge', '--slaves', '1-2',
+                 scenario_file=str(scenario), robots_file=str(robots))
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=5.0, command_timeout=5.0,
+                 plant_timeout=60.0, tracking_error=0.05,
+                 duration=0.0)  # the bridges' run clock starts at 1970 here: no end
+    probe = system.probe
+    errors: dict[int, list[float]] = {1: [], 2: []}
+    for i in (1, 2):
+        probe.node.create_subscription(Float64, topics.tracking_error(i),
+                                       lambda m, i=i: errors[i].append(m.data), 100)
+    status: list[SafetyStatus] = []
+    probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                   LATCHED_QOS)
+    poses = [probe.publisher(f'mocap/b{i}', PoseStamped) for i in (1, 2)]
+    forces = [probe.publisher(topics.cmd_force(i), WrenchStamped) for i in (1, 2)]
+    links = probe.publisher(topics.WORLD_LINKS, TreeLinks)
+    where = TWO_SLAVES['slaves']
+
+    def feed() -> bool:
+        t = time.time_ns()
+        for i in (0, 1):
+            msg = PoseStamped()
+            msg.header.stamp = stamp(t)
+            msg.header.frame_id = 'world'
+            msg.pose.position.x, msg.pose.position.y = where[i]['position']
+            msg.pose.orientation.w = 1.0
+            poses[i].publish(msg)
+            forces[i].publish(wrench(t, topics.slave_name(i + 1), [0.5, 0.0] if i == 0
+                                     else [0.0, 0.0]))
+        table = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[0.5], rate=[0.0],
+                          margin=[0.5])
+        table.header.stamp = stamp(t)
+        links.publish(table)
+        return bool(status) and status[-1].stopped
+
+    try:
+        probe.spin_until(feed, 120, 'the e-stop on tracking', system.group)
+    except AssertionError as exc:
+        raise AssertionError(f'{exc}: tracking errors {errors[1][-3:]}, {errors[2][-3:]}; '
+                             f'status {status[-1:]}') from None
+    last = status[-1]
+    assert (last.rule, list(last.slaves)) == ('tracking', [1]), last
+    assert max(errors[1]) > 0.05 and max(errors[2]) < 0.01, (errors[1][-3:], errors[2][-3:])

@@ -132,6 +132,21 @@ def test_robot_runs_hold_the_bridges_until_the_watchdog_is_heard(tmp_path):
     assert sim['safety_watchdog'].parameters.get('silent_until_inputs', False) is False
 
 
+def test_the_watchdog_stops_a_robot_off_its_reference_by_the_smallest_e_max(tmp_path):
+    """--plant robots: the watchdog's tracking rule takes the smallest tracking_error (e_max)
+    of the holonomic robots; unicycles have none (the rule stays off)."""
+    n = load_scenario(DEFAULT).n_slaves
+    robots = tmp_path / 'robots.yaml'
+    robots.write_text('robots:\n' + ''.join(
+        f'  {i}: {{body: cf_{i}, model: point_mass, v_max: 0.5, tracking_error: '
+        f'{0.02 * i:g}}}\n' for i in range(1, n + 1)))
+    plan = launch_plan(_config(tmp_path, '--plant', 'robots', '--robots', str(robots),
+                               scenario=DEFAULT))
+    assert plan['safety_watchdog'].parameters['tracking_error'] == pytest.approx(0.02)
+    emulated = launch_plan(_config(tmp_path, '--plant', 'emulated'))
+    assert 'tracking_error' not in emulated['safety_watchdog'].parameters
+
+
 def test_plant_options_checked(tmp_path):
     parser = build_parser()
     args = parser.parse_args([str(UNICYCLES), '--out', str(tmp_path), '--plant', 'robots'])
@@ -173,3 +188,8 @@ def test_the_bridges_adapter_table_unicycle_and_holonomic():
     assert vx == pytest.approx(0.11) and vy == pytest.approx(0.0, abs=1e-12) and not cut
     _, _, _, cut = holo.command(np.array([0.0, 200.0]), np.zeros(2), 0.0, 0.1)
     assert cut and holo.limited['v'] == 1
+    # the tracking error is the robot's distance to its reference (NaN before one)
+    x = holo.x.copy()
+    assert holo.tracking_error(x + [0.03, 0.04]) == pytest.approx(0.05)
+    assert math.isnan(HolonomicAdapter(PointMass(2.0), robot).tracking_error(np.zeros(2)))
+    assert not hasattr(uni, 'tracking_error')  # a unicycle's state is measured, not a model

@@ -49,6 +49,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
+from std_msgs.msg import Float64
 from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, run_nodes, wire
 from swarm_ros_common.ports import slave_port
 from swarm_ros_common.qos import SENSOR_QOS
@@ -112,6 +113,13 @@ class HolonomicAdapter:
 
     def reset(self) -> None:
         self.x, self.v = None, np.zeros(2)
+
+    def tracking_error(self, centre: np.ndarray) -> float:
+        """The robot's distance to its reference [m] (NaN before the first reference): the
+        safety watchdog stops the swarm above the robot's e_max (``tracking_error``)."""
+        if self.x is None or not np.all(np.isfinite(centre)):
+            return math.nan
+        return float(np.linalg.norm(self.x - centre))
 
     def stop(self, centre: np.ndarray, heading: float) -> tuple[float, float, float]:
         """The e-stop command: hold the last reference (its velocity zeroed), so the
@@ -191,6 +199,10 @@ class RobotBridge(Node):
         self.state_wire = self.port.state_template()
         stamped = self.robot.command_type == 'twist_stamped'
         self.command_type = TwistStamped if stamped else Twist
+        # a holonomic robot's distance to its reference, for the watchdog's tracking rule
+        self.tracking_pub = self.create_publisher(
+            Float64, topics.tracking_error(k), CONTROL_QOS) \
+            if hasattr(self.adapter, 'tracking_error') else None
         self.command_pub = self.create_publisher(self.command_type, self.robot.command_topic,
                                                  CONTROL_QOS)
         if self.robot.pose_type == 'pose':
@@ -269,6 +281,10 @@ class RobotBridge(Node):
     # --- out -------------------------------------------------------------------------------
     def _tick(self) -> None:
         now = time.monotonic()
+        if self.tracking_pub is not None and now - self.pose_received <= self.stale_after:
+            error = self.adapter.tracking_error(self.centre)
+            if math.isfinite(error):
+                self.tracking_pub.publish(Float64(data=error))
         if self.safety.stopped:  # the stop command every period until resumed
             self._publish_state()
             self._send(*self.adapter.stop(self.centre, self.heading))

@@ -145,6 +145,19 @@ def launch_plan(config: RunConfig) -> LaunchPlan:
                             replace(spec, ros_arguments=placed) for spec in specs))
 
 
+def _tracking_allowance(config: RunConfig) -> dict[str, float]:
+    """The watchdog's tracking rule on robots: the smallest e_max (``tracking_error``) of
+    the robots file's holonomic robots that declare one (their references are what the
+    design keeps within r - 2 e_max); none declared: the rule stays off."""
+    if config.plant != 'robots' or not config.robots:
+        return {}
+    from swarm_teleop_core.robots import load_robots
+    allowances = [robot.tracking_error for robot in
+                  load_robots(config.robots, config.scenario).values()
+                  if robot.model != 'unicycle' and robot.tracking_error > 0]
+    return {'tracking_error': min(allowances)} if allowances else {}
+
+
 def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str, ...],
                  rt: tuple[str, ...], faults: dict[str, Any]) -> list[ProcessSpec]:
     """A non-simulated plant: the network (relays, links, status, run clock), the robot
@@ -225,7 +238,8 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
             'margin_stop': config.margin_stop, 'margin_warn': max(0.1, config.margin_stop)}
         specs.append(ProcessSpec(
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
-            {**common, **PLANT_SAFETY[config.plant], 'duration': config.world_duration,
+            {**common, **PLANT_SAFETY[config.plant], **_tracking_allowance(config),
+             'duration': config.world_duration,
              'stop_on_slave_death': not config.tolerate_slave_death, **margins}, executor,
             prefix=rt,
             env=ros_variables(config, 0)))
