@@ -120,7 +120,7 @@ def test_robot_runs_hold_the_bridges_until_the_watchdog_is_heard(tmp_path):
     without a watchdog nothing waits for one."""
     def waits(*argv, scenario=UNICYCLES):
         plan = launch_plan(_config(tmp_path, *argv, scenario=scenario))
-        return {name: plan[name].parameters.get('wait_for_watchdog') for name in
+        return {name: plan[name].parameters.get('wait_for_watchdog', False) for name in
                 ('master_bridge', 'robot_bridge') if name in plan.names}
     assert waits('--plant', 'emulated') == {'master_bridge': True, 'robot_bridge': True}
     assert waits('--plant', 'emulated', '--no-safety') == \
