@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 DESIGN = ROOT / 'install' / 'swarm_teleop_core' / 'lib' / 'swarm_teleop_core' / 'design'
 DEFAULT = ROOT / 'config' / 'scenarios' / 'default.yaml'
 BASELINE = ROOT / 'config' / 'scenarios' / 'baseline_push.yaml'
+UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -147,3 +148,16 @@ def test_a_second_run_designs_nothing_and_budget_is_checked(tmp_path: Path) -> N
     bad = run(str(BASELINE), '--budget', '0')
     assert bad.returncode == 2 and '--budget: must be a positive number' in bad.stderr
     assert 'Traceback' not in bad.stderr
+
+
+def test_an_input_delay_is_designed_for_as_the_robot_plants_do() -> None:
+    """``--input-delay 3.5``: the fractional delay of an emulated run, validated with the
+    realtime lateness; a negative one is refused with exit 2."""
+    out = _run(str(UNICYCLES), '--input-delay', '3.5', '--json')
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data['compute_delay_steps'] == 3.5
+    assert data['validation']['compute_delay_steps'] == 3.5
+    assert data['validation']['lateness']['links_kept']
+    bad = _run(str(UNICYCLES), '--input-delay', '-1')
+    assert bad.returncode == 2 and 'must be a non-negative number of periods' in bad.stderr

@@ -1,5 +1,5 @@
-"""``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--drive] [--budget S]
-[--no-cache] [--json]``: Theorem 1 design of a scenario, validated for the sampled loop it will
+"""``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--input-delay P]
+[--drive] [--budget S] [--no-cache] [--json]``: Theorem 1 design of a scenario, validated for the sampled loop it will
 run in; kept in the design cache (``design_cache``), so the same request later costs
 nothing."""
 
@@ -108,6 +108,11 @@ def main(argv: list[str] | None = None) -> int:
                         help='design for realtime mode: the compute delay its measured '
                         'latency gives (0 periods at h = 20 ms) and intermittently late forces '
                         '(docs/design.md, "Realtime")')
+    parser.add_argument('--input-delay', type=float, default=None, metavar='PERIODS',
+                        help='design for a plant that does not wait (robots): every force '
+                        'PERIODS control periods late, fractional, with realtime lateness, as '
+                        'experiment --plant emulated|robots designs for the delay it measured '
+                        '(its latency line and metrics.json "latency")')
     parser.add_argument('--drive', action='store_true',
                         help='design for a driven session (experiment --drive): independent of '
                         'the scenario\'s push profile and duration, realtime timing '
@@ -131,9 +136,15 @@ def main(argv: list[str] | None = None) -> int:
         scenario = scenario.with_period(args.period)
     if args.relay_delay is not None:
         scenario = scenario.with_relay_delay(args.relay_delay)
+    if args.input_delay is not None and not (math.isfinite(args.input_delay) and
+                                             args.input_delay >= 0):
+        parser.error(f'--input-delay: must be a non-negative number of periods, got '
+                     f'{args.input_delay:g}')
     compute_delay, lateness = 0, None
-    if args.realtime or args.drive:  # a driven session runs in realtime
+    if args.realtime or args.drive or args.input_delay is not None:  # driven: realtime
         compute_delay, lateness = realtime_timing(scenario.period)
+    if args.input_delay is not None:
+        compute_delay = args.input_delay
     design, where = design_for(scenario, compute_delay=compute_delay, lateness=lateness,
                                budget=args.budget, driven=args.drive, progress=sys.stderr,
                                use_cache=not args.no_cache)
