@@ -26,7 +26,7 @@ from .design import Design
 from .graph import Tree
 from .law import potential_energy, sliding_surface, swarm_law, swarm_mismatch_sum, swarm_theta, \
     theta_jacobian
-from .models import coriolis_matrix, forward_acceleration, PointMass
+from .models import all_point_masses, coriolis_matrix, forward_acceleration, PointMass
 
 Models: TypeAlias = 'np.ndarray | Sequence[Any]'  # point masses, or slave models
 
@@ -68,7 +68,7 @@ def lyapunov(x: np.ndarray, v: np.ndarray, design: Design, tree: Tree,
     models = as_models(masses)
     th = swarm_theta(x, tree, design.P, design.Q, design.r)
     s = sliding_surface(v, th, design.sigma)
-    if all(isinstance(m, PointMass) for m in models):
+    if all_point_masses(models):
         m = np.array([k.mass for k in models])
         kinetic = 0.5 * float(np.sum(m / b_values(design) * np.sum(s * s, axis=1)))
     else:
@@ -84,7 +84,7 @@ def closed_loop_acceleration(x: np.ndarray, v: np.ndarray, f: np.ndarray, design
     u, _ = swarm_law(x, v, tree, design.gains())
     u = u.copy()
     u[0] += f
-    if all(isinstance(m, PointMass) for m in models):
+    if all_point_masses(models):
         return u / np.array([m.mass for m in models])[:, None]
     return np.stack([forward_acceleration(m, x[i], v[i], u[i]) for i, m in enumerate(models)])
 
@@ -100,7 +100,7 @@ def lyapunov_rate(x: np.ndarray, v: np.ndarray, f: np.ndarray, design: Design, t
     s = sliding_surface(v, th, g.sigma)
     theta_dot = (theta_jacobian(x, tree, g.P, g.Q, g.r) @ v.ravel()).reshape(v.shape)
     s_dot = closed_loop_acceleration(x, v, f, design, tree, models) + g.sigma * theta_dot
-    if all(isinstance(m, PointMass) for m in models):
+    if all_point_masses(models):
         m = np.array([k.mass for k in models])
         return float(np.sum(m / b_values(design) * np.sum(s * s_dot, axis=1))
                      + np.sum(v * th))
@@ -169,7 +169,7 @@ def _blocks(x: np.ndarray, design: Design, tree: Tree, masses: Models):
         return np.repeat(np.asarray(values, dtype=float), dim)
     theta = swarm_theta(x, tree, g.P, g.Q, g.r)
     jac = theta_jacobian(x, tree, g.P, g.Q, g.r)
-    if all(isinstance(m, PointMass) for m in models):
+    if all_point_masses(models):
         M = np.diag(per_coordinate([m.mass for m in models]))
         coriolis, ctt = np.zeros_like(M), np.zeros(n * dim)
     else:
@@ -229,7 +229,7 @@ def mismatch_residual(x: np.ndarray, v: np.ndarray, design: Design, tree: Tree,
     s = sliding_surface(v, th, g.sigma)
     theta_dot = (theta_jacobian(x, tree, g.P, g.Q, g.r) @ v.ravel()).reshape(v.shape)
     lam_sum = swarm_mismatch_sum(x, tree, design.gains())
-    if all(isinstance(m, PointMass) for m in models):
+    if all_point_masses(models):
         masses_ = np.array([m.mass for m in models])
         s_delta = masses_ * np.sum(s * theta_dot, axis=1)
     else:

@@ -18,20 +18,21 @@ from .physics import PointMassBackend, substeps
 
 
 def _groups(models: Sequence[Any]) -> list[tuple[Any, np.ndarray]]:
-    """(acceleration, slave indices) for each group of slaves evaluated at once: equal models
-    together, and planar arms of one number of joints stacked (``planar_arm.ArmStack``)."""
-    from .models.planar_arm import ArmStack, PlanarArm
-    found: dict[Any, list[int]] = {}
+    """(acceleration, slave indices) for each group of slaves evaluated at once: models with
+    one ``stack_key`` stacked by the model's ``stack`` (planar arms of one number of joints:
+    ``planar_arm.ArmStack``), other equal models together."""
+    found: dict[tuple[bool, Any], list[int]] = {}
     for i, m in enumerate(models):
-        key = ('planar_arm', m.dof) if isinstance(m, PlanarArm) else m
+        stack_key = m.stack_key
+        key = (True, stack_key) if stack_key is not None else (False, m)
         found.setdefault(key, []).append(i)
     out: list[tuple[Any, np.ndarray]] = []
-    for key, idx in found.items():
-        if isinstance(key, tuple) and key[:1] == ('planar_arm',):
-            out.append((ArmStack([models[i] for i in idx]).acceleration, np.array(idx)))
+    for (stacked, key), idx in found.items():
+        if stacked:
+            stack = models[idx[0]].stack([models[i] for i in idx])
+            out.append((stack.acceleration, np.array(idx)))
         else:
-            model = key
-            out.append((lambda x, v, F, m=model: forward_acceleration(m, x, v, F),
+            out.append((lambda x, v, F, m=key: forward_acceleration(m, x, v, F),
                         np.array(idx)))
     return out
 
@@ -141,17 +142,16 @@ _STACKS: dict[tuple, Any] = {}
 
 
 def _stack_for(models: tuple, copies: int) -> Any:
-    """The models' planar arms, each ``copies`` times in a row, as one stack (cached); None
-    unless every model is a planar arm of one number of joints."""
-    from .models.planar_arm import ArmStack, PlanarArm
-    if not all(isinstance(m, PlanarArm) for m in models) or \
-            len({m.dof for m in models}) != 1:
+    """The models, each ``copies`` times in a row, as one stack of the models' own ``stack``
+    (cached); None unless every model has one ``stack_key`` that is not None (planar arms of
+    one number of joints)."""
+    if not models or len({m.stack_key for m in models}) != 1 or models[0].stack_key is None:
         return None
     key = (models, copies)
     if key not in _STACKS:
         if len(_STACKS) > 32:
             _STACKS.clear()
-        _STACKS[key] = _Stacked(ArmStack([m for m in models for _ in range(copies)]))
+        _STACKS[key] = _Stacked(models[0].stack([m for m in models for _ in range(copies)]))
     return _STACKS[key]
 
 

@@ -10,7 +10,6 @@ slave's peak look-ahead speed with its limit.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -25,8 +24,7 @@ from .simulate import simulate
 def speed_limits(scenario: Scenario) -> np.ndarray:
     """Per slave: the look-ahead speed within every limit, min(v_max, d w_max) (inf for a
     slave without limits)."""
-    return np.array([min(m.v_max, m.lookahead * m.w_max) if m.name == 'unicycle'
-                     else math.inf for m in scenario.slave_models])
+    return np.array([m.speed_limit for m in scenario.slave_models], dtype=float)
 
 
 def check_speed_limits(scenario: Scenario, design: Design,

@@ -28,9 +28,10 @@ def models_mjcf(models: Sequence[Any], dim: int, timestep: float) -> str:
     bodies, base_x = [], 0.0
     for k, model in enumerate(models):
         base = np.zeros(3)
-        if not isinstance(model, PointMass):
+        reach = model.base_reach  # 0: the model's coordinates are world positions
+        if reach > 0.0:
             base[0] = base_x
-            base_x += ARM_SPACING * model.reach()
+            base_x += ARM_SPACING * reach
         bodies.append(model.mjcf_bodies(k + 1, dim, base))
     integrator = 'Euler' if all(m.constant_inertia for m in models) else 'RK4'
     return ('<mujoco model="swarm">'

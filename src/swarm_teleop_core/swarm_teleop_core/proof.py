@@ -26,7 +26,7 @@ from . import safe_set
 from .design import Design
 from .law import potential_energy, swarm_theta
 from .interval import Interval
-from .models import model_bounds, PointMass
+from .models import model_bounds
 from .scenario import Scenario
 
 REACH = 0.999  # the stretched samples: every link at this fraction of r
@@ -211,16 +211,22 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
     lam1 = np.asarray(design.lambda1, dtype=float)
     out: list[dict[str, Any]] = []
     # P.1 and P.3 for the certificate's own dynamics of each slave
+    # (each model declares what the certificate rebuilds its M and C from: ``safe_set``)
     p1_ok, p3_ok, p1_at, p3_at, boxes1, boxes3 = True, True, None, None, 0, 0
-    for i, m in enumerate(models):
-        if isinstance(m, PointMass):
-            mass = float(m.mass)
+    kinds = [m.certificate_dynamics for m in models]
+    unknown = [i + 1 for i, (kind, _) in enumerate(kinds) if kind not in safe_set.OWN_KINDS]
+    for i, (kind, params) in enumerate(kinds):
+        if kind == safe_set.POINT_MASS:
+            mass = float(params)
             if not lam1[i] <= mass <= lam2[i]:
                 p1_ok, p1_at = False, {'slave': i + 1, 'M': mass}
             if not c[i] >= 0.0:
                 p3_ok, p3_at = False, {'slave': i + 1}
             continue
-        proof = safe_set.prove_arm_bounds(m.links, float(lam1[i]), float(lam2[i]),
+        if kind != safe_set.RIGID_PLANAR_CHAIN:  # no own dynamics: only sampled (below)
+            p1_ok = p3_ok = False
+            continue
+        proof = safe_set.prove_arm_bounds(params, float(lam1[i]), float(lam2[i]),
                                           float(c[i]), budget)
         boxes1 += proof['P.1'].boxes
         boxes3 += proof['P.3'].boxes
@@ -232,12 +238,16 @@ def _proven_conditions(scenario: Scenario, design: Design, models: Sequence[Any]
             p3_ok = False
             if proof['P.3'].counterexample is not None:
                 p3_at = {'slave': i + 1, 'relative_joint_angles': proof['P.3'].counterexample}
-    arms = not all(isinstance(m, PointMass) for m in models)
+    arms = any(kind != safe_set.POINT_MASS for kind, _ in kinds)
     how1 = (f'interval branch-and-bound over the torus of relative joint angles ({boxes1} '
             'boxes), Sylvester minors of M - lambda_1 I and lambda_2 I - M, the certificate\'s '
             'rigid-body M' if arms else 'exact: M = m I')
     how3 = (f'interval branch-and-bound of ||Gamma(q)||_F <= c ({boxes3} boxes), '
             'Cauchy-Schwarz' if arms else 'exact: C = 0')
+    if unknown:
+        note = (f'; slaves {unknown}: a model kind with no dynamics of the certificate\'s own '
+                f'(known: {", ".join(safe_set.OWN_KINDS)}), not proven')
+        how1, how3 = how1 + note, how3 + note
     out.append(_condition('P.1', 'proven' if p1_ok else ('violated' if p1_at else 'sampled'),
                           how1, p1_at))
     out.append(_condition('P.3', 'proven' if p3_ok else ('violated' if p3_at else 'sampled'),

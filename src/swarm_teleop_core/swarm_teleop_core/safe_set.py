@@ -33,7 +33,6 @@ import numpy as np
 
 from . import law
 from .interval import Interval, interval_sum
-from .models import PointMass
 
 BUDGET = 400_000  # boxes per branch-and-bound before giving up ("not proven")
 TORUS_START = 64  # initial boxes per relative joint angle
@@ -87,7 +86,28 @@ def branch_and_bound(lo: np.ndarray, hi: np.ndarray,
 
 
 # ---------------------------------------------------------------------------------------------
-# The certificate's own planar-arm dynamics (rigid-body derivation, independent of models/)
+# The certificate's own dynamics of each slave, rebuilt from what its model declares
+# (``certificate_dynamics``: a kind and physical parameters), never from the model's M and C
+
+POINT_MASS = 'point_mass'  # parameters: m; M = m I, C = 0 exactly
+RIGID_PLANAR_CHAIN = 'rigid_planar_chain'  # parameters: the links; ``ArmDynamics``
+OWN_KINDS = (POINT_MASS, RIGID_PLANAR_CHAIN)
+
+
+def own_dynamics(model: Any, dim: int) -> Any:
+    """The certificate's own dynamics of a slave: a callable (x, v) -> (M(x), C(x, v) v)
+    derived here from the model's declared kind and parameters (``OWN_KINDS``), or None for a
+    kind this module cannot rebuild (its P.1 and P.3 are then only sampled)."""
+    kind, params = model.certificate_dynamics
+    if kind == POINT_MASS:
+        mass = float(params)
+        return lambda x, v: (mass * np.eye(dim), np.zeros(dim))
+    if kind == RIGID_PLANAR_CHAIN:
+        dyn = ArmDynamics.of(params)
+        return lambda x, v: (dyn.mass_matrix(x),
+                             np.einsum('kjm,j,m->k', dyn.christoffel(x), v, v))
+    return None
+
 
 @dataclass(frozen=True)
 class ArmDynamics:
@@ -495,13 +515,14 @@ def _matches(value: Any, enclosure: Interval, rel: float = 1e-12) -> bool:
 def model_checks(scenario: Any, models: Sequence[Any], samples: int = 32, seed: int = 0
                  ) -> dict[str, Any]:
     """M(x) against MuJoCo's ``mj_fullM`` and C(x, v) v against ``qfrc_bias`` (no gravity) at
-    ``samples`` random states, for the certificate's own dynamics (``ArmDynamics``; point
-    masses M = m I, C = 0) and for the slave models the design and the offline plant use.
-    Returns the largest relative errors and ``ok`` (both below 1e-9)."""
+    ``samples`` random states, for the certificate's own dynamics (``own_dynamics``: point
+    masses M = m I, C = 0; ``ArmDynamics``) and for the slave models the design and the
+    offline plant use. Returns the largest relative errors and ``ok`` (both below 1e-9;
+    ``ok_own`` is False when a slave's kind has no own dynamics, ``own_unchecked_slaves``)."""
     from .physics_mujoco import MujocoBackend
     dim = scenario.dim
     backend = MujocoBackend(np.full(len(models), np.nan), dim, 0.001, models)
-    own = [None if isinstance(m, PointMass) else ArmDynamics.of(m.links) for m in models]
+    own = [own_dynamics(m, dim) for m in models]
     rng = np.random.default_rng(seed)
     err_own, err_model = 0.0, 0.0
     worst_at: dict[str, Any] = {}
@@ -513,21 +534,22 @@ def model_checks(scenario: Any, models: Sequence[Any], samples: int = 32, seed: 
         for i, model in enumerate(models):
             scale = 1.0 + float(np.max(np.abs(M_mj[i])))
             bscale = scale * (1.0 + float(np.dot(v[i], v[i])))
-            dyn = own[i]
-            if dyn is None:
-                M_own, bias_own = float(model.mass) * np.eye(dim), np.zeros(dim)
-            else:
-                M_own = dyn.mass_matrix(x[i])
-                bias_own = np.einsum('kjm,j,m->k', dyn.christoffel(x[i]), v[i], v[i])
+            if own[i] is not None:
+                M_own, bias_own = own[i](x[i], v[i])
+                e_own = max(float(np.max(np.abs(M_own - M_mj[i]))) / scale,
+                            float(np.max(np.abs(bias_own - bias_mj[i]))) / bscale)
+                if e_own > err_own:
+                    err_own, worst_at['own'] = e_own, {'slave': i + 1, 'x': x[i], 'v': v[i]}
             M_mod = model.mass_matrix(x[i])
             bias_mod = np.einsum('kjm,j,m->k', model.christoffel(x[i]), v[i], v[i])
-            e_own = max(float(np.max(np.abs(M_own - M_mj[i]))) / scale,
-                        float(np.max(np.abs(bias_own - bias_mj[i]))) / bscale)
             e_mod = max(float(np.max(np.abs(M_mod - M_mj[i]))) / scale,
                         float(np.max(np.abs(bias_mod - bias_mj[i]))) / bscale)
-            if e_own > err_own:
-                err_own, worst_at['own'] = e_own, {'slave': i + 1, 'x': x[i], 'v': v[i]}
             if e_mod > err_model:
                 err_model, worst_at['model'] = e_mod, {'slave': i + 1, 'x': x[i], 'v': v[i]}
-    return {'own_vs_mujoco': err_own, 'model_vs_mujoco': err_model, 'samples': samples,
-            'at': worst_at, 'ok_own': err_own <= 1e-9, 'ok_model': err_model <= 1e-9}
+    unchecked = [i + 1 for i, dyn in enumerate(own) if dyn is None]
+    out = {'own_vs_mujoco': err_own, 'model_vs_mujoco': err_model, 'samples': samples,
+           'at': worst_at, 'ok_own': err_own <= 1e-9 and not unchecked,
+           'ok_model': err_model <= 1e-9}
+    if unchecked:  # no dynamics of the certificate's own for these slaves' model kinds
+        out['own_unchecked_slaves'] = unchecked
+    return out

@@ -16,7 +16,7 @@ import yaml
 
 from .errors import ScenarioError
 from .graph import spanning_tree_problems, Tree
-from .models import coordinate_unit, DEFAULT_MODEL, MODELS, PointMass
+from .models import all_point_masses, coordinate_unit, DEFAULT_MODEL, MODELS, PointMass
 
 DESIGN_KEYS = ('rho', 'sigma', 'eta', 'gamma', 'zeta', 'Gamma', 'B', 'Q', 'P',
                'K_margin', 'D_extra', 'q_fraction')
@@ -95,7 +95,7 @@ class Scenario:
     @property
     def point_masses_only(self) -> bool:
         """True when every slave is a point mass (the exact-ZOH paths apply)."""
-        return all(isinstance(m, PointMass) for m in self.slave_models)
+        return all_point_masses(self.slave_models)
 
     def operator_force(self, t: float) -> np.ndarray:
         """Piecewise-constant profile force at sim time t (zero after the last segment)."""
@@ -400,13 +400,13 @@ def _slaves(found: _Problems, value: Any, dim: int | None):
                                               slave.get('velocity', [0.0] * dim), dim)) \
             if dim else None
         complete = complete and None not in (model, position, velocity)
-        masses.append(model.mass if isinstance(model, PointMass) else math.nan)
+        masses.append(model.mass if model is not None and model.is_point_mass else math.nan)
         models.append(model)
         if model is not None and position is not None:  # e.g. a unicycle's look-ahead point
             position = [float(v) for v in model.law_position(np.array(position))]
         positions.append(position)
         velocities.append(velocity)
-    every_point_mass = all(type(m) is PointMass for m in models)
+    every_point_mass = all(m is not None and m.rebuilt_from_mass for m in models)
     return masses, (np.array(positions) if complete else None), velocities, len(value), \
         (() if every_point_mass or not complete else tuple(models))
 

@@ -39,8 +39,9 @@ DEFAULT_MODEL = 'point_mass'
 
 
 def all_point_masses(models: Sequence[Any]) -> bool:
-    """True when every slave is a point mass (today's exact ZOH paths apply)."""
-    return all(isinstance(m, PointMass) for m in models)
+    """True when every slave is a point mass (today's exact ZOH paths apply): each model
+    says so itself (``is_point_mass``)."""
+    return all(m.is_point_mass for m in models)
 
 
 def coordinate_unit(models: Sequence[Any]) -> str:

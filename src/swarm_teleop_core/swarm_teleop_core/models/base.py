@@ -56,6 +56,46 @@ class SlaveModel(Protocol):
     def describe(self) -> dict[str, Any]:
         """JSON-ready description (model name, parameters, bounds and how they were certified)."""
 
+    # What the code outside models/ asks a model instead of testing its class:
+
+    @property
+    def is_point_mass(self) -> bool:
+        """True when M(x) = m I and C = 0 for every x (the paper's point masses, ``mass`` = m):
+        the exact zero-order-hold plant, the closed-form certificate and ``Scenario.masses``
+        apply; False sends the slave through the general Euler-Lagrange paths."""
+
+    @property
+    def rebuilt_from_mass(self) -> bool:
+        """True when ``PointMass(mass)`` is this model: a scenario of such slaves keeps only
+        their masses (``Scenario.models`` empty)."""
+
+    @property
+    def certificate_dynamics(self) -> tuple[str, Any]:
+        """(kind, parameters) the certificate rebuilds M and C from on its own (``safe_set``,
+        ``proof``; never this class's M): ('point_mass', m) or ('rigid_planar_chain', links).
+        A kind the certificate does not know leaves P.1 and P.3 sampled, not proven."""
+
+    @property
+    def base_reach(self) -> float:
+        """How far its bodies reach from a fixed base [m] (MuJoCo puts such bases on a row,
+        ``physics_mujoco.ARM_SPACING`` reaches apart); 0 when its coordinates are positions
+        in the world (no fixed base)."""
+
+    @property
+    def stack_key(self) -> Any:
+        """Slaves whose models share one key that is not None are integrated together by
+        ``stack`` (one batched evaluation); None: equal models are grouped, each group
+        through ``forward_acceleration``."""
+
+    def stack(self, models: Any) -> Any:
+        """An object whose ``acceleration(x, v, F)`` evaluates (1) for all ``models`` (which
+        share this model's ``stack_key``) at once, shapes (len(models), n)."""
+
+    @property
+    def speed_limit(self) -> float:
+        """The largest speed of the law's point its actuators allow [unit/s] (a unicycle's
+        look-ahead point: min(v_max, d w_max)); inf without limits."""
+
 
 def coriolis_matrix(model: SlaveModel, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
     """C(x, xdot) of (1), shape (..., n, n), from the model's Christoffel symbols."""

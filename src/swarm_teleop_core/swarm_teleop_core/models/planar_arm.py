@@ -64,6 +64,29 @@ class PlanarArm:
 
     port = 'joint_space'  # JointState states, relays and efforts (swarm_ros_common.ports)
     radius_allowance = 0.0  # its state is its configuration: no allowance on r
+    is_point_mass = False  # M(q) depends on q: the general Euler-Lagrange paths
+    rebuilt_from_mass = False  # its links are not a mass: the scenario keeps the model
+    speed_limit = math.inf  # no actuator limit modelled
+
+    @property
+    def certificate_dynamics(self) -> tuple[str, Any]:
+        """('rigid_planar_chain', links): the certificate derives its own M and C of a chain
+        of uniform rods on parallel hinges (``safe_set.ArmDynamics``) from the links."""
+        return ('rigid_planar_chain', self.links)
+
+    @property
+    def base_reach(self) -> float:
+        """The sum of the link lengths: its base is fixed, its links sweep this far."""
+        return self.reach()
+
+    @property
+    def stack_key(self) -> Any:
+        """Arms with one number of joints are evaluated as one ``ArmStack``."""
+        return ('planar_arm', self.dof)
+
+    def stack(self, models: Any) -> 'ArmStack':
+        """The ``ArmStack`` of ``models`` (planar arms with this number of joints)."""
+        return ArmStack(list(models))
 
     def law_position(self, position: np.ndarray) -> np.ndarray:
         """The law's state from the scenario's ``position`` (the same)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,40 @@ class PointMass:
     def law_position(self, position: np.ndarray) -> np.ndarray:
         """The law's state from the scenario's ``position`` (here the same)."""
         return np.asarray(position, dtype=float)
+
+    @property
+    def is_point_mass(self) -> bool:
+        """True: M = m I, C = 0 (the paper's point masses; the exact ZOH paths apply)."""
+        return True
+
+    @property
+    def rebuilt_from_mass(self) -> bool:
+        """True for this class itself (not for a subclass, which adds parameters)."""
+        return type(self) is PointMass
+
+    @property
+    def certificate_dynamics(self) -> tuple[str, Any]:
+        """('point_mass', m): the certificate checks M = m I, C = 0 exactly."""
+        return ('point_mass', self.mass)
+
+    @property
+    def base_reach(self) -> float:
+        """0: its coordinates are world positions (no fixed base)."""
+        return 0.0
+
+    @property
+    def stack_key(self) -> Any:
+        """None: equal point masses are grouped and evaluated through the model."""
+        return None
+
+    def stack(self, models: Any) -> Any:
+        """Point masses are never stacked (``stack_key`` is None)."""
+        raise NotImplementedError('point masses are grouped, not stacked')
+
+    @property
+    def speed_limit(self) -> float:
+        """inf: a point mass has no actuator limit of its own."""
+        return math.inf
 
     def mass_matrix(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)

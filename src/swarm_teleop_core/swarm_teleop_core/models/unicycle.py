@@ -58,6 +58,12 @@ class Unicycle(PointMass):
         return lookahead_point(np.asarray(position, dtype=float), self.heading,
                                self.lookahead)
 
+    @property
+    def speed_limit(self) -> float:
+        """min(v_max, d w_max): any look-ahead velocity up to this speed is within both
+        limits at every heading (v = h'.e and d w = h'.n are each at most |h'|)."""
+        return min(self.v_max, self.lookahead * self.w_max)
+
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), 'model': self.name, 'lookahead': self.lookahead,
                 'heading': self.heading, 'v_max': self.v_max, 'w_max': self.w_max,
