@@ -94,6 +94,7 @@ class Recorder(Node):
         self.start_pub = self.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
         self.gate_timer = self.create_timer(0.1, self._open_gate)
         self.gate_opened: float | None = None  # monotonic time the start signal was sent
+        self.gate_opened_system_ns: int | None = None  # and its system time [ns]
         self.create_timer(0.5, self._discover)
         self.create_timer(1.0, self.bag.flush)
 
@@ -121,6 +122,7 @@ class Recorder(Node):
             self.start_pub.publish(Empty())
             self.destroy_timer(self.gate_timer)
             self.gate_opened = time.monotonic()
+            self.gate_opened_system_ns = time.time_ns()  # a plant's run clock is system time
 
     def unmatched(self) -> list[str]:
         """The known topics (relative names) no publisher of which has been discovered."""

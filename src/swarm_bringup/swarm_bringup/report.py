@@ -72,22 +72,26 @@ def plant_report(out: Path, scenario: Scenario, config: RunConfig,
     if config.plant == 'emulated':
         t, centres = [], []
         for _topic, _type, _wall, msg in read_messages(out / 'run.mcap', {GROUND_TRUTH}):
-            t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-            centres.append([(p.position.x, p.position.y) for p in msg.poses])
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if data.in_window(stamp):  # within the run, dated from its start (``run_window``)
+                t.append((stamp - data.start_ns) * 1e-9)
+                centres.append([(p.position.x, p.position.y) for p in msg.poses])
         t_gt, centres_gt = np.array(t), np.array(centres)
         out_['ground_truth'] = body_link_summary(t_gt, centres_gt, scenario.tree,
                                                  scenario.comm_radius)
-        out_['ground_truth']['follow_speed'] = _follow_speed(out / 'run.mcap', t_gt,
-                                                             centres_gt, scenario.dim)
+        out_['ground_truth']['follow_speed'] = _follow_speed(
+            out / 'run.mcap', t_gt, centres_gt, scenario.dim, data.start_ns * 1e-9)
     return out_
 
 
-def _follow_speed(bag: Path, t: np.ndarray, centres: np.ndarray, dim: int) -> float:
+def _follow_speed(bag: Path, t: np.ndarray, centres: np.ndarray, dim: int,
+                  start: float = 0.0) -> float:
     """The follow speed (``following.run_follow_speed``) of the bodies' centroid by ground
-    truth, under the operator's force as recorded (held between its messages)."""
+    truth, under the operator's force as recorded (held between its messages); ``t`` counts
+    from ``start`` on the stamps' clock [s]."""
     stamps, forces = [], []
     for _topic, _type, _wall, msg in read_messages(bag, {topics.OPERATOR_FORCE}):
-        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - start)
         forces.append([msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z][:dim])
     if not stamps or len(t) < 2:
         return math.nan

@@ -16,7 +16,7 @@ from swarm_teleop_core.metrics import centroid_displacement, displacement_along,
     potential_series, push_direction
 from swarm_teleop_core.scenario import Scenario
 
-from .bag import read_messages
+from .bag import read_messages, read_metadata
 
 
 @dataclass
@@ -55,6 +55,11 @@ class RunData:
     # (topic, wall receipt time [monotonic s], CDR bytes) for a driven session's status
     newest_states: dict[int, bytes] = field(default_factory=dict, repr=False)
     newest_command: tuple[str, float, bytes] | None = None
+    # the run's t = 0 and end on the stamps' clock [ns] (``run_window``): a simulator starts
+    # its clock at the start signal (0, no end: every sample counts); a plant's run clock
+    # counts from its epoch, before the start signal, and goes on while the nodes shut down
+    start_ns: int = 0
+    end_ns: int | None = None
 
     def __post_init__(self) -> None:
         ports = slave_ports(self.scenario)  # arms: JointState states and commands
@@ -224,10 +229,43 @@ class RunData:
             result['real_time_factor'] = sim / span if span > 0 else None
         return result
 
+    def in_window(self, t_ns: Any) -> Any:
+        """Whether stamps [ns] fall within the run (``start_ns`` .. ``end_ns``)."""
+        t = np.asarray(t_ns)
+        inside = t >= self.start_ns
+        return inside if self.end_ns is None else inside & (t <= self.end_ns)
+
+    def run_neighbour_reports(self) -> list[dict[str, Any]]:
+        """``neighbour_reports`` within the run, dated from its start (a plant's start-up
+        and shut-down left out)."""
+        if self.start_ns == 0 and self.end_ns is None:
+            return self.neighbour_reports
+        start = self.start_ns / 1e9
+        out = []
+        for report in self.neighbour_reports:
+            if not self.in_window(int(round(report['sim_time'] * 1e9))):
+                continue
+            moved = {**report, 'sim_time': report['sim_time'] - start}
+            if moved.get('held_since') is not None:
+                moved['held_since'] = moved['held_since'] - start
+            out.append(moved)
+        return out
+
+    def run_safety(self) -> dict[str, Any]:
+        """``safety`` with its events dated from the run's start."""
+        result = self.safety()
+        if self.start_ns:
+            start = self.start_ns / 1e9
+            result['events'] = [{**e, 'sim_time': e['sim_time'] - start}
+                                for e in result['events']]
+        return result
+
     def series(self) -> dict[str, np.ndarray]:
-        """Aligned arrays over the steps at which every slave's state was recorded."""
-        times = sorted(t for t, x in self.positions.items() if np.all(np.isfinite(x)))
-        t = np.array(times, dtype=np.int64)
+        """Aligned arrays over the steps at which every slave's state was recorded, within the
+        run (``in_window``), t counted from its start [s]."""
+        times = sorted(t for t, x in self.positions.items()
+                       if np.all(np.isfinite(x)) and self.in_window(t))
+        t = np.array(times, dtype=np.int64) - self.start_ns
         n, d = self.scenario.n_slaves, self.scenario.dim
         x = np.array([self.positions[k] for k in times]).reshape(-1, n, d)
         v = np.array([self.velocities[k] for k in times]).reshape(-1, n, d)
@@ -248,10 +286,10 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
     series = data.series()
     x = series['x']
     # steps at which some slave's state was not recorded are left out of every figure
-    incomplete = len(data.positions) - len(x)
+    incomplete = sum(bool(data.in_window(t)) for t in data.positions) - len(x)
     if len(x) == 0:
         return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
-                'neighbour_reports': data.neighbour_reports, 'safety': data.safety(),
+                'neighbour_reports': data.run_neighbour_reports(), 'safety': data.run_safety(),
                 **data.rates()}
     report = link_report(x, s.tree, s.radius)
     vp = potential_series(x, s.tree, design.P, design.Q, design.r)
@@ -282,8 +320,8 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
         'worst_lateness_periods': int(data.last_status.get('worst_lateness', 0)),
         'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
-        'neighbour_reports': data.neighbour_reports,
-        'safety': data.safety(),
+        'neighbour_reports': data.run_neighbour_reports(),
+        'safety': data.run_safety(),
         **data.rates(),
     }
 
@@ -294,7 +332,10 @@ def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1,
     (default: the one the bag's ``run`` metadata names, else the root)."""
     if namespace is None:
         namespace = recorded_namespace(path)
-    data = RunData(scenario, monitor_every=monitor_every, namespace=namespace)
+    window = read_metadata(path).get('run_window', {})
+    data = RunData(scenario, monitor_every=monitor_every, namespace=namespace,
+                   start_ns=int(window.get('start_ns') or 0),
+                   end_ns=int(window['end_ns']) if window.get('end_ns') else None)
     for topic, _type, wall_time, msg in read_messages(path):
         data.add(topic, msg, wall_time)
     return data
@@ -328,6 +369,18 @@ def recorded_run_config(path: str | Path) -> dict[str, str]:
     design, delays, command); empty for bags of versions that did not record it."""
     from .bag import read_metadata
     return dict(read_metadata(path).get('run', {}))
+
+
+def run_window(start_signal_ns: int, epoch_ns: int, period: float, duration: float
+               ) -> dict[str, str]:
+    """The bag's ``run_window`` metadata of a non-simulated plant, whose run clock counts from
+    its epoch: t = 0 is the first period (the stamps' grid) at or after the start signal
+    (system time ``start_signal_ns``), and the run ends ``duration`` later (none: 0)."""
+    h = int(round(period * 1e9))
+    since = max(int(start_signal_ns) - int(epoch_ns), 0)
+    start = -(-since // h) * h
+    end = start + int(round(duration * 1e9)) if duration > 0 else None
+    return {'start_ns': str(start), 'end_ns': '' if end is None else str(end)}
 
 
 def recorded_namespace(path: str | Path) -> str:

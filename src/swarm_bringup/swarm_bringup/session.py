@@ -37,7 +37,7 @@ from .recorded_topics import decoded_topics, GROUND_TRUTH, known_topics, plant_t
     raw_topics, sim_stamped_topics, stamped_topics
 from .recorder import Recorder
 from .report import hosts_report, report
-from .rundata import load_bag, RunData
+from .rundata import load_bag, run_window, RunData
 from .runconfig import RunConfig
 from .run_files import output_folder, prepare_design, prepare_output, write_inputs
 from .supervisor import EXIT_NODE_DIED, Supervisor
@@ -294,6 +294,11 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
         # 48-slave realtime run, inside Publisher.destroy)
         bag.add_metadata('events', {'json': json.dumps(supervisor.events),
                                     'reason': supervisor.reason})
+        if config.plant != 'sim' and recorder is not None and \
+                recorder.gate_opened_system_ns is not None:  # count from the start signal
+            bag.add_metadata('run_window', run_window(
+                recorder.gate_opened_system_ns, config.clock_epoch_ns, scenario.period,
+                config.world_duration))
         bag.close()
         shut_down_ros(executor, recorder, context, report=out / 'ros_teardown_blocked.txt')
     usage = dict(group.usage)
