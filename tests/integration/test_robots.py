@@ -76,14 +76,26 @@ def test_a_scripted_emulated_run_ends_at_its_duration_with_the_scene_recorded(tm
     the network draws ``/world/markers`` like the simulator, so nothing is left waiting)."""
     out = tmp_path / 'scripted'
     domain = fresh_domain_id()
+    duration = 3.0
     proc = subprocess.run(
         [str(executable('swarm_bringup', 'experiment')), str(UNICYCLES), '--plant', 'emulated',
-         '--duration', '3', '--no-plots', '--out', str(out), '--domain-id', str(domain)],
+         '--duration', repr(duration), '--no-plots', '--out', str(out), '--domain-id',
+         str(domain)],
         env=ros_environment(domain, dict(os.environ)), capture_output=True, text=True,
         timeout=400)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
     assert metrics['complete'], metrics['end_reason']
+    # the figures count from the start signal, as a simulated run's (the run clock counts
+    # from the nodes' start): the run window is recorded, every figure lies within it
+    window = read_metadata(out / 'run.mcap')['run_window']
+    assert int(window['start_ns']) > 0
+    assert int(window['end_ns']) - int(window['start_ns']) == round(duration * SECOND)
+    assert duration / 2 < metrics['sim_time'] <= duration, metrics['sim_time']
+    assert f'{metrics["sim_time"]:.2f} s simulated' in proc.stdout
+    assert all(0.0 <= r['sim_time'] <= duration for r in metrics['neighbour_reports']), \
+        metrics['neighbour_reports']
+    assert 0.0 < metrics['plant']['ground_truth']['duration'] <= duration
     markers = list(read_messages(out / 'run.mcap', {topics.WORLD_MARKERS}))
     assert markers, 'no /world/markers in the bag'
     spheres = [m for m in markers[-1][3].markers if m.ns == 'slaves']

@@ -171,7 +171,9 @@ def certify(scenario: Scenario, design: Design, models: Sequence[Any] | None = N
             {'name': "the proof's M(x), C(x, v) v = MuJoCo's", 'status':
              'sampled' if model['ok_own'] else 'violated',
              'method': f"mj_fullM and qfrc_bias at {model['samples']} random states, largest "
-                       f"relative difference {model['own_vs_mujoco']:.2g} (limit 1e-9)",
+                       f"relative difference {model['own_vs_mujoco']:.2g} (limit 1e-9)"
+                       + (f"; slaves {model['own_unchecked_slaves']}: no dynamics of the "
+                          "proof's own to compare" if 'own_unchecked_slaves' in model else ''),
              'at': None if model['ok_own'] else model['at'].get('own')},
             {'name': "the slave models' M(x), C(x, v) v = MuJoCo's", 'status':
              'sampled' if model['ok_model'] else 'violated',

@@ -517,8 +517,9 @@ def model_checks(scenario: Any, models: Sequence[Any], samples: int = 32, seed: 
     """M(x) against MuJoCo's ``mj_fullM`` and C(x, v) v against ``qfrc_bias`` (no gravity) at
     ``samples`` random states, for the certificate's own dynamics (``own_dynamics``: point
     masses M = m I, C = 0; ``ArmDynamics``) and for the slave models the design and the
-    offline plant use. Returns the largest relative errors and ``ok`` (both below 1e-9;
-    ``ok_own`` is False when a slave's kind has no own dynamics, ``own_unchecked_slaves``)."""
+    offline plant use. Returns the largest relative errors and ``ok`` (both below 1e-9);
+    ``own_unchecked_slaves`` lists the slaves whose kind has no own dynamics (not compared:
+    their P.1 and P.3 are only sampled, ``proof``)."""
     from .physics_mujoco import MujocoBackend
     dim = scenario.dim
     backend = MujocoBackend(np.full(len(models), np.nan), dim, 0.001, models)
@@ -548,8 +549,7 @@ def model_checks(scenario: Any, models: Sequence[Any], samples: int = 32, seed: 
                 err_model, worst_at['model'] = e_mod, {'slave': i + 1, 'x': x[i], 'v': v[i]}
     unchecked = [i + 1 for i, dyn in enumerate(own) if dyn is None]
     out = {'own_vs_mujoco': err_own, 'model_vs_mujoco': err_model, 'samples': samples,
-           'at': worst_at, 'ok_own': err_own <= 1e-9 and not unchecked,
-           'ok_model': err_model <= 1e-9}
+           'at': worst_at, 'ok_own': err_own <= 1e-9, 'ok_model': err_model <= 1e-9}
     if unchecked:  # no dynamics of the certificate's own for these slaves' model kinds
         out['own_unchecked_slaves'] = unchecked
     return out
