@@ -60,3 +60,12 @@ def test_a_plant_run_counts_from_its_start_and_ends_with_its_duration() -> None:
     assert [(r['status'], r['sim_time']) for r in reports] == [('back', 2.0)]
     assert data.in_window(np.array([2, 3, 9, 10]) * SECOND).tolist() == \
         [False, True, True, False]
+
+
+def test_the_supervisor_s_events_are_dated_from_the_start() -> None:
+    events = [{'event': 'node_died', 'node': 'slave_2', 'sim_time': 4.5,
+               'noticed_at_sim_time': 4.75, 'wall_time': 20.0}, {'event': 'interrupted'}]
+    assert _data().run_events(events) == events
+    moved = _data(start_ns=3 * SECOND).run_events(events)
+    assert moved[0] == {**events[0], 'sim_time': 1.5, 'noticed_at_sim_time': 1.75}
+    assert moved[1] == events[1]

@@ -156,6 +156,7 @@ def report(out: Path, scenario: Scenario, design: Design, data: RunData,
            hosts: dict[str, Any] | None = None,
            startup: dict[str, Any] | None = None) -> int:
     """Write metrics.json and the plots; print the summary and where the results are."""
+    events = data.run_events(events)  # a plant's run clock: dated from the start signal
     result = metrics(data, design)
     result.update({'controller': config.controller, 'mode': config.mode,
                    'input_mode': config.input_mode,

@@ -251,6 +251,15 @@ class RunData:
             out.append(moved)
         return out
 
+    def run_events(self, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """The supervisor's events with their run-clock times dated from the run's start
+        (negative: before it, during start-up)."""
+        if not self.start_ns:
+            return events
+        start = self.start_ns / 1e9
+        return [{**e, **{k: e[k] - start for k in ('sim_time', 'noticed_at_sim_time')
+                         if isinstance(e.get(k), (int, float))}} for e in events]
+
     def run_safety(self) -> dict[str, Any]:
         """``safety`` with its events dated from the run's start."""
         result = self.safety()
