@@ -1,6 +1,8 @@
 """A non-simulated plant's figures count from the start signal, as a simulated run's: its run
 clock counts from the nodes' start (its epoch), so the runner records the run's window
-(``rundata.run_window``) and the metrics leave out start-up and shut-down."""
+(``rundata.run_window``). The series keep the start-up (the robots move under the law before
+the start signal: negative t) and leave out the shut-down; the neighbour reports of both are
+left out (states not flowing yet, nodes ending)."""
 
 from __future__ import annotations
 
@@ -54,10 +56,12 @@ def test_a_simulated_run_counts_every_sample() -> None:
 def test_a_plant_run_counts_from_its_start_and_ends_with_its_duration() -> None:
     data = _data(start_ns=3 * SECOND, end_ns=9 * SECOND)
     series = data.series()
-    assert series['t'][0] == 0.0 and series['t'][-1] == pytest.approx(6.0)
-    np.testing.assert_allclose(series['x'][0], 3.0 / SCENARIO.period * 1e-3)
+    assert series['t'][0] == -3.0 and series['t'][-1] == pytest.approx(6.0)
+    zero = int(np.flatnonzero(series['t'] == 0.0)[0])
+    np.testing.assert_allclose(series['x'][zero], 3.0 / SCENARIO.period * 1e-3)
     reports = data.run_neighbour_reports()
     assert [(r['status'], r['sim_time']) for r in reports] == [('back', 2.0)]
+    assert data.left_out_reports() == 2
     assert data.in_window(np.array([2, 3, 9, 10]) * SECOND).tolist() == \
         [False, True, True, False]
 

@@ -73,7 +73,7 @@ def plant_report(out: Path, scenario: Scenario, config: RunConfig,
         t, centres = [], []
         for _topic, _type, _wall, msg in read_messages(out / 'run.mcap', {GROUND_TRUTH}):
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            if data.in_window(stamp):  # within the run, dated from its start (``run_window``)
+            if data.before_end(stamp):  # until the run's end, dated from its start
                 t.append((stamp - data.start_ns) * 1e-9)
                 centres.append([(p.position.x, p.position.y) for p in msg.poses])
         t_gt, centres_gt = np.array(t), np.array(centres)

@@ -57,7 +57,9 @@ class RunData:
     newest_command: tuple[str, float, bytes] | None = None
     # the run's t = 0 and end on the stamps' clock [ns] (``run_window``): a simulator starts
     # its clock at the start signal (0, no end: every sample counts); a plant's run clock
-    # counts from its epoch, before the start signal, and goes on while the nodes shut down
+    # counts from its epoch, before the start signal, and goes on while the nodes shut down.
+    # A plant's robots move under the law before the start signal: those samples are kept
+    # (negative t: every link the bodies had counts), the shut-down after ``end_ns`` is not
     start_ns: int = 0
     end_ns: int | None = None
 
@@ -229,17 +231,27 @@ class RunData:
             result['real_time_factor'] = sim / span if span > 0 else None
         return result
 
+    def before_end(self, t_ns: Any) -> Any:
+        """Whether stamps [ns] come before the run's end (``end_ns``; every one without)."""
+        t = np.asarray(t_ns)
+        return np.ones(t.shape, dtype=bool) if self.end_ns is None else t <= self.end_ns
+
     def in_window(self, t_ns: Any) -> Any:
         """Whether stamps [ns] fall within the run (``start_ns`` .. ``end_ns``)."""
-        t = np.asarray(t_ns)
-        inside = t >= self.start_ns
-        return inside if self.end_ns is None else inside & (t <= self.end_ns)
+        return (np.asarray(t_ns) >= self.start_ns) & self.before_end(t_ns)
 
     def run_neighbour_reports(self) -> list[dict[str, Any]]:
-        """``neighbour_reports`` within the run, dated from its start (a plant's start-up
-        and shut-down left out)."""
+        """``neighbour_reports`` within the run, dated from its start: a plant's start-up
+        (states not flowing yet) and shut-down (nodes ending) left out (``left_out``)."""
         if self.start_ns == 0 and self.end_ns is None:
             return self.neighbour_reports
+        return self._dated_reports()[0]
+
+    def left_out_reports(self) -> int:
+        """How many neighbour reports ``run_neighbour_reports`` left out."""
+        return self._dated_reports()[1]
+
+    def _dated_reports(self) -> tuple[list[dict[str, Any]], int]:
         start = self.start_ns / 1e9
         out = []
         for report in self.neighbour_reports:
@@ -249,7 +261,7 @@ class RunData:
             if moved.get('held_since') is not None:
                 moved['held_since'] = moved['held_since'] - start
             out.append(moved)
-        return out
+        return out, len(self.neighbour_reports) - len(out)
 
     def run_events(self, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """The supervisor's events with their run-clock times dated from the run's start
@@ -270,10 +282,10 @@ class RunData:
         return result
 
     def series(self) -> dict[str, np.ndarray]:
-        """Aligned arrays over the steps at which every slave's state was recorded, within the
-        run (``in_window``), t counted from its start [s]."""
+        """Aligned arrays over the steps at which every slave's state was recorded until the
+        run's end (``before_end``), t counted from its start [s]."""
         times = sorted(t for t, x in self.positions.items()
-                       if np.all(np.isfinite(x)) and self.in_window(t))
+                       if np.all(np.isfinite(x)) and self.before_end(t))
         t = np.array(times, dtype=np.int64) - self.start_ns
         n, d = self.scenario.n_slaves, self.scenario.dim
         x = np.array([self.positions[k] for k in times]).reshape(-1, n, d)
@@ -295,7 +307,7 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
     series = data.series()
     x = series['x']
     # steps at which some slave's state was not recorded are left out of every figure
-    incomplete = sum(bool(data.in_window(t)) for t in data.positions) - len(x)
+    incomplete = sum(bool(data.before_end(t)) for t in data.positions) - len(x)
     if len(x) == 0:
         return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
                 'neighbour_reports': data.run_neighbour_reports(), 'safety': data.run_safety(),
@@ -330,6 +342,7 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
         'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.run_neighbour_reports(),
+        **({'neighbour_reports_left_out': data.left_out_reports()} if data.start_ns else {}),
         'safety': data.run_safety(),
         **data.rates(),
     }
