@@ -5,6 +5,7 @@
     # scenario_file: on the command line (-p scenario_file:=config/scenarios/X.yaml)
     mode: profile                 # profile | topic | twist | joy | spring
     tick_source: clock            # clock: one force per /clock tick; timer: own wall timer
+    profile_from_start: false     # profile mode: t = 0 at the first tick after /world/start
     wait_for_watchdog: false      # zero force until the safety watchdog's status is heard
     input_timeout: 0.5            # wall s after which operator input is stale (f = 0)
     wrench_topic: master/wrench_input  # topic mode: WrenchStamped force (haptic device)

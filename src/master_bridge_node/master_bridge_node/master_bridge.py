@@ -41,8 +41,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Joy
-from swarm_ros_common import CONTROL_QOS, declare, load_scenario_param, MONITOR_QOS, \
-    run_node, vector, wire
+from std_msgs.msg import Empty
+from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
+    MONITOR_QOS, run_node, vector, wire
 from swarm_ros_common.safety import EstopListener
 from swarm_teleop_core import topics
 from swarm_teleop_core.errors import SwarmTeleopError
@@ -97,6 +98,12 @@ class MasterBridge(Node):
         self.joy = self._declare_joy_mapping()
         self.tick_source = declare(self, 'tick_source', 'clock',
                                    'clock: one force per /clock tick; timer: own wall timer')
+        self.profile_from_start = declare(
+            self, 'profile_from_start', False,
+            'profile mode: play the profile from the first tick after the start signal '
+            '(/world/start), zero force before it: for a run clock that counts from the '
+            "nodes' start (robot plants), not from the start like a simulator's")
+        self.profile_start_ns: int | None = None  # the tick the profile's t = 0 falls on
         if self.mode not in MODES:
             raise SwarmTeleopError(f'parameter mode: must be one of {", ".join(MODES)}, '
                                    f'got {self.mode!r}')
@@ -157,6 +164,8 @@ class MasterBridge(Node):
             self.create_subscription(PoseStamped, topics.MASTER_HANDLE_POSE, self._on_handle,
                                      CONTROL_QOS)
             self.create_subscription(Odometry, topics.odom(1), self._on_slave1, CONTROL_QOS)
+        if self.mode == 'profile' and self.profile_from_start:
+            self.create_subscription(Empty, topics.WORLD_START, self._on_start, LATCHED_QOS)
         if self.tick_source == 'clock':
             self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CONTROL_QOS,
                                      raw=True)
@@ -267,7 +276,11 @@ class MasterBridge(Node):
         """Unclipped force requested by the operator at sim time t."""
         zero = np.zeros(self.scenario.dim)
         if self.mode == 'profile':
-            return self.scenario.operator_force(t)
+            if not self.profile_from_start:
+                return self.scenario.operator_force(t)
+            if self.profile_start_ns is None:
+                return zero
+            return self.scenario.operator_force(t - self.profile_start_ns / 1e9)
         value = self._fresh_input()
         if value is None:
             return zero
@@ -297,6 +310,17 @@ class MasterBridge(Node):
             return
         self.last_tick = t_ns
         self._publish(t_ns)
+
+    def _on_start(self, _msg: Empty) -> None:
+        """The profile's t = 0: the first tick after the start signal (the run's window,
+        ``swarm_bringup.rundata.run_window``, starts on it too)."""
+        if self.profile_start_ns is None:
+            h = int(round(self.scenario.period * 1e9))
+            now = self.last_tick if self.tick_source == 'clock' else \
+                self.get_clock().now().nanoseconds
+            self.profile_start_ns = (max(now, -1) // h + 1) * h
+            self.get_logger().info(f'start signal: the profile starts at t = '
+                                   f'{self.profile_start_ns / 1e9:.3f} s')
 
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds)

@@ -218,7 +218,9 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
          'design_file': str(config.design_file),  # velocity tracking
          # robots: no force before the watchdog's word; not in sim, where a lockstep run's
          # first forces must not depend on how fast discovery was (bit-identical reruns)
-         'wait_for_watchdog': config.safety and config.plant != 'sim'}, executor, prefix=rt,
+         'wait_for_watchdog': config.safety and config.plant != 'sim',
+         # a plant's run clock counts from the nodes' start, a simulator's from the start
+         'profile_from_start': config.plant != 'sim'}, executor, prefix=rt,
         env=ros_variables(config, 0)))
     if config.safety:
         margins = {} if config.margin_stop is None else {
