@@ -64,7 +64,8 @@ def test_the_world_and_the_bridge_get_the_runs_parameters(tmp_path):
     assert (bridge.package, bridge.executable) == ('master_bridge_node', 'master_bridge')
     assert dict(bridge.parameters) == {'scenario_file': str(tmp_path / 'scenario.yaml'),
                                        'mode': 'profile', 'use_sim_time': True,
-                                       'design_file': str(tmp_path / 'design.json')}
+                                       'design_file': str(tmp_path / 'design.json'),
+                                       'wait_for_watchdog': False}
 
 
 @pytest.mark.parametrize('drive, mode', [(None, 'profile'), ('twist', 'twist'),

@@ -220,7 +220,8 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
          # first forces must not depend on how fast discovery was (bit-identical reruns)
          'wait_for_watchdog': config.safety and config.plant != 'sim',
          # a plant's run clock counts from the nodes' start, a simulator's from the start
-         'profile_from_start': config.plant != 'sim'}, executor, prefix=rt,
+         **({'profile_from_start': True} if config.plant != 'sim' else {})}, executor,
+        prefix=rt,
         env=ros_variables(config, 0)))
     if config.safety:
         margins = {} if config.margin_stop is None else {
