@@ -73,3 +73,20 @@ def test_the_supervisor_s_events_are_dated_from_the_start() -> None:
     moved = _data(start_ns=3 * SECOND).run_events(events)
     assert moved[0] == {**events[0], 'sim_time': 1.5, 'noticed_at_sim_time': 1.75}
     assert moved[1] == events[1]
+
+
+def test_the_progress_line_of_a_plant_counts_from_the_start() -> None:
+    import io
+    from swarm_bringup.progress import Progress
+    data = _data()
+    data.last_status = {'sim_time': 12.5}
+    lines = []
+    for from_start, start_ns in ((False, 0), (True, 0), (True, 10 * SECOND)):
+        data.start_ns = start_ns
+        out = io.StringIO()
+        Progress(SCENARIO, stream=out, duration=6.0, from_start=from_start).show(
+            data, 1.0, force=True)
+        lines.append(out.getvalue())
+    assert lines[0].startswith('t =   12.50 / 6.00 s')  # a simulator's clock: as it is
+    assert lines[1].startswith('t =    0.00 / 6.00 s')  # a plant before its start signal
+    assert lines[2].startswith('t =    2.50 / 6.00 s')

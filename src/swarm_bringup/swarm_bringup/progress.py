@@ -41,8 +41,11 @@ class Progress:
     when some are and, in a driven session, the operator's command against f_bar."""
 
     def __init__(self, scenario: Scenario, stream=sys.stdout,
-                 duration: float | None = None) -> None:
+                 duration: float | None = None, from_start: bool = False) -> None:
         self.scenario = scenario
+        # a plant's run clock counts from its epoch: t from the run's start (``RunData
+        # .start_ns``, set once the start signal went out), 0 until then
+        self.from_start = from_start
         self.stream = stream
         self.tty = stream.isatty()
         self.last = 0.0
@@ -67,6 +70,8 @@ class Progress:
             return
         self.last = now
         sim = data.last_status.get('sim_time', 0.0)
+        if self.from_start:
+            sim = sim - data.start_ns / 1e9 if data.start_ns else 0.0
         links = data.last_links  # decoded here only: the loop must not slow the recorder
         self.watch(data, links)
         margin = f'{self.smallest_margin:.3f}' if self.smallest_margin < float('inf') else '-'

@@ -196,7 +196,8 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     executor = make_executor(config.executor, context)
     group = ProcessGroup(env, config.log_dir, None if network is None else (
         lambda host: (network.command(host), env)))
-    progress = Progress(scenario, duration=config.world_duration)
+    progress = Progress(scenario, duration=config.world_duration,
+                        from_start=config.plant != 'sim')
     supervisor = Supervisor(group, live, config.time_limit,
                             config.tolerate_slave_death, say=lambda text: _say(progress, text),
                             network=network, placement=config.placement,
@@ -256,6 +257,11 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
                     drain(executor, recorder, 0.3, limit=0.5)
                     break
             wall = time.monotonic() - started
+            if config.plant != 'sim' and not live.start_ns and \
+                    recorder.gate_opened_system_ns is not None:  # the progress line's t = 0
+                live.start_ns = int(run_window(recorder.gate_opened_system_ns,
+                                               config.clock_epoch_ns, scenario.period,
+                                               0.0)['start_ns'])
             if wall - sampled > 0.5:
                 group.sample_usage()
                 sampled = wall
