@@ -272,15 +272,6 @@ class RunData:
         return [{**e, **{k: e[k] - start for k in ('sim_time', 'noticed_at_sim_time')
                          if isinstance(e.get(k), (int, float))}} for e in events]
 
-    def run_safety(self) -> dict[str, Any]:
-        """``safety`` with its events dated from the run's start."""
-        result = self.safety()
-        if self.start_ns:
-            start = self.start_ns / 1e9
-            result['events'] = [{**e, 'sim_time': e['sim_time'] - start}
-                                for e in result['events']]
-        return result
-
     def series(self) -> dict[str, np.ndarray]:
         """Aligned arrays over the steps at which every slave's state was recorded until the
         run's end (``before_end``), t counted from its start [s]."""
@@ -310,7 +301,7 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
     incomplete = sum(bool(data.before_end(t)) for t in data.positions) - len(x)
     if len(x) == 0:
         return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
-                'neighbour_reports': data.run_neighbour_reports(), 'safety': data.run_safety(),
+                'neighbour_reports': data.run_neighbour_reports(), 'safety': data.safety(),
                 **data.rates()}
     report = link_report(x, s.tree, s.radius)
     vp = potential_series(x, s.tree, design.P, design.Q, design.r)
@@ -343,7 +334,7 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.run_neighbour_reports(),
         **({'neighbour_reports_left_out': data.left_out_reports()} if data.start_ns else {}),
-        'safety': data.run_safety(),
+        'safety': data.safety(),
         **data.rates(),
     }
 
