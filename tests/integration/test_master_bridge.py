@@ -6,7 +6,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rosgraph_msgs.msg import Clock
-from swarm_ros_common import stamp, stamp_ns
+from std_msgs.msg import Empty
+from swarm_ros_common import LATCHED_QOS, stamp, stamp_ns
 from swarm_teleop_core import topics
 
 from .harness import DEFAULT_SCENARIO, ROOT
@@ -201,3 +202,21 @@ def test_a_bad_joy_mapping_is_refused_with_the_parameter_named(tmp_path) -> None
     assert done.returncode == 2
     assert 'enable_button: require_enable_button needs an enable' in done.stderr
     assert 'Traceback' not in done.stderr
+
+
+def test_a_plant_s_profile_plays_from_the_start_signal(system) -> None:
+    """profile_from_start (robot plants, whose run clock counts from the nodes' start): no
+    force before /world/start, then the profile from its t = 0 (5 N until 10 s) on the first
+    tick after it, whatever the run clock reads."""
+    system.start('bridge', 'master_bridge_node', 'master_bridge',
+                 params_file=str(ROOT / 'config' / 'params' / 'master_bridge.yaml'),
+                 scenario_file=str(DEFAULT_SCENARIO), profile_from_start=True)
+    ticker = Ticker(system)
+    ticker.t_ns = 5_000_000_000  # the profile pushes at 5 s: not before the start signal
+    np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
+    ticker.t_ns = 20_000_000_000  # the profile would be over at 20 s: not from the start
+    np.testing.assert_allclose(ticker.tick(), [0.0, 0.0])
+    start = system.probe.node.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
+    start.publish(Empty())
+    system.probe.spin_until(lambda: np.allclose(ticker.tick(), [5.0, 0.0]), 30,
+                            'the profile from the start signal', system.group)
