@@ -13,6 +13,7 @@
     plant_timeout: 0.25           # wall s without any state or link table: e-stop
     tracking_error: 1000000000.0  # m a robot may be from its reference (the design's e_max)
     # duration: the scenario's sim.duration unless given here (<= 0: never; time_base stamp)
+    duration_from_start: false    # count duration from /world/start (robot plants' run clock)
     stop_on_slave_death: true     # a slave's process ended: e-stop (false: go on without it)
     check_period: 0.01            # wall s between rule checks
     status_period: 1.0            # wall s between status reports besides changes

@@ -100,6 +100,14 @@ def test_a_scripted_emulated_run_ends_at_its_duration_with_the_scene_recorded(tm
     assert all(0.0 <= r['sim_time'] <= duration for r in metrics['neighbour_reports']), \
         metrics['neighbour_reports']
     assert metrics['neighbour_reports_left_out'] >= 0
+    # the watchdog counts the duration from the start too, so it judged the run and let the
+    # profile (1 N along x until 10 s) push after the start, never before
+    assert metrics['safety']['watchdog'], metrics['safety']
+    start = int(window['start_ns'])
+    forces = [(stamp_of(m), m.wrench.force.x) for _t, _ty, _w, m in
+              read_messages(out / 'run.mcap', {topics.OPERATOR_FORCE})]
+    assert all(f == 0.0 for t, f in forces if t < start), [x for x in forces if x[0] < start]
+    assert any(f > 0.0 for t, f in forces if t >= start), forces[-5:]
     markers = list(read_messages(out / 'run.mcap', {topics.WORLD_MARKERS}))
     assert markers, 'no /world/markers in the bag'
     spheres = [m for m in markers[-1][3].markers if m.ns == 'slaves']

@@ -229,6 +229,8 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
         specs.append(ProcessSpec(
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
             {**common, **PLANT_SAFETY[config.plant], 'duration': config.world_duration,
+             # a plant's run clock counts from the nodes' start: its end from the start
+             **({'duration_from_start': True} if config.plant != 'sim' else {}),
              'stop_on_slave_death': not config.tolerate_slave_death, **margins}, executor,
             prefix=rt,
             env=ros_variables(config, 0)))

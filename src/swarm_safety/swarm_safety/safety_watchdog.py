@@ -28,7 +28,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
-from std_msgs.msg import Bool, Float64, String, UInt32MultiArray
+from std_msgs.msg import Bool, Empty, Float64, String, UInt32MultiArray
 from std_srvs.srv import Trigger
 from swarm_ros_common import CONTROL_QOS, declare, LATCHED_QOS, load_scenario_param, \
     MONITOR_QOS, run_node, stamp, wire
@@ -88,6 +88,12 @@ class SafetyWatchdog(Node):
                                 'Sim time at which the plant stops stepping (<= 0: never); '
                                 'its silence after it is the end of the run, not a fault '
                                 '(time_base stamp only)')
+        self.duration_from_start = declare(
+            self, 'duration_from_start', False,
+            'Count duration from the start signal (/world/start: the newest state stamp '
+            "then), not from t = 0: a plant's run clock counts from the nodes' start (the "
+            'runner sets it on robots); until the signal the run has not ended')
+        self.start_time: float | None = None if self.duration_from_start else 0.0
         self.check_period = declare(self, 'check_period', 0.01,
                                     'Wall seconds between rule checks')
         self.status_period = declare(self, 'status_period', 1.0,
@@ -136,6 +142,8 @@ class SafetyWatchdog(Node):
         self.create_subscription(String, topics.WORLD_DEAD_PROCESSES, self._on_dead_processes,
                                  LATCHED_QOS)
         self.create_subscription(Bool, topics.SAFETY_ESTOP, self._on_estop, LATCHED_QOS)
+        if self.duration_from_start:
+            self.create_subscription(Empty, topics.WORLD_START, self._on_start, LATCHED_QOS)
         self.create_service(Trigger, topics.SAFETY_STOP, self._on_stop)
         self.create_service(Trigger, topics.SAFETY_RESUME, self._on_resume)
         self.create_timer(self.check_period, self._check, clock=STEADY)
@@ -208,11 +216,18 @@ class SafetyWatchdog(Node):
     def _rule_time(self) -> float:
         return time.monotonic() if self.time_base == 'wall' else self.now
 
+    def _on_start(self, _msg: Empty) -> None:
+        if self.start_time is None:
+            self.start_time = self.now
+            self.get_logger().info(f'start signal: the run ends at t = '
+                                   f'{self.start_time + self.end_time:.3f} s')
+
     def _finished(self) -> bool:
-        """The simulated plant reached its end (its last step's states are in)."""
+        """The plant reached its end (its last step's states are in): ``duration`` after
+        t = 0, or after the start signal (``duration_from_start``)."""
         h = self.scenario.period
         return self.time_base == 'stamp' and self.end_time > 0 and \
-            self.now >= self.end_time - h / 2
+            self.start_time is not None and self.now >= self.start_time + self.end_time - h / 2
 
     def _check(self) -> None:
         if self._finished():
