@@ -25,6 +25,10 @@ UNICYCLES = ROOT / 'config' / 'scenarios' / 'unicycles.yaml'
 GROUND_TRUTH = 'emulator/ground_truth'
 
 
+def stamp_of(msg) -> int:
+    return msg.header.stamp.sec * SECOND + msg.header.stamp.nanosec
+
+
 def _ground_truth(path) -> tuple[np.ndarray, np.ndarray]:
     t, centres = [], []
     for _topic, _type, _wall, msg in read_messages(path, {GROUND_TRUTH}):
@@ -76,14 +80,34 @@ def test_a_scripted_emulated_run_ends_at_its_duration_with_the_scene_recorded(tm
     the network draws ``/world/markers`` like the simulator, so nothing is left waiting)."""
     out = tmp_path / 'scripted'
     domain = fresh_domain_id()
+    duration = 3.0
     proc = subprocess.run(
         [str(executable('swarm_bringup', 'experiment')), str(UNICYCLES), '--plant', 'emulated',
-         '--duration', '3', '--no-plots', '--out', str(out), '--domain-id', str(domain)],
+         '--duration', repr(duration), '--no-plots', '--out', str(out), '--domain-id',
+         str(domain)],
         env=ros_environment(domain, dict(os.environ)), capture_output=True, text=True,
         timeout=400)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
     assert metrics['complete'], metrics['end_reason']
+    # the figures count from the start signal, as a simulated run's (the run clock counts
+    # from the nodes' start): the run window is recorded; the run ends at its duration
+    window = read_metadata(out / 'run.mcap')['run_window']
+    assert int(window['start_ns']) > 0
+    assert int(window['end_ns']) - int(window['start_ns']) == round(duration * SECOND)
+    assert duration / 2 < metrics['sim_time'] <= duration, metrics['sim_time']
+    assert f'{metrics["sim_time"]:.2f} s simulated' in proc.stdout
+    assert all(0.0 <= r['sim_time'] <= duration for r in metrics['neighbour_reports']), \
+        metrics['neighbour_reports']
+    assert metrics['neighbour_reports_left_out'] >= 0
+    # the watchdog counts the duration from the start too, so it judged the run and let the
+    # profile (1 N along x until 10 s) push after the start, never before
+    assert metrics['safety']['watchdog'], metrics['safety']
+    start = int(window['start_ns'])
+    forces = [(stamp_of(m), m.wrench.force.x) for _t, _ty, _w, m in
+              read_messages(out / 'run.mcap', {topics.OPERATOR_FORCE})]
+    assert all(f == 0.0 for t, f in forces if t < start), [x for x in forces if x[0] < start]
+    assert any(f > 0.0 for t, f in forces if t >= start), forces[-5:]
     markers = list(read_messages(out / 'run.mcap', {topics.WORLD_MARKERS}))
     assert markers, 'no /world/markers in the bag'
     spheres = [m for m in markers[-1][3].markers if m.ns == 'slaves']

@@ -231,8 +231,10 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
          'design_file': str(config.design_file),  # velocity tracking
          # robots: no force before the watchdog's word; not in sim, where a lockstep run's
          # first forces must not depend on how fast discovery was (bit-identical reruns)
-         **({'wait_for_watchdog': True} if config.safety and config.plant != 'sim' else {})},
-        executor, prefix=rt,
+         **({'wait_for_watchdog': True} if config.safety and config.plant != 'sim' else {}),
+         # a plant's run clock counts from the nodes' start, a simulator's from the start
+         **({'profile_from_start': True} if config.plant != 'sim' else {})}, executor,
+        prefix=rt,
         env=ros_variables(config, 0)))
     if config.safety:
         margins = {} if config.margin_stop is None else {
@@ -241,6 +243,8 @@ def _slaves_and_bridge(config: RunConfig, common: dict[str, Any], executor: tupl
             'safety_watchdog', 'swarm_safety', 'safety_watchdog',
             {**common, **PLANT_SAFETY[config.plant], **_tracking_allowance(config),
              'duration': config.world_duration,
+             # a plant's run clock counts from the nodes' start: its end from the start
+             **({'duration_from_start': True} if config.plant != 'sim' else {}),
              'stop_on_slave_death': not config.tolerate_slave_death, **margins}, executor,
             prefix=rt,
             env=ros_variables(config, 0)))

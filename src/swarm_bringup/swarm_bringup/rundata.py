@@ -16,7 +16,7 @@ from swarm_teleop_core.metrics import centroid_displacement, displacement_along,
     potential_series, push_direction
 from swarm_teleop_core.scenario import Scenario
 
-from .bag import read_messages
+from .bag import read_messages, read_metadata
 
 
 @dataclass
@@ -55,6 +55,13 @@ class RunData:
     # (topic, wall receipt time [monotonic s], CDR bytes) for a driven session's status
     newest_states: dict[int, bytes] = field(default_factory=dict, repr=False)
     newest_command: tuple[str, float, bytes] | None = None
+    # the run's t = 0 and end on the stamps' clock [ns] (``run_window``): a simulator starts
+    # its clock at the start signal (0, no end: every sample counts); a plant's run clock
+    # counts from its epoch, before the start signal, and goes on while the nodes shut down.
+    # A plant's robots move under the law before the start signal: those samples are kept
+    # (negative t: every link the bodies had counts), the shut-down after ``end_ns`` is not
+    start_ns: int = 0
+    end_ns: int | None = None
 
     def __post_init__(self) -> None:
         ports = slave_ports(self.scenario)  # arms: JointState states and commands
@@ -224,10 +231,53 @@ class RunData:
             result['real_time_factor'] = sim / span if span > 0 else None
         return result
 
+    def before_end(self, t_ns: Any) -> Any:
+        """Whether stamps [ns] come before the run's end (``end_ns``; every one without)."""
+        t = np.asarray(t_ns)
+        return np.ones(t.shape, dtype=bool) if self.end_ns is None else t <= self.end_ns
+
+    def in_window(self, t_ns: Any) -> Any:
+        """Whether stamps [ns] fall within the run (``start_ns`` .. ``end_ns``)."""
+        return (np.asarray(t_ns) >= self.start_ns) & self.before_end(t_ns)
+
+    def run_neighbour_reports(self) -> list[dict[str, Any]]:
+        """``neighbour_reports`` within the run, dated from its start: a plant's start-up
+        (states not flowing yet) and shut-down (nodes ending) left out (``left_out``)."""
+        if self.start_ns == 0 and self.end_ns is None:
+            return self.neighbour_reports
+        return self._dated_reports()[0]
+
+    def left_out_reports(self) -> int:
+        """How many neighbour reports ``run_neighbour_reports`` left out."""
+        return self._dated_reports()[1]
+
+    def _dated_reports(self) -> tuple[list[dict[str, Any]], int]:
+        start = self.start_ns / 1e9
+        out = []
+        for report in self.neighbour_reports:
+            if not self.in_window(int(round(report['sim_time'] * 1e9))):
+                continue
+            moved = {**report, 'sim_time': report['sim_time'] - start}
+            if moved.get('held_since') is not None:
+                moved['held_since'] = moved['held_since'] - start
+            out.append(moved)
+        return out, len(self.neighbour_reports) - len(out)
+
+    def run_events(self, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """The supervisor's events with their run-clock times dated from the run's start
+        (negative: before it, during start-up)."""
+        if not self.start_ns:
+            return events
+        start = self.start_ns / 1e9
+        return [{**e, **{k: e[k] - start for k in ('sim_time', 'noticed_at_sim_time')
+                         if isinstance(e.get(k), (int, float))}} for e in events]
+
     def series(self) -> dict[str, np.ndarray]:
-        """Aligned arrays over the steps at which every slave's state was recorded."""
-        times = sorted(t for t, x in self.positions.items() if np.all(np.isfinite(x)))
-        t = np.array(times, dtype=np.int64)
+        """Aligned arrays over the steps at which every slave's state was recorded until the
+        run's end (``before_end``), t counted from its start [s]."""
+        times = sorted(t for t, x in self.positions.items()
+                       if np.all(np.isfinite(x)) and self.before_end(t))
+        t = np.array(times, dtype=np.int64) - self.start_ns
         n, d = self.scenario.n_slaves, self.scenario.dim
         x = np.array([self.positions[k] for k in times]).reshape(-1, n, d)
         v = np.array([self.velocities[k] for k in times]).reshape(-1, n, d)
@@ -248,10 +298,10 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
     series = data.series()
     x = series['x']
     # steps at which some slave's state was not recorded are left out of every figure
-    incomplete = len(data.positions) - len(x)
+    incomplete = sum(bool(data.before_end(t)) for t in data.positions) - len(x)
     if len(x) == 0:
         return {'complete': False, 'samples': 0, 'incomplete_samples': incomplete,
-                'neighbour_reports': data.neighbour_reports, 'safety': data.safety(),
+                'neighbour_reports': data.run_neighbour_reports(), 'safety': data.safety(),
                 **data.rates()}
     report = link_report(x, s.tree, s.radius)
     vp = potential_series(x, s.tree, design.P, design.Q, design.r)
@@ -282,7 +332,8 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
         'worst_lateness_periods': int(data.last_status.get('worst_lateness', 0)),
         'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
-        'neighbour_reports': data.neighbour_reports,
+        'neighbour_reports': data.run_neighbour_reports(),
+        **({'neighbour_reports_left_out': data.left_out_reports()} if data.start_ns else {}),
         'safety': data.safety(),
         **data.rates(),
     }
@@ -294,7 +345,10 @@ def load_bag(path: str | Path, scenario: Scenario, monitor_every: int = 1,
     (default: the one the bag's ``run`` metadata names, else the root)."""
     if namespace is None:
         namespace = recorded_namespace(path)
-    data = RunData(scenario, monitor_every=monitor_every, namespace=namespace)
+    window = read_metadata(path).get('run_window', {})
+    data = RunData(scenario, monitor_every=monitor_every, namespace=namespace,
+                   start_ns=int(window.get('start_ns') or 0),
+                   end_ns=int(window['end_ns']) if window.get('end_ns') else None)
     for topic, _type, wall_time, msg in read_messages(path):
         data.add(topic, msg, wall_time)
     return data
@@ -328,6 +382,18 @@ def recorded_run_config(path: str | Path) -> dict[str, str]:
     design, delays, command); empty for bags of versions that did not record it."""
     from .bag import read_metadata
     return dict(read_metadata(path).get('run', {}))
+
+
+def run_window(start_signal_ns: int, epoch_ns: int, period: float, duration: float
+               ) -> dict[str, str]:
+    """The bag's ``run_window`` metadata of a non-simulated plant, whose run clock counts from
+    its epoch: t = 0 is the first period (the stamps' grid) at or after the start signal
+    (system time ``start_signal_ns``), and the run ends ``duration`` later (none: 0)."""
+    h = int(round(period * 1e9))
+    since = max(int(start_signal_ns) - int(epoch_ns), 0)
+    start = -(-since // h) * h
+    end = start + int(round(duration * 1e9)) if duration > 0 else None
+    return {'start_ns': str(start), 'end_ns': '' if end is None else str(end)}
 
 
 def recorded_namespace(path: str | Path) -> str:
