@@ -202,3 +202,11 @@ def test_a_link_that_breaks_is_reported_lost_by_its_slaves(tmp_path) -> None:
     assert held or out_of_range, log
     if out_of_range:
         assert 'is r or more away' in log
+
+
+def test_a_run_without_the_watchdog_starts_and_ends(tmp_path) -> None:
+    """``--no-safety``: the start signal does not wait for the safety topics nobody
+    publishes, and metrics.json says no watchdog reported."""
+    m = run_experiment(tmp_path / 'bare', '--no-plots', '--no-safety', duration=1.0)
+    assert m['samples'] == 51 and m['missed_steps'] == 0
+    assert m['safety']['watchdog'] is False and m['safety']['events'] == []

@@ -176,3 +176,9 @@ def test_the_run_metadata_names_the_namespace(tmp_path: Path) -> None:
     meta = run_metadata(config, design)
     assert meta['namespace'] == '/fleet_a'
     assert meta['input_topic'] == '/fleet_a/cmd_vel'
+
+
+def test_without_the_watchdog_the_recorder_waits_for_no_safety_topic():
+    safety = {topics.SAFETY_ESTOP, topics.SAFETY_STATUS, topics.SAFETY_OPERATOR_SCALE}
+    assert safety <= set(known_topics(DEFAULT))
+    assert not safety & set(known_topics(DEFAULT, safety=False))

@@ -11,8 +11,9 @@ from swarm_teleop_core import topics
 from swarm_teleop_core.scenario import Scenario
 
 
-def known_topics(scenario: Scenario) -> dict[str, str]:
-    """Every topic the system publishes, with its type (subscribed before nodes start)."""
+def known_topics(scenario: Scenario, safety: bool = True) -> dict[str, str]:
+    """Every topic the system publishes, with its type (subscribed before nodes start; the
+    start signal waits for a publisher of each): the safety watchdog's only when it runs."""
     known = {topics.CLOCK: 'rosgraph_msgs/msg/Clock',
              topics.OPERATOR_FORCE: 'geometry_msgs/msg/WrenchStamped',
              topics.OPERATOR_FEEDBACK: 'geometry_msgs/msg/WrenchStamped',
@@ -32,6 +33,9 @@ def known_topics(scenario: Scenario) -> dict[str, str]:
     for i, j in scenario.tree.edges:
         known[ports[j].relay_topic(i + 1)] = ports[j].relay_type_name
         known[ports[i].relay_topic(j + 1)] = ports[i].relay_type_name
+    if not safety:
+        for topic in (topics.SAFETY_ESTOP, topics.SAFETY_STATUS, topics.SAFETY_OPERATOR_SCALE):
+            del known[topic]
     return known
 
 

@@ -217,7 +217,7 @@ def _record_run(config: RunConfig, plan: LaunchPlan, scenario: Scenario, design:
     traffic_before = network.counters() if network is not None else {}
     own_cpu = time.process_time()
     try:
-        known = {**known_topics(scenario), **plant_topics(config)}
+        known = {**known_topics(scenario, config.safety), **plant_topics(config)}
         recorder = Recorder(bag, known, live.add, decoded_topics(scenario),
                             live.add_force_stamp, stamped_topics(scenario),
                             sim_stamped_topics(scenario) | ({GROUND_TRUTH} & set(known)),
