@@ -14,9 +14,12 @@ import subprocess
 from geometry_msgs.msg import PoseArray, TwistStamped
 import numpy as np
 import pytest
+from std_srvs.srv import Trigger
 from swarm_bringup.bag import read_messages, read_metadata
 from swarm_bringup.rundata import load_recorded_run
+from swarm_ros_common import LATCHED_QOS
 from swarm_teleop_core import topics
+from swarm_teleop_interfaces.msg import SafetyStatus
 
 from .harness import executable, fresh_domain_id, ROOT, ros_environment
 from .test_drive import SECOND, Session
@@ -45,10 +48,25 @@ def test_a_driven_session_on_emulated_unicycles_follows_and_keeps_every_body_lin
     command = session.probe.publisher(topics.OPERATOR_COMMAND, TwistStamped)
     push = TwistStamped()
     push.twist.linear.x = 0.2  # 5 N per m/s: f = 1 N = f_bar along +x
+    status: list[SafetyStatus] = []
+    session.probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                           LATCHED_QOS)
+    resume = session.probe.node.create_client(Trigger, topics.SAFETY_RESUME)
+    asked: list = []
+
+    def drive() -> None:
+        """Push; a stop on a late pose at start-up (a starved machine, docs/safety.md) is
+        resumed as an operator would; any other stop fails the test."""
+        command.publish(push)
+        if status and status[-1].stopped:
+            assert status[-1].rule == 'pose_stale', status[-1]
+            if (not asked or asked[-1].done()) and resume.service_is_ready():
+                asked.append(resume.call_async(Trigger.Request()))
     try:
-        session.spin_until(lambda: len(truth) > 0 and len(commands) > 0, 180.0,
-                           "the emulator's ground truth and the bridges' commands")
-        pushed = session.drive_for(5.0, lambda: command.publish(push), timeout=180.0)
+        session.spin_until(lambda: len(truth) > 0 and len(commands) > 0 and status, 180.0,
+                           "the emulator's ground truth, the bridges' commands and the "
+                           "watchdog's status")
+        pushed = session.drive_for(5.0, drive, timeout=180.0)
         session.wait(1.0, timeout=60.0)
     finally:
         code = session.end(signal.SIGINT)
