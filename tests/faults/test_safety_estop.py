@@ -316,3 +316,99 @@ def test_a_holonomic_robot_off_its_reference_stops_the_swarm_on_tracking(system,
     last = status[-1]
     assert (last.rule, list(last.slaves)) == ('tracking', [1]), last
     assert max(errors[1]) > 0.05 and max(errors[2]) < 0.01, (errors[1][-3:], errors[2][-3:])
+
+
+def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the_swarm(
+        system, tmp_path):
+    """Two holonomic robots under one robot bridge process, fed by the probe's motion
+    capture (frames of both bodies stamped alike every 10 ms, on the probe's own grid, so
+    nothing depends on this machine's speed). Robot 2's frames stop: on robot 1's fourth
+    frame after robot 2's last (robot 2 then missed 3), bridge_2 commands zero and raises
+    the e-stop on ``safety/trip``; the watchdog, whose own pose rule waits 5 s here, latches
+    it as ``pose_stale`` naming slave 2, and robot 1's bridge, pushed until then, holds its
+    reference (the same setpoint every period: the reference no longer moves)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from geometry_msgs.msg import PoseStamped, Twist
+
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    robots = tmp_path / 'robots.yaml'
+    robots.write_text('robots:\n' + ''.join(
+        f'  {i}: {{body: b{i}, pose_topic: mocap/b{i}, command_topic: b{i}/cmd_vel, '
+        f'command_type: twist, model: point_mass, v_max: 1.0}}\n' for i in (1, 2)))
+    system.start('robot_bridge', 'robot_bridge', 'robot_bridge', '--slaves', '1-2',
+                 scenario_file=str(scenario), robots_file=str(robots), stale_after=30.0,
+                 force_timeout=30.0)
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=5.0, command_timeout=30.0,
+                 plant_timeout=60.0, time_base='wall', duration=0.0)
+    probe = system.probe
+    status: list[SafetyStatus] = []
+    probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                   LATCHED_QOS)
+    trips: list[DiagnosticStatus] = []
+    probe.node.create_subscription(DiagnosticStatus, topics.SAFETY_TRIP, trips.append, 10)
+    commands: dict[int, list[Twist]] = {1: [], 2: []}
+    for i in (1, 2):
+        probe.node.create_subscription(Twist, f'b{i}/cmd_vel',
+                                       lambda m, i=i: commands[i].append(m), 100)
+    poses = [probe.publisher(f'mocap/b{i}', PoseStamped) for i in (1, 2)]
+    forces = [probe.publisher(topics.cmd_force(i), WrenchStamped) for i in (1, 2)]
+    links = probe.publisher(topics.WORLD_LINKS, TreeLinks)
+    where = TWO_SLAVES['slaves']
+    frame = {'k': 0, 'lost_after': None}
+    base = 1_000_000_000_000_000_000
+
+    def feed(bodies=(0, 1)) -> None:
+        t = base + frame['k'] * 10_000_000
+        frame['k'] += 1
+        for i in bodies:
+            msg = PoseStamped()
+            msg.header.stamp = stamp(t)
+            msg.header.frame_id = 'world'
+            msg.pose.position.x, msg.pose.position.y = where[i]['position']
+            msg.pose.orientation.w = 1.0
+            poses[i].publish(msg)
+        for i in (0, 1):
+            forces[i].publish(wrench(t, topics.slave_name(i + 1), [0.2 - 0.2 * i, 0.0]))
+        table = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[0.5], rate=[0.0],
+                          margin=[0.5])
+        table.header.stamp = stamp(t)
+        links.publish(table)
+        probe.executor.spin_once(timeout_sec=0.01)
+
+    def running() -> bool:
+        feed()
+        return bool(status) and not status[-1].stopped and len(commands[2]) > 5
+
+    probe.spin_until(running, 120, 'both robots commanded, the watchdog running',
+                     system.group)
+    assert not trips, trips  # two bodies that both get their frames: no loss
+    last_frame = frame['k'] - 1  # robot 2's last frame
+    commands[2].clear()
+
+    def tripped() -> bool:
+        if len(trips) == 0:
+            feed((0,))
+        return bool(trips) and bool(status) and status[-1].stopped
+
+    probe.spin_until(tripped, 60, 'the trip of robot 2 and the watchdog\'s stop',
+                     system.group)
+    trip = trips[0]
+    values = {kv.key: kv.value for kv in trip.values}
+    assert trip.level == DiagnosticStatus.ERROR and trip.name == 'bridge_2', trip
+    assert (values['rule'], values['slaves']) == ('pose_stale', '2'), values
+    assert 'missed 3 motion-capture frames' in trip.message, trip.message
+    assert frame['k'] - 1 - last_frame >= 4  # robot 1's 4th frame after robot 2's last
+    last = status[-1]
+    assert (last.rule, list(last.slaves)) == ('pose_stale', [2]), last
+    assert 'bridge_2' in last.reason and 'missed 3' in last.reason, last.reason
+    assert abs(last.stopped_at_wall - float(values['wall'])) < 1e-6  # the bridge's trip time
+    pushed = [c.linear.x for c in commands[1]]
+    for i in (1, 2):
+        commands[i].clear()
+    probe.spin_until(lambda: len(commands[2]) >= 5 and len(commands[1]) >= 5, 30,
+                     'stop commands', system.group)
+    zero = [(c.linear.x, c.linear.y, c.angular.z) for c in commands[2][-3:]]
+    assert zero == [(0.0, 0.0, 0.0)] * 3, zero
+    held = [(c.linear.x, c.linear.y) for c in commands[1][-3:]]
+    assert len(set(held)) == 1 and max(pushed) > 0, (held, pushed[-3:])

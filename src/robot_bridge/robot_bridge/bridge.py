@@ -33,6 +33,14 @@ robot's stop command at once and then every period until the watchdog resumes (z
 for a unicycle; for a holonomic robot its reference held where it is); states keep going out.
 Without forces from the slave for ``force_timeout`` (0.2 s, well before a robot's own 0.5 s
 command time-out) it commands the robot to stand still on its own.
+
+Lost frames (the fast stop): the bridges of one process judge their motion-capture bodies
+together (``FrameWatch``): a robot that missed ``stale_frames`` frames its neighbours in the
+process got is stopped at once, on the frame that shows it, and the bridge raises the
+swarm's e-stop on ``safety/trip`` (diagnostic_msgs/DiagnosticStatus, ERROR): every node that
+moves the swarm stops on it at once, and the watchdog latches it (rule ``pose_stale``).
+A lone bridge, or poses from Odometry (robots' own clocks), leave it to ``stale_after`` and
+the watchdog.
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ import sys
 import time
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -61,6 +70,7 @@ from swarm_teleop_core.errors import SwarmTeleopError
 from swarm_teleop_core.models.unicycle import integrate_extension, lookahead_point
 from swarm_teleop_core.robots import default_robot, load_robots, reference_step, Robot, \
     VelocityFilter
+from swarm_teleop_core.safety import FrameWatch
 
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -154,10 +164,29 @@ class HolonomicAdapter:
 ADAPTERS = {'unicycle': UnicycleAdapter, 'point_mass': HolonomicAdapter}
 
 
+class ProcessFrames:
+    """The motion-capture frames of every bridge of one process, judged together: a body
+    that missed the frames its neighbours got is lost (``FrameWatch``), and its bridge
+    stops its robot on the frame that shows it."""
+
+    def __init__(self) -> None:
+        self.watch = FrameWatch()
+        self.bridges: dict[int, 'RobotBridge'] = {}
+
+    def add(self, bridge: 'RobotBridge', frames: int) -> None:
+        self.watch.add(bridge.slave_id, frames)
+        self.bridges[bridge.slave_id] = bridge
+
+    def frame(self, slave_id: int, stamp_ns: int) -> None:
+        for lost in self.watch.frame(slave_id, stamp_ns / 1e9):
+            self.bridges[lost].frames_lost(self.watch.missed(lost))
+
+
 class RobotBridge(Node):
     """One robot as slave K: its pose to the slave state, the slave's force to its command."""
 
-    def __init__(self, name: str = 'robot_bridge', **kwargs: Any) -> None:
+    def __init__(self, name: str = 'robot_bridge', frames: ProcessFrames | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.scenario = s = load_scenario_param(self)
         self.slave_id = k = declare(self, 'slave_id', 0, "This robot's slave id (1-based)")
@@ -175,6 +204,13 @@ class RobotBridge(Node):
                       'Time constant of the velocity estimate [s]')
         self.period = declare(self, 'command_period', float(s.period),
                               'Period of the state and of the command [s] (default h)')
+        stale_frames = declare(
+            self, 'stale_frames', 3, 'Motion-capture frames this robot may miss that another '
+            'robot of this process got: then it is stopped and the swarm\'s e-stop raised '
+            '(0: off; Odometry poses: off)')
+        self.raise_estop = declare(
+            self, 'raise_estop', True, f'Raise the swarm\'s e-stop on {topics.SAFETY_TRIP} '
+            'when this robot\'s frames are lost (the runner clears it without a watchdog)')
         self.model = s.slave_models[k - 1]
         self.adapter = ADAPTERS[self.robot.model](self.model, self.robot)
         self.port = slave_port(s, k)
@@ -191,6 +227,7 @@ class RobotBridge(Node):
         self.operator = np.zeros(s.dim)
         self.operator_received = -math.inf
         self.stale = True
+        self.lost = False  # its frames are lost (FrameWatch): stopped until one comes
         self.saturated = 0
         self.commands = 0
         self.rejected = 0
@@ -205,6 +242,12 @@ class RobotBridge(Node):
             if hasattr(self.adapter, 'tracking_error') else None
         self.command_pub = self.create_publisher(self.command_type, self.robot.command_topic,
                                                  CONTROL_QOS)
+        self.trip_pub = self.create_publisher(DiagnosticStatus, topics.SAFETY_TRIP,
+                                              CONTROL_QOS)
+        # Odometry stamps come from each robot's own clock: not one system's frames
+        self.frames = frames if self.robot.pose_type == 'pose' and stale_frames else None
+        if self.frames is not None:
+            self.frames.add(self, stale_frames)
         if self.robot.pose_type == 'pose':
             self.create_subscription(PoseStamped, self.robot.pose_topic, self._on_pose,
                                      SENSOR_QOS)
@@ -247,9 +290,28 @@ class RobotBridge(Node):
             return
         self.centre, self.heading = centre, heading
         self.pose_received = time.monotonic()
-        if self.stale:
-            self.stale = False
+        if self.stale or self.lost:
+            self.stale = self.lost = False
             self.get_logger().info(f'{self.robot.body}: poses coming in')
+        if self.frames is not None:
+            self.frames.frame(self.slave_id, stamp)
+
+    def frames_lost(self, missed: int) -> None:
+        """Its body missed ``missed`` frames the others got: stop the robot now, raise the
+        swarm's e-stop, and stand still until its frames come back."""
+        self.lost = True
+        self.adapter.reset()
+        self._send(0.0, 0.0, 0.0)  # the pose is not current: no reference to hold
+        reason = f'robot {self.robot.body!r} missed {missed} motion-capture frames'
+        self.get_logger().error(f'{reason}: stopped' + (
+            f', e-stop raised on {topics.SAFETY_TRIP}' if self.raise_estop else ''))
+        if self.raise_estop:
+            self.trip_pub.publish(DiagnosticStatus(
+                level=DiagnosticStatus.ERROR, name=self.get_name(), message=reason,
+                hardware_id=self.robot.body, values=[
+                    KeyValue(key='rule', value='pose_stale'),
+                    KeyValue(key='slaves', value=str(self.slave_id)),
+                    KeyValue(key='wall', value=repr(time.time()))]))
 
     def _on_force(self, data: bytes) -> None:
         try:
@@ -276,9 +338,17 @@ class RobotBridge(Node):
     def _on_estop(self, stopped: bool) -> None:
         """Act at once, not at the next tick: the stop command goes out now."""
         if stopped:
-            self._send(*self.adapter.stop(self.centre, self.heading))
+            self._send(*self._stop_command())
 
     # --- out -------------------------------------------------------------------------------
+    def _stop_command(self) -> tuple[float, float, float]:
+        """The e-stop command; with no current pose (frames lost, stale) standing still, not
+        a reference held from where the robot was last seen."""
+        if self.lost or time.monotonic() - self.pose_received > self.stale_after:
+            self.adapter.reset()
+            return 0.0, 0.0, 0.0
+        return self.adapter.stop(self.centre, self.heading)
+
     def _tick(self) -> None:
         now = time.monotonic()
         if self.tracking_pub is not None and now - self.pose_received <= self.stale_after:
@@ -287,10 +357,10 @@ class RobotBridge(Node):
                 self.tracking_pub.publish(Float64(data=error))
         if self.safety.stopped:  # the stop command every period until resumed
             self._publish_state()
-            self._send(*self.adapter.stop(self.centre, self.heading))
+            self._send(*self._stop_command())
             return
-        if now - self.pose_received > self.stale_after:
-            if not self.stale:
+        if self.lost or now - self.pose_received > self.stale_after:
+            if not self.stale and not self.lost:
                 self.stale = True
                 self.get_logger().error(f'{self.robot.body}: no pose for '
                                         f'{self.stale_after:g} s: stale, robot stopped')
@@ -376,7 +446,8 @@ def main(args: list[str] | None = None) -> int:
     except SwarmTeleopError as exc:
         print(f'robot_bridge: error: {exc}', file=sys.stderr)
         return 2
-    return run_nodes(lambda: [RobotBridge(f'bridge_{i}', parameter_overrides=[
+    frames = ProcessFrames()
+    return run_nodes(lambda: [RobotBridge(f'bridge_{i}', frames, parameter_overrides=[
         Parameter('slave_id', Parameter.Type.INTEGER, i)]) for i in ids], argv)
 
 

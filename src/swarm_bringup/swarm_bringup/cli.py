@@ -124,6 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--margin-stop', type=float, default=None, metavar='FRACTION',
                         help='the watchdog\'s stop margin, a fraction of r (default 0.03; '
                         'the warning margin is raised to it when below)')
+    parser.add_argument('--stale-frames', type=int, default=None, metavar='K',
+                        help='robot plants: the motion-capture frames a robot may miss that '
+                        'the others got before its bridge stops it and raises the e-stop '
+                        '(default 3 on robots, 5 emulated; 0: off; docs/safety.md)')
     parser.add_argument('--no-safety', action='store_true',
                         help='run without the safety watchdog (its e-stop on stale poses, '
                         'short margins, silent or dead slaves: docs/safety.md)')

@@ -7,8 +7,9 @@ middleware, the executor and the plant (``layout_of``). A later run of the same 
 for the (upper) median p99 of the last ``KEPT_RUNS`` runs younger than ``MAX_AGE_S``, with the
 margin of ``validation.covered_latency``: one run on a loaded machine (a p99 of 233 ms among
 runs of 11 to 23 ms was seen) does not make every later design cover it, or fail for it; a
-run whose own p99 exceeds what its design covered says so (``--on-latency``); ``experiment --calibrate SECONDS`` measures it first in a short
-run (docs/design.md, "Realtime: the latency as measured").
+run whose own p99 exceeds what its design covered says so (``--on-latency``);
+``experiment --calibrate SECONDS`` measures it first in a short run (docs/design.md,
+"Realtime: the latency as measured").
 """
 
 from __future__ import annotations
@@ -90,10 +91,12 @@ def measured(layout: Mapping[str, Any], now: float | None = None) -> Measured | 
             fresh.append((p99, median))
     if not fresh:
         return None
-    def upper_median(values: list[float]) -> float:
-        return sorted(values)[len(values) // 2]
-    return Measured(upper_median([p for p, _ in fresh]) / 1e3,
-                    upper_median([m for _, m in fresh]) / 1e3, len(fresh))
+    return Measured(_upper_median([p for p, _ in fresh]) / 1e3,
+                    _upper_median([m for _, m in fresh]) / 1e3, len(fresh))
+
+
+def _upper_median(values: list[float]) -> float:
+    return sorted(values)[len(values) // 2]
 
 
 def record(layout: Mapping[str, Any], p99_ms: float, median_ms: float, source: str,

@@ -28,6 +28,11 @@ PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_tim
                              'command_timeout': 1.0, 'plant_timeout': 1.0,
                              'silent_until_inputs': True},
                 'robots': {'time_base': 'stamp', 'silent_until_inputs': True}}
+# the robot bridges' fast stop (FrameWatch): frames a robot may miss that the others got.
+# Emulated: 5, since the emulator drops 2 % of the frames independently, and 3 in a row of
+# one of 4 robots at 100 Hz come every 5 minutes (5 in a row: every 9 days); robots: the
+# bridge's default, 3 (docs/safety.md)
+PLANT_STALE_FRAMES = {'emulated': 5, 'robots': 3}
 DISCOVERY_SERVER = 'discovery_server'  # --discovery server: the Fast DDS discovery server
 NETWORK = 'swarm_network'  # the network of a non-simulated plant (owns the run clock)
 
@@ -176,7 +181,11 @@ def _robot_plant(config: RunConfig, common: dict[str, Any], executor: tuple[str,
                                   **({'faults': config.hardware_faults}
                                      if config.hardware_faults else {})}, executor,
                                  prefix=rt, env=env))
-    bridge = {**common, **epoch, 'wait_for_watchdog': config.safety}
+    bridge = {**common, **epoch, 'wait_for_watchdog': config.safety,
+              # without a watchdog nothing could resume a stop the bridges raised
+              'raise_estop': config.safety,
+              'stale_frames': PLANT_STALE_FRAMES[config.plant] if config.stale_frames is None
+              else config.stale_frames}
     if config.robots:
         bridge['robots_file'] = str(config.robots)
     specs.append(ProcessSpec('robot_bridge', 'robot_bridge', 'robot_bridge', bridge,

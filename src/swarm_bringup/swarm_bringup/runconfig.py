@@ -17,6 +17,7 @@ from swarm_ros_common import installed_config
 from swarm_teleop_core import topics
 from swarm_teleop_core.anytime import DEFAULT_BUDGET
 from swarm_teleop_core.errors import SwarmTeleopError
+from swarm_teleop_core.safety import MAX_STALE_FRAMES
 from swarm_teleop_core.scenario import load_scenario, Scenario
 from swarm_teleop_core.emulation import DiffDriveParams, MocapParams
 from swarm_teleop_core.validation import covered_latency, expected_real_time_factor, \
@@ -159,6 +160,7 @@ class RunConfig:
     clock_epoch_ns: int = 0  # t = 0 of a non-simulated run (system clock)
     hardware_faults: str = ''  # --plant emulated: faults injected into the emulated hardware
     margin_stop: float | None = None  # --margin-stop: the watchdog's stop margin (fraction of r)
+    stale_frames: int | None = None  # --stale-frames: the bridges' fast stop (None: per plant)
     budget: float = DEFAULT_BUDGET  # wall seconds the design search may take (--budget)
     latency: float | None = None  # --latency: the pose -> force p99 declared [s]
     calibrate: float = 0.0  # --calibrate: seconds of a calibration run first (0: none)
@@ -202,6 +204,14 @@ class RunConfig:
         if margin_stop is not None and not 0.0 <= margin_stop < 1.0:
             raise UsageError(f'--margin-stop: must be in [0, 1) (a fraction of r), got '
                              f'{margin_stop:g}')
+        stale_frames = getattr(args, 'stale_frames', None)
+        if stale_frames is not None:
+            if plant == 'sim':
+                raise UsageError('--stale-frames: only with --plant emulated or robots (the '
+                                 'robot bridges judge the motion-capture frames)')
+            if not 0 <= stale_frames <= MAX_STALE_FRAMES:
+                raise UsageError(f'--stale-frames: must be in [0, {MAX_STALE_FRAMES}], got '
+                                 f'{stale_frames}')
         if plant == 'emulated' and not all(m.name == 'unicycle' for m in scenario.slave_models):
             raise SwarmTeleopError(f'{scenario_file}: --plant emulated emulates '
                                    'differential-drive robots: every slave must be model: '
@@ -244,6 +254,7 @@ class RunConfig:
                      startup_timeout=args.startup_timeout, plant=plant, robots=robots,
                      clock_epoch_ns=time.time_ns() if plant != 'sim' else 0,
                      hardware_faults=faults, margin_stop=margin_stop,
+                     stale_frames=stale_frames,
                      budget=getattr(args, 'budget', DEFAULT_BUDGET),
                      latency=getattr(args, 'latency', None),
                      calibrate=getattr(args, 'calibrate', 0.0),

@@ -6,12 +6,13 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from std_msgs.msg import Bool, Float64
 from swarm_teleop_core import topics
 from swarm_teleop_interfaces.msg import SafetyStatus
 
-from .qos import LATCHED_QOS
+from .qos import CONTROL_QOS, LATCHED_QOS
 
 
 class EstopListener:
@@ -20,7 +21,9 @@ class EstopListener:
     A ``true`` on ``safety/estop`` (or a stopped ``safety/status``) stops at once. A ``false``
     on ``safety/estop`` clears nothing by itself, whoever sent it (DDS does not say who did):
     the stop ends only when ``safety/status`` reports a resume the watchdog granted after
-    this stop (its ``resumes`` count went up). ``on_change`` (optional) is called with the
+    this stop (its ``resumes`` count went up). An ERROR on ``safety/trip`` (a robot bridge
+    that saw its robot's frames lost) stops at once too, one hop before the watchdog's
+    latched stop for the same fault arrives. ``on_change`` (optional) is called with the
     new state, so that a bridge can act within the period.
 
     ``wait_for_watchdog``: stopped from the start until the watchdog's status is heard once
@@ -46,6 +49,8 @@ class EstopListener:
                                  LATCHED_QOS)
         node.create_subscription(Float64, topics.SAFETY_OPERATOR_SCALE, self._on_scale,
                                  LATCHED_QOS)
+        node.create_subscription(DiagnosticStatus, topics.SAFETY_TRIP, self._on_trip,
+                                 CONTROL_QOS)
 
     def _on_estop(self, msg: Bool) -> None:
         if msg.data and self.waiting:
@@ -56,6 +61,14 @@ class EstopListener:
             self.node.get_logger().info(f'{topics.SAFETY_ESTOP}: false; still stopped until '
                                         f'{topics.SAFETY_STATUS} reports a resume',
                                         throttle_duration_sec=5.0)
+
+    def _on_trip(self, msg: DiagnosticStatus) -> None:
+        if msg.level < DiagnosticStatus.ERROR:
+            return
+        if self.waiting:
+            self.estop_heard = True
+        else:
+            self._stop(f'{topics.SAFETY_TRIP} from {msg.name} ({msg.message})')
 
     def _on_status(self, msg: SafetyStatus) -> None:
         self.resumes = max(self.resumes, int(msg.resumes))

@@ -9,7 +9,10 @@ from robot bridges, each robot's tracking error; the rules are ``swarm_teleop_co
 - ``safety/status`` (swarm_teleop_interfaces/SafetyStatus): why, since when, which slaves,
   and the operator-force scale from the link margins; the same on ``diagnostics``;
 - services ``safety/stop`` and ``safety/resume`` (std_srvs/Trigger): resume is granted only
-  when every pose is fresh and every rule holds again.
+  when every pose is fresh and every rule holds again;
+- ``safety/trip`` (diagnostic_msgs/DiagnosticStatus, ERROR) in: a stop a node raised on what
+  it saw first (a robot bridge whose robot missed its motion-capture frames), latched here
+  with its rule and robots like a trip of its own.
 
 A ``false`` that another node publishes on ``safety/estop`` clears nothing: the watchdog's
 state changes only by its services, and it publishes ``true`` again at once; consumers
@@ -40,6 +43,8 @@ from swarm_teleop_core.safety import SafetyLimits, SafetyMonitor, Trip
 from swarm_teleop_interfaces.msg import SafetyStatus, TreeLinks
 
 TIME_BASES = ('stamp', 'wall')
+# rules another node may report on safety/trip (anything else is latched as 'reported')
+REPORTED_RULES = ('pose_stale', 'pose_non_finite', 'tracking')
 # The e-stop and the status as latched topics, but with a history of 10 on the writer's side:
 # with 1, a stop and its resume a moment later left a slow reader (the recorder on a loaded
 # machine) only the resumed status, and the stop's rule and reason were missing from
@@ -142,6 +147,8 @@ class SafetyWatchdog(Node):
         self.create_subscription(String, topics.WORLD_DEAD_PROCESSES, self._on_dead_processes,
                                  LATCHED_QOS)
         self.create_subscription(Bool, topics.SAFETY_ESTOP, self._on_estop, LATCHED_QOS)
+        self.create_subscription(DiagnosticStatus, topics.SAFETY_TRIP, self._on_trip,
+                                 CONTROL_QOS)
         if self.duration_from_start:
             self.create_subscription(Empty, topics.WORLD_START, self._on_start, LATCHED_QOS)
         self.create_service(Trigger, topics.SAFETY_STOP, self._on_stop)
@@ -212,6 +219,25 @@ class SafetyWatchdog(Node):
                                     f'{topics.SAFETY_RESUME} resumes', throttle_duration_sec=5.0)
             self._publish_estop()
 
+    def _on_trip(self, msg: DiagnosticStatus) -> None:
+        """A stop a node raised on what it saw first (a robot bridge: its robot's frames
+        lost), latched as this watchdog's own; the wall time of the trip is the sender's."""
+        if msg.level < DiagnosticStatus.ERROR:
+            return
+        values = {kv.key: kv.value for kv in msg.values}
+        rule = values.get('rule', '')
+        slaves = tuple(int(w) for w in values.get('slaves', '').replace(',', ' ').split()
+                       if w.isdigit() and 1 <= int(w) <= self.scenario.n_slaves)
+        try:
+            wall = float(values.get('wall', 'nan'))
+        except ValueError:
+            wall = math.nan
+        trip = self.monitor.report(Trip(rule if rule in REPORTED_RULES else 'reported',
+                                        slaves, f'{msg.name}: {msg.message}',
+                                        self._rule_time()))
+        if trip is not None:
+            self._tripped(trip, wall if math.isfinite(wall) else None)
+
     # --- rules and outputs --------------------------------------------------------------------
     def _rule_time(self) -> float:
         return time.monotonic() if self.time_base == 'wall' else self.now
@@ -245,9 +271,9 @@ class SafetyWatchdog(Node):
             self.scale = scale
             self.scale_pub.publish(Float64(data=scale))
 
-    def _tripped(self, trip: Trip) -> None:
+    def _tripped(self, trip: Trip, wall: float | None = None) -> None:
         self.speaking = True  # a stop is reported whatever came
-        self.trip_wall = time.time()
+        self.trip_wall = time.time() if wall is None else wall
         self.get_logger().error(f'E-STOP ({trip.rule}) at t = {trip.t:.3f} s: {trip.reason}')
         self._publish_estop()
         self._publish_status()

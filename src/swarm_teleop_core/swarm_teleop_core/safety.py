@@ -79,6 +79,7 @@ class SafetyLimits:
 
 
 FRAMES_KEPT = 16  # pose stamps the monitor remembers per slave (a count above is 'many')
+MAX_STALE_FRAMES = FRAMES_KEPT - 2  # the most frames FrameWatch lets a body miss
 
 
 @dataclass(frozen=True)
@@ -272,11 +273,16 @@ class SafetyMonitor:
 
     def stop(self, now: float, reason: str = 'stopped by request') -> Trip | None:
         """A manual stop (the ``safety/stop`` service); None when already stopped."""
+        return self.report(Trip('manual', (), reason, now))
+
+    def report(self, trip: Trip) -> Trip | None:
+        """A stop another node raised (a robot bridge whose body lost its frames,
+        ``FrameWatch``): latched as if a rule here had tripped; None when already stopped."""
         if self.trip is not None:
             return None
-        self.trip = Trip('manual', (), reason, now)
-        self.history.append(self.trip)
-        return self.trip
+        self.trip = trip
+        self.history.append(trip)
+        return trip
 
     def resume(self, now: float, wall: float | None = None) -> tuple[bool, str]:
         """Clear the stop if every rule holds now: (done, why not / what was cleared). A
@@ -308,6 +314,71 @@ class SafetyMonitor:
     def scale(self) -> float:
         """The operator-force factor now: 0 while stopped, else ``margin_scale``."""
         return 0.0 if self.trip is not None else self.margin_scale()
+
+
+class FrameWatch:
+    """Lost motion-capture bodies, judged on the frames themselves (a robot bridge process).
+
+    A body is lost once it missed ``frames[i]`` frames that another body of the same
+    motion-capture system got: that body got ``frames[i]`` + 1 frames stamped after the lost
+    body's last one (its newest is not counted: the lost body's frame of that instant may
+    still be on its way, on its own topic). Stamps are the motion-capture driver's (one
+    clock for every body: vrpn_mocap and natnet_ros2 stamp at receipt), so a stall of the
+    reading process, which delays every body's frames alike, is no loss; frames stamped
+    alike count one by one. A body that sends a frame again is back. With one body there is
+    nothing to compare with: nothing is ever lost (the watchdog's
+    ``pose_stale`` rule still judges it). Non-finite frames are not frames: the caller does
+    not pass them.
+    """
+
+    KEPT = FRAMES_KEPT  # stamps kept per body: the most frames a body may be allowed to miss
+
+    def __init__(self, frames: dict[int, int] | None = None) -> None:
+        """``frames``: body id -> frames it may miss (0: never lost); more with ``add``."""
+        self.ids: list[int] = []
+        self.index: dict[int, int] = {}
+        self.allowed = np.zeros(0)
+        self.last = np.zeros(0)  # each body's newest stamp [s]
+        self.recent = np.zeros((0, self.KEPT))  # each body's latest stamps
+        self.slot = np.zeros(0, dtype=int)
+        self.lost = np.zeros(0, dtype=bool)
+        for body, count in (frames or {}).items():
+            self.add(body, count)
+
+    def add(self, body: int, frames: int) -> None:
+        """Watch ``body``, which may miss ``frames`` frames (0: never lost)."""
+        if not (isinstance(frames, int) and 0 <= frames <= MAX_STALE_FRAMES):
+            raise SwarmTeleopError(f'stale_frames: must be an integer in [0, '
+                                   f'{MAX_STALE_FRAMES}], got {frames!r}')
+        if body in self.index:
+            raise SwarmTeleopError(f'FrameWatch: body {body} is watched already')
+        self.index[body] = len(self.ids)
+        self.ids.append(body)
+        self.allowed = np.append(self.allowed, float(frames))
+        self.last = np.append(self.last, np.nan)
+        self.recent = np.vstack([self.recent, np.full(self.KEPT, np.nan)])
+        self.slot = np.append(self.slot, 0)
+        self.lost = np.append(self.lost, False)
+
+    def frame(self, body: int, stamp: float) -> list[int]:
+        """A finite frame of ``body`` stamped ``stamp`` [s]: the bodies lost by it (their
+        ids, each reported once until it is back)."""
+        i = self.index[body]
+        self.last[i] = stamp if np.isnan(self.last[i]) else max(self.last[i], stamp)
+        self.recent[i, self.slot[i]] = stamp
+        self.slot[i] = (self.slot[i] + 1) % self.KEPT
+        self.lost[i] = False
+        missed = self._missed()
+        new = (self.allowed > 0) & ~self.lost & (missed >= self.allowed)
+        self.lost |= new
+        return [self.ids[k] for k in np.flatnonzero(new)]
+
+    def missed(self, body: int) -> int:
+        """Frames ``body`` missed that another got (0 before its first)."""
+        return int(self._missed()[self.index[body]])
+
+    def _missed(self) -> np.ndarray:
+        return np.maximum(frames_missed(self.last, self.recent) - 1, 0)
 
 
 def _names(ids: tuple[int, ...]) -> str:

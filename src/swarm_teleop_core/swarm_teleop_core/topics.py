@@ -30,6 +30,7 @@ WORLD_DEAD_PROCESSES = 'world/dead_processes'
 SAFETY_ESTOP = 'safety/estop'
 SAFETY_STATUS = 'safety/status'
 SAFETY_OPERATOR_SCALE = 'safety/operator_scale'
+SAFETY_TRIP = 'safety/trip'  # a stop raised by a node that saw the fault first (a bridge)
 SAFETY_STOP = 'safety/stop'
 SAFETY_RESUME = 'safety/resume'
 OPERATOR_COMMAND = 'cmd_vel'  # geometry_msgs/Twist (or TwistStamped): twist-mode input

@@ -1,7 +1,7 @@
 """``design SCENARIO.yaml [--period H] [--relay-delay D] [--realtime] [--input-delay P]
-[--drive] [--budget S] [--no-cache] [--json]``: Theorem 1 design of a scenario, validated for the sampled loop it will
-run in; kept in the design cache (``design_cache``), so the same request later costs
-nothing."""
+[--drive] [--budget S] [--no-cache] [--json]``: Theorem 1 design of a scenario, validated
+for the sampled loop it will run in; kept in the design cache (``design_cache``), so the
+same request later costs nothing."""
 
 from __future__ import annotations
 
