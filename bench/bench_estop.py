@@ -1,6 +1,9 @@
-"""E-stop latency on emulated hardware: in one driven session (``experiment --plant emulated
+"""E-stop latency on emulated hardware: in driven sessions (``experiment --plant emulated
 --drive twist`` on config/scenarios/unicycles.yaml, pushed at f_bar), ROUNDS motion-capture
 dropouts of 1 s (robots 2, 3, 4 in turn), each followed by a resume once the robot is back.
+One session per ``--stale-frames`` setting, side by side in one run: 0 (the watchdog's
+``pose_stale`` rule alone, on the bridges' states: the path before the bridges' fast stop),
+5 (the emulated default) and 3 (the target's 3 frames).
 
 Latency = wall time from the fault's start (the run-clock time from which the emulator drops
 the body's frames: the first missed frame is captured then) to the LAST robot's first zero
@@ -10,7 +13,7 @@ command of the stop, from the stamps the processes write themselves: the bridges
 into detection (fault to the watchdog's trip) and delivery (trip to the last zero command).
 Target: 3 motion-capture frames plus one control period, 50 ms at 100 Hz and h = 20 ms.
 
-    source install/setup.bash && .venv/bin/python bench/bench_estop.py [ROUNDS]
+    source install/setup.bash && .venv/bin/python bench/bench_estop.py [ROUNDS [K ...]]
 """
 
 from __future__ import annotations
@@ -31,8 +34,11 @@ NAME = 'estop'
 TARGET_MS = 50.0
 
 
-def measure(rounds: int, out: Path) -> list[dict]:
-    run = Driven(out)
+SETTINGS = (0, 5, 3)  # --stale-frames of the sessions
+
+
+def measure(rounds: int, out: Path, stale_frames: int) -> list[dict]:
+    run = Driven(out, '--stale-frames', str(stale_frames))
     trips = []
     try:
         run.started()
@@ -41,7 +47,8 @@ def measure(rounds: int, out: Path) -> list[dict]:
             robot = 2 + k % 3
             start, end = run.inject(robot, 'dropout', 1.0)
             status = run.stopped()
-            trips.append({'round': k, 'robot': robot, 'fault_start_ns': start,
+            trips.append({'stale_frames': stale_frames, 'round': k, 'robot': robot,
+                          'fault_start_ns': start,
                           'rule': status.rule, 'slaves': list(status.slaves),
                           'stopped_at_wall': status.stopped_at_wall})
             run.spin_until(lambda: run.run_clock() >= end + SECOND // 2, 'the robot back')
@@ -78,25 +85,39 @@ def measure(rounds: int, out: Path) -> list[dict]:
 
 
 def tables(rows: list[dict]) -> str:
-    lat = np.array([r['latency_ms'] for r in rows])
-    det = np.array([r['detection_ms'] for r in rows])
-    dlv = np.array([r['delivery_ms'] for r in rows])
-    right = sum(r['rule'] == 'pose_stale' and r['slaves'] == [r['robot']] for r in rows)
-    table = _common.markdown(
-        ['', 'median [ms]', 'worst [ms]'],
-        [['fault -> last robot\'s zero command', float(np.median(lat)), float(lat.max())],
-         ['  detection (fault -> watchdog trip)', float(np.median(det)), float(det.max())],
-         ['  delivery (trip -> last zero command)', float(np.median(dlv)), float(dlv.max())],
-         ['target (3 frames at 100 Hz + h = 20 ms)', TARGET_MS, TARGET_MS]])
-    return (f'{len(rows)} dropouts of 1 s in one driven emulated session; {right} of them '
-            f'stopped first on pose_stale naming the robot that was lost. Loaded machine '
-            f'(2 cores shared with other sessions).\n\n{table}')
+    settings = sorted({r.get('stale_frames', 0) for r in rows},
+                      key=lambda k: (SETTINGS.index(k) if k in SETTINGS else len(SETTINGS), k))
+    lines, counts = [], []
+    for k in settings:
+        mine = [r for r in rows if r.get('stale_frames', 0) == k]
+        right = [r for r in mine if r['rule'] == 'pose_stale' and r['slaves'] == [r['robot']]]
+        lat, det, dlv = (np.array([r[key] for r in right]) for key in
+                         ('latency_ms', 'detection_ms', 'delivery_ms'))
+        name = 'watchdog only (0)' if k == 0 else f'bridges, {k} frames'
+        if right:
+            lines += [[name, 'fault -> last robot\'s zero command', float(np.median(lat)),
+                       float(lat.max())],
+                      ['', '  detection (fault -> trip)', float(np.median(det)),
+                       float(det.max())],
+                      ['', '  delivery (trip -> last zero command)', float(np.median(dlv)),
+                       float(dlv.max())]]
+        counts.append(f'{name}: {len(right)} of {len(mine)}')
+    lines.append(['target', '3 frames at 100 Hz + h = 20 ms', TARGET_MS, TARGET_MS])
+    table = _common.markdown(['--stale-frames', '', 'median [ms]', 'worst [ms]'], lines)
+    return (f'Dropouts of 1 s in driven emulated sessions, one session per setting; stopped '
+            f'first on pose_stale naming the robot that was lost (only those are in the '
+            f'table): {"; ".join(counts)}. The fault starts at the capture of the first '
+            f'missed frame; the emulated motion capture adds its latency (20 ms) before any '
+            f'detector can see it. Machine: 2 cores.\n\n{table}')
 
 
 def main() -> int:
     rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 10
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = measure(rounds, Path(tmp) / 'estop')
+    settings = [int(k) for k in sys.argv[2:]] or list(SETTINGS)
+    rows = []
+    for k in settings:
+        with tempfile.TemporaryDirectory() as tmp:
+            rows += measure(rounds, Path(tmp) / 'estop', k)
     _common.save(NAME, rows, tables(rows), ' '.join(['.venv/bin/python', *sys.argv]))
     return 0
 

@@ -412,3 +412,21 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
     assert zero == [(0.0, 0.0, 0.0)] * 3, zero
     held = [(c.linear.x, c.linear.y) for c in commands[1][-3:]]
     assert len(set(held)) == 1 and max(pushed) > 0, (held, pushed[-3:])
+    # a resume while robot 2 is still lost is refused naming it (its last state is younger
+    # than the watchdog's 5 s here: the bridge's report holds it), one after its frames
+    # are back granted
+    client = probe.node.create_client(Trigger, topics.SAFETY_RESUME)
+    probe.spin_until(client.service_is_ready, 60, 'the resume service', system.group)
+
+    def resume(bodies) -> Trigger.Response:
+        future = client.call_async(Trigger.Request())
+        probe.spin_until(lambda: feed(bodies) or future.done(), 60, 'the resume answer',
+                         system.group)
+        return future.result()
+
+    refused = resume((0,))
+    assert not refused.success and 'no fresh pose of slaves 2 ' in refused.message, refused
+    for _ in range(5):
+        feed()
+    answer = resume((0, 1))
+    assert answer.success, answer.message

@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from swarm_teleop_core.errors import SwarmTeleopError
-from swarm_teleop_core.safety import FrameWatch, SafetyMonitor, Trip
+from swarm_teleop_core.safety import FrameWatch, SafetyLimits, SafetyMonitor, Trip
 
 FRAME = 0.01  # 100 Hz
 
@@ -143,3 +143,35 @@ def test_the_watchdog_latches_a_reported_loss_with_its_rule_and_robots():
     assert m.report(Trip('pose_stale', (3,), 'another', 1.6)) is None  # latched: the first
     assert m.history == [trip]
     assert np.isclose(m.scale(), 0.0)
+
+
+def test_a_resume_after_a_reported_loss_waits_for_a_newer_state_of_the_robot():
+    """The bridge saw the loss before the watchdog's age rule could: a resume at once is
+    refused naming the robot, though its last state is younger than ``pose_timeout``;
+    a state of it stamped after its last one before the loss clears that."""
+    m = SafetyMonitor(3, ((0, 1), (0, 2)), radius=1.0,
+                      limits=SafetyLimits(pose_timeout=0.5, command_timeout=5.0))
+    for t in (0.0, 0.02, 0.04):
+        for i in range(3):
+            m.pose(i, t, np.zeros(4))
+            m.command(i, t)
+        m.links(np.array([0.5, 0.5]), t)
+    m.report(Trip('pose_stale', (2,), 'bridge_2: robot lost', 0.05), {2: 0.04})
+    done, why = m.resume(0.06)
+    assert not done and 'no fresh pose of slaves 2 ' in why, why
+    m.pose(1, 0.04, np.zeros(4))  # the last one again (in flight): not newer
+    assert not m.resume(0.06)[0]
+    m.pose(1, 0.08, np.zeros(4))
+    assert m.resume(0.08) == (True, 'resumed (was: bridge_2: robot lost)')
+
+
+def test_a_loss_reported_while_stopped_still_holds_the_resume():
+    m = SafetyMonitor(2, ((0, 1),), radius=1.0, limits=SafetyLimits(pose_timeout=0.5))
+    for i in range(2):
+        m.pose(i, 0.0, np.zeros(4))
+        m.command(i, 0.0)
+    m.links(np.array([0.5]), 0.0)
+    m.stop(0.01)
+    assert m.report(Trip('pose_stale', (1,), 'bridge_1: lost', 0.02), {1: 0.0}) is None
+    done, why = m.resume(0.03)
+    assert not done and 'slaves 1 ' in why, why

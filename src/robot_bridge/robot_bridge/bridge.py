@@ -228,6 +228,7 @@ class RobotBridge(Node):
         self.operator_received = -math.inf
         self.stale = True
         self.lost = False  # its frames are lost (FrameWatch): stopped until one comes
+        self.trip: DiagnosticStatus | None = None  # the trip raised, until the watchdog stops
         self.saturated = 0
         self.commands = 0
         self.rejected = 0
@@ -306,12 +307,26 @@ class RobotBridge(Node):
         self.get_logger().error(f'{reason}: stopped' + (
             f', e-stop raised on {topics.SAFETY_TRIP}' if self.raise_estop else ''))
         if self.raise_estop:
-            self.trip_pub.publish(DiagnosticStatus(
+            self.trip = DiagnosticStatus(
                 level=DiagnosticStatus.ERROR, name=self.get_name(), message=reason,
                 hardware_id=self.robot.body, values=[
                     KeyValue(key='rule', value='pose_stale'),
                     KeyValue(key='slaves', value=str(self.slave_id)),
-                    KeyValue(key='wall', value=repr(time.time()))]))
+                    KeyValue(key='wall', value=repr(time.time())),
+                    # the run clock [s] of its last state: a resume wants a newer one
+                    KeyValue(key='last_state', value=repr(self.published_stamp / 1e9))])
+            self.trip_pub.publish(self.trip)
+
+    def _repeat_trip(self) -> None:
+        """The trip again every period while the robot is lost and the watchdog has not
+        reported a stop: the topic is volatile, and a watchdog that matched this bridge
+        late (discovery, start-up) must not leave the others stopped and itself running."""
+        if self.trip is None:
+            return
+        if not self.lost or self.safety.watchdog_stopped:
+            self.trip = None
+        else:
+            self.trip_pub.publish(self.trip)
 
     def _on_force(self, data: bytes) -> None:
         try:
@@ -351,6 +366,7 @@ class RobotBridge(Node):
 
     def _tick(self) -> None:
         now = time.monotonic()
+        self._repeat_trip()
         if self.tracking_pub is not None and now - self.pose_received <= self.stale_after:
             error = self.adapter.tracking_error(self.centre)
             if math.isfinite(error):

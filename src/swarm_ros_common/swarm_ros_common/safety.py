@@ -40,6 +40,7 @@ class EstopListener:
         self.scale = 1.0
         self.resumes = 0  # the watchdog's resume count, as last reported
         self.resumes_at_stop = 0
+        self.watchdog_stopped = False  # the watchdog's own state, as last reported
         self.on_change = on_change
         if wait_for_watchdog:
             node.get_logger().info(f'stopped until the safety watchdog\'s '
@@ -72,6 +73,7 @@ class EstopListener:
 
     def _on_status(self, msg: SafetyStatus) -> None:
         self.resumes = max(self.resumes, int(msg.resumes))
+        self.watchdog_stopped = bool(msg.stopped)
         if self.waiting:  # the first word of the watchdog: stopped already, or free to go
             self.waiting = False
             self.resumes_at_stop = self.resumes

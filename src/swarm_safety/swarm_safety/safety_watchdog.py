@@ -45,6 +45,7 @@ from swarm_teleop_interfaces.msg import SafetyStatus, TreeLinks
 TIME_BASES = ('stamp', 'wall')
 # rules another node may report on safety/trip (anything else is latched as 'reported')
 REPORTED_RULES = ('pose_stale', 'pose_non_finite', 'tracking')
+LOSS_RULES = ('pose_stale', 'pose_non_finite')  # a resume waits for a new state of each
 # The e-stop and the status as latched topics, but with a history of 10 on the writer's side:
 # with 1, a stop and its resume a moment later left a slow reader (the recorder on a loaded
 # machine) only the resumed status, and the stop's rule and reason were missing from
@@ -228,13 +229,15 @@ class SafetyWatchdog(Node):
         rule = values.get('rule', '')
         slaves = tuple(int(w) for w in values.get('slaves', '').replace(',', ' ').split()
                        if w.isdigit() and 1 <= int(w) <= self.scenario.n_slaves)
-        try:
-            wall = float(values.get('wall', 'nan'))
-        except ValueError:
-            wall = math.nan
+        wall, last_state = (_number(values.get(key)) for key in ('wall', 'last_state'))
+        # on the stamp time base a resume waits for a state newer than the last before the
+        # loss; on the wall clock (receipt times) for any state after the report
+        since = last_state if self.time_base == 'stamp' and math.isfinite(last_state) else \
+            self._rule_time() if self.time_base == 'wall' else -math.inf
         trip = self.monitor.report(Trip(rule if rule in REPORTED_RULES else 'reported',
                                         slaves, f'{msg.name}: {msg.message}',
-                                        self._rule_time()))
+                                        self._rule_time()),
+                                   {k: since for k in slaves} if rule in LOSS_RULES else None)
         if trip is not None:
             self._tripped(trip, wall if math.isfinite(wall) else None)
 
@@ -345,6 +348,13 @@ class SafetyWatchdog(Node):
                 ('smallest_margin', status.smallest_margin), ('trips', status.trips),
                 ('resumes', status.resumes))])
         return DiagnosticArray(header=status.header, status=[entry])
+
+
+def _number(text: str | None) -> float:
+    try:
+        return float(text) if text is not None else math.nan
+    except ValueError:
+        return math.nan
 
 
 def main(args: list[str] | None = None) -> int:

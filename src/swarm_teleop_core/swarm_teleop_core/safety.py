@@ -160,6 +160,8 @@ class SafetyMonitor:
         self.plant_seen = np.nan  # wall time of the plant's last message
         self.trip: Trip | None = None
         self.history: list[Trip] = []
+        # slaves reported lost (report): 0-based -> the stamp their next state must pass
+        self.awaiting: dict[int, float] = {}
 
     # --- observations -----------------------------------------------------------------------
     def pose(self, i: int, t: float, position: np.ndarray) -> None:
@@ -169,6 +171,8 @@ class SafetyMonitor:
         if finite:
             self.pose_seen[i] = t
             self.pose_came[i] = True
+            if i in self.awaiting and t > self.awaiting[i]:
+                del self.awaiting[i]
         self.recent[i, self.slot[i]] = t
         self.slot[i] = (self.slot[i] + 1) % FRAMES_KEPT
         if not self.started:
@@ -219,8 +223,9 @@ class SafetyMonitor:
         if not strict:
             overdue = self.pose_seen + lim.pose_timeout
             old = old[frames_missed(overdue, self.recent)[old] >= lim.pose_frames]
-        elif self.started:  # a resume needs a pose of every slave
-            old = np.union1d(old, np.flatnonzero(~self.pose_came)).astype(int)
+        elif self.started:  # a resume needs a pose of every slave, a new one of the lost
+            old = np.union1d(old, np.flatnonzero(~self.pose_came))
+            old = np.union1d(old, sorted(self.awaiting)).astype(int)
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
@@ -275,9 +280,16 @@ class SafetyMonitor:
         """A manual stop (the ``safety/stop`` service); None when already stopped."""
         return self.report(Trip('manual', (), reason, now))
 
-    def report(self, trip: Trip) -> Trip | None:
+    def report(self, trip: Trip, last_states: dict[int, float] | None = None
+               ) -> Trip | None:
         """A stop another node raised (a robot bridge whose body lost its frames,
-        ``FrameWatch``): latched as if a rule here had tripped; None when already stopped."""
+        ``FrameWatch``): latched as if a rule here had tripped; None when already stopped.
+        ``last_states`` (1-based slave -> the stamp of its last state before the loss, or
+        -inf): a resume waits for a newer state of each, even one the age rule would not
+        call stale yet (the bridge saw the loss before the age rule could)."""
+        for slave, stamp in (last_states or {}).items():
+            if 1 <= slave <= self.n:
+                self.awaiting[slave - 1] = stamp
         if self.trip is not None:
             return None
         self.trip = trip
