@@ -79,7 +79,7 @@ def _start(system, tmp_path, with_bridge: bool = False) -> tuple[Plant, list, li
     scenario = write_scenario(tmp_path, data)
     system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
                  scenario_file=str(scenario), pose_timeout=0.05, command_timeout=0.25,
-                 plant_timeout=60.0)
+                 plant_timeout=60.0, pose_startup=0.1)  # the tests' faults come after it
     if with_bridge:
         system.start('master_bridge', 'master_bridge_node', 'master_bridge',
                      scenario_file=str(scenario), mode='profile')
@@ -340,7 +340,8 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
                  force_timeout=30.0)
     system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
                  scenario_file=str(scenario), pose_timeout=5.0, command_timeout=30.0,
-                 plant_timeout=60.0, time_base='wall', duration=0.0)
+                 plant_timeout=60.0, time_base='wall', duration=0.0,
+                 silent_until_inputs=True)  # its status says it has every robot's state
     probe = system.probe
     status: list[SafetyStatus] = []
     probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
@@ -356,7 +357,8 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
     links = probe.publisher(topics.WORLD_LINKS, TreeLinks)
     where = TWO_SLAVES['slaves']
     frame = {'k': 0, 'lost_after': None}
-    base = 1_000_000_000_000_000_000
+    import time
+    base = time.time_ns() + 600 * 10**9  # after the bridges' run-clock epoch (their start)
 
     def feed(bodies=(0, 1)) -> None:
         t = base + frame['k'] * 10_000_000

@@ -12,7 +12,7 @@ from swarm_teleop_core.safety import frames_missed, operator_scale, SafetyLimits
     SafetyMonitor
 
 EDGES = ((0, 1), (0, 2))  # slaves 1-2 and 1-3
-LIMITS = SafetyLimits(pose_timeout=0.05, margin_warn=0.2, margin_stop=0.05,
+LIMITS = SafetyLimits(pose_timeout=0.05, pose_startup=0.01, margin_warn=0.2, margin_stop=0.05,
                       command_timeout=0.25, plant_timeout=0.5, tracking_error=0.1)
 STALL_LIMITS = replace(LIMITS, command_timeout=1.0)  # commands stall too (emulated: 1 s)
 
@@ -267,3 +267,24 @@ def test_the_monitor_names_the_inputs_it_has_not_seen_until_every_one_came():
     m.pose(1, 0.02, np.zeros(2))
     m.pose(2, 0.02, np.zeros(2))
     assert m.missing_inputs() == []
+
+
+def test_no_pose_is_stale_by_its_age_within_the_start_up_allowance():
+    """Every stream is still being matched at start-up: a slave whose states pause in the
+    first ``pose_startup`` seconds trips nothing; the same pause after it does."""
+    limits = SafetyLimits(**{**LIMITS.__dict__, 'pose_startup': 0.5})
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=limits)
+    trips = []
+    for k in range(0, 120):
+        t = 0.01 * k
+        for i in range(3):
+            if i != 2 or not (10 <= k < 40 or 70 <= k < 100):  # slave 3 pauses twice
+                m.pose(i, t, np.zeros(2))
+            m.command(i, t)
+        m.links(np.array([0.5, 0.5]), t)
+        trip = m.check(t)
+        if trip is not None:
+            trips.append((round(t, 2), trip.rule, trip.slaves))
+            break
+    assert len(trips) == 1 and trips[0][1:] == ('pose_stale', (3,)), trips
+    assert 0.7 + 0.05 < trips[0][0] < 1.0, trips  # in the second pause, after 0.5 s

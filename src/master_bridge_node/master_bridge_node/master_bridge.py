@@ -104,6 +104,7 @@ class MasterBridge(Node):
             '(/world/start), zero force before it: for a run clock that counts from the '
             "nodes' start (robot plants), not from the start like a simulator's")
         self.profile_start_ns: int | None = None  # the tick the profile's t = 0 falls on
+        self.start_heard = False  # the start signal came; t = 0 is fixed at the next tick
         if self.mode not in MODES:
             raise SwarmTeleopError(f'parameter mode: must be one of {", ".join(MODES)}, '
                                    f'got {self.mode!r}')
@@ -278,9 +279,11 @@ class MasterBridge(Node):
         if self.mode == 'profile':
             if not self.profile_from_start:
                 return self.scenario.operator_force(t)
-            if self.profile_start_ns is None:
+            since = t - self.profile_start_ns / 1e9 if self.profile_start_ns is not None \
+                else -math.inf
+            if since < -1e-9:  # before the profile's t = 0 (a profile covers t < 0 too)
                 return zero
-            return self.scenario.operator_force(t - self.profile_start_ns / 1e9)
+            return self.scenario.operator_force(since)
         value = self._fresh_input()
         if value is None:
             return zero
@@ -312,20 +315,29 @@ class MasterBridge(Node):
         self._publish(t_ns)
 
     def _on_start(self, _msg: Empty) -> None:
-        """The profile's t = 0: the first tick after the start signal (the run's window,
-        ``swarm_bringup.rundata.run_window``, starts on it too)."""
+        """The start signal: the profile's t = 0 is fixed at the next tick (``_publish``)."""
         if self.profile_start_ns is None:
-            h = int(round(self.scenario.period * 1e9))
-            now = self.last_tick if self.tick_source == 'clock' else \
-                self.get_clock().now().nanoseconds
-            self.profile_start_ns = (max(now, -1) // h + 1) * h
-            self.get_logger().info(f'start signal: the profile starts at t = '
-                                   f'{self.profile_start_ns / 1e9:.3f} s')
+            self.start_heard = True
+
+    def _fix_profile_start(self, t_ns: int) -> None:
+        """The profile's t = 0: the period after the first tick that comes after the start
+        signal. The tick of the period the signal was sent in may still be on its way when
+        the signal arrives, so "the tick after the last one seen" could fall before the
+        signal; the run's window (``swarm_bringup.rundata.run_window``) starts at the first
+        period at or after it, so the profile never starts before the window does (at most a
+        period after it)."""
+        h = int(round(self.scenario.period * 1e9))
+        self.profile_start_ns = (max(t_ns, -1) // h + 1) * h
+        self.start_heard = False
+        self.get_logger().info(f'start signal: the profile starts at t = '
+                               f'{self.profile_start_ns / 1e9:.3f} s')
 
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds)
 
     def _publish(self, t_ns: int) -> None:
+        if self.start_heard:
+            self._fix_profile_start(t_ns)
         requested = self.operator_force(t_ns / 1e9)
         force = clip_force(requested, self.scenario.f_bar) * self.safety.factor()
         if np.linalg.norm(requested) > self.scenario.f_bar and \

@@ -157,6 +157,7 @@ class SafetyMonitor:
         self.margins = np.full(len(self.edges), np.inf)
         self.links_came = False  # a link table has come
         self.started = False  # a pose has come: from now on every slave's pose must come
+        self.startup_end = np.inf  # the first pose's time plus pose_startup
         self.plant_seen = np.nan  # wall time of the plant's last message
         self.trip: Trip | None = None
         self.history: list[Trip] = []
@@ -168,17 +169,21 @@ class SafetyMonitor:
         """A pose of slave i (0-based) at time t."""
         finite = bool(np.all(np.isfinite(position)))
         self.pose_bad[i] = not finite
+        if not self.started:
+            self.started = True
+            self.startup_end = t + self.limits.pose_startup
+            # the others' counted from the first pose, after the start-up allowance
+            self.pose_seen[np.isnan(self.pose_seen)] = self.startup_end
         if finite:
-            self.pose_seen[i] = t
+            # within the start-up allowance no pose is stale by its age: every stream is
+            # still being matched (discovery), and on robots the bridges' own frame rule
+            # (FrameWatch) judges the frames from the first on
+            self.pose_seen[i] = max(t, self.startup_end)
             self.pose_came[i] = True
             if i in self.awaiting and t > self.awaiting[i]:
                 del self.awaiting[i]
         self.recent[i, self.slot[i]] = t
         self.slot[i] = (self.slot[i] + 1) % FRAMES_KEPT
-        if not self.started:
-            self.started = True
-            # the others' counted from the first pose, after the start-up allowance
-            self.pose_seen[np.isnan(self.pose_seen)] = t + self.limits.pose_startup
 
     def command(self, i: int, t: float) -> None:
         """Slave i commanded a force at time t (a slave whose process had ended is back)."""
