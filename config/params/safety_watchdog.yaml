@@ -6,7 +6,7 @@
     time_base: stamp              # stamp: the states' own stamps (simulation) | wall: robots
     pose_timeout: 0.05            # s without a fresh state of a slave: e-stop
     pose_frames: 3                # ... and this many newer states of the others received
-    pose_startup: 1.0             # s after the first pose that the others' first may take
+    pose_startup: 1.0             # s after the first pose: others' first may take; none stale
     margin_warn: 0.1              # fraction of r: below it the operator force is scaled down
     margin_stop: 0.03             # fraction of r: below it, e-stop (a link at r: e-stop too)
     command_timeout: 0.25         # s without a command from a slave: e-stop

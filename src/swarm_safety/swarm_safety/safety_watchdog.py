@@ -73,7 +73,8 @@ class SafetyWatchdog(Node):
                                 'meanwhile (a stall that delays all alike is no fault)'),
             pose_startup=declare(self, 'pose_startup', defaults.pose_startup,
                                  'Seconds after the first pose that the other slaves\' first '
-                                 'poses may take'),
+                                 'poses may take, and within which no pose is stale by its '
+                                 'age (streams still being matched)'),
             margin_warn=declare(self, 'margin_warn', defaults.margin_warn,
                                 'Fraction of r: a link margin below it scales the operator '
                                 'force down (to 0 at margin_stop)'),
