@@ -128,3 +128,16 @@ def test_a_recovery_that_holds_resets_the_wait():
     assert pacer.recover_wait > pacer.recover_after
     _machine(pacer, 3000, capacity=2.0)  # the host is free again
     assert pacer.factor == 1.0 and pacer.recover_wait == pacer.recover_after
+
+
+def test_the_world_holds_a_step_rather_than_apply_a_force_later_than_covered():
+    """``slow``: a force later than the design covers is never applied (the world waits a
+    tick for it), also within the settle steps after a change, when the pacer does not
+    decide again; ``warn`` goes on (links may break), a stopped run does not step."""
+    pacer = OverloadPacer('slow', 1.0, covered_delay=1, window=25)
+    assert not pacer.holds(0) and not pacer.holds(1)
+    assert pacer.observe(3, 2) is not None and pacer.holds(2)
+    assert pacer.observe(4, 3) is None and pacer.holds(3)  # settling: no decision, held
+    assert not OverloadPacer('warn', 1.0, covered_delay=1).holds(5)
+    stop = OverloadPacer('stop', 1.0, covered_delay=1)
+    assert stop.observe(0, 2).action == 'stop' and not stop.holds(2)

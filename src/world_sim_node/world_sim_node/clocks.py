@@ -85,6 +85,7 @@ class RealtimeClock:
                                         clock=STEADY)
         self.retired: list = []
         self.last_tick = 0  # wall ns of the previous tick
+        self.held = 0  # ticks the world held its step for a force later than covered
 
     def on_input(self) -> None:
         pass
@@ -118,6 +119,13 @@ class RealtimeClock:
                 self._apply(change)
                 if change.action == 'stop':
                     return
+            if self.pacer.holds(lateness):  # a force later than the design covers: wait
+                self.held += 1
+                w.get_logger().warning(
+                    f'step {w.k} (t = {w.t_ns / 1e9:.3f} s) held for a force {lateness} '
+                    f'periods late (the design covers {self.pacer.covered_delay}; '
+                    f'{self.held} ticks held so far)', throttle_duration_sec=5.0)
+                return
             w.advance()
 
     def _apply(self, change: PaceChange) -> None:

@@ -9,7 +9,12 @@ were checked for, and a link may break.
 
 Policies (``on_overload``):
 - ``slow``: lower the world's real-time factor while answers are late, raise it back once they
-  have been in time for a window, as fast as it was lowered; every change is a logged event;
+  have been in time for a window, as fast as it was lowered; every change is a logged event.
+  And the world never applies an answering slave's force later than the design covers: it
+  holds the step (sim time waits a tick, ``holds``) until that force comes, so what the
+  validation covers (forces at most ``covered_delay`` late: ``validation.Lateness``) is all
+  the world applies, also in the periods after a change, when the pacer judges again only
+  after ``settle`` steps;
 - ``stop``: end the run with the reason at the first overloaded window;
 - ``warn``: log it and go on (links may break).
 
@@ -100,6 +105,11 @@ class OverloadPacer:
         self.worst_lateness = 0
         self.changes: list[PaceChange] = []
         self.stopped = False
+
+    def holds(self, lateness: int) -> bool:
+        """Whether the world holds this step rather than apply a force ``lateness`` periods
+        late (``slow`` only: ``warn`` goes on and may lose links, ``stop`` ends the run)."""
+        return self.policy == 'slow' and not self.stopped and lateness > self.covered_delay
 
     @staticmethod
     def lateness(stamps: np.ndarray, live: np.ndarray, t_ns: int, h_ns: int) -> int:
