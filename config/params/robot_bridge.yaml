@@ -11,6 +11,6 @@
     force_timeout: 0.2            # wall s after which the slave's force is too old to apply
     wait_for_watchdog: false      # stop command until the safety watchdog's status is heard
     stale_frames: 3               # frames it may miss that another robot got: stop + e-stop
-    raise_estop: true             # raise the e-stop on safety/trip when its frames are lost
+    raise_estop: false            # the e-stop on safety/trip when its frames are lost (watchdog)
     velocity_filter_tau: 0.05     # s, time constant of the velocity estimate
     command_period: 0.02          # s between states and commands (default: the scenario's h)

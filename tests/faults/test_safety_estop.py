@@ -337,7 +337,7 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
         f'command_type: twist, model: point_mass, v_max: 1.0}}\n' for i in (1, 2)))
     system.start('robot_bridge', 'robot_bridge', 'robot_bridge', '--slaves', '1-2',
                  scenario_file=str(scenario), robots_file=str(robots), stale_after=30.0,
-                 force_timeout=30.0)
+                 force_timeout=30.0, raise_estop=True)
     system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
                  scenario_file=str(scenario), pose_timeout=5.0, command_timeout=30.0,
                  plant_timeout=60.0, time_base='wall', duration=0.0,

@@ -58,14 +58,18 @@ def test_two_missed_frames_are_no_loss():
     assert lost == []
 
 
-def test_a_stall_of_the_reader_delays_every_body_alike_and_loses_none():
+@pytest.mark.parametrize('order', ['one per subscription per wake', 'arrival'])
+def test_a_stall_of_the_reader_delays_every_body_alike_and_loses_none(order):
     """After a 0.3 s stall each body's subscription holds its newest 5 frames (SENSOR_QOS
-    depth), which an executor takes one per subscription per wake, as rclpy's does."""
+    depth). rclpy's SingleThreadedExecutor takes one per subscription per wake; the events
+    executor (the project's default) takes them in arrival order, which is the driver's
+    publication order, frame by frame (its bodies in turn)."""
     watch = FrameWatch({1: 3, 2: 3, 3: 3})
     deliver(watch, 0, (1, 2, 3))
     lost = []
+    bodies = (3, 1, 2) if order == 'one per subscription per wake' else (1, 2, 3)
     for frame in range(26, 31):
-        for body in (3, 1, 2):
+        for body in bodies:
             lost += watch.frame(body, frame * FRAME)
     assert lost == []
 
@@ -97,7 +101,7 @@ def test_a_body_never_seen_is_not_lost_by_the_frames():
     assert all(watch.frame(1, k * FRAME) == [] for k in range(50))
 
 
-@pytest.mark.parametrize('frames', [-1, 15, 2.5, True + 0.5])
+@pytest.mark.parametrize('frames', [-1, 15, 2.5, True])
 def test_bad_frame_counts_are_refused(frames):
     with pytest.raises(SwarmTeleopError, match='stale_frames: must be an integer'):
         FrameWatch({1: frames})
@@ -175,3 +179,21 @@ def test_a_loss_reported_while_stopped_still_holds_the_resume():
     assert m.report(Trip('pose_stale', (1,), 'bridge_1: lost', 0.02), {1: 0.0}) is None
     done, why = m.resume(0.03)
     assert not done and 'slaves 1 ' in why, why
+
+
+def test_a_resume_within_the_start_up_allowance_judges_the_real_age():
+    """No pose is stale by its age for the rules within ``pose_startup``, but a resume
+    then still needs every pose fresh: slave 3, silent since 0.03 s, holds it at 0.3 s."""
+    m = SafetyMonitor(3, ((0, 1), (0, 2)), radius=1.0,
+                      limits=SafetyLimits(pose_timeout=0.05, pose_startup=1.0))
+    for k in range(31):
+        t = 0.01 * k
+        for i in range(3):
+            if i != 2 or k <= 3:
+                m.pose(i, t, np.zeros(4))
+            m.command(i, t)
+        m.links(np.array([0.5, 0.5]), t)
+        assert m.check(t) is None  # the start-up allowance
+    m.stop(0.3)
+    done, why = m.resume(0.3)
+    assert not done and 'no fresh pose of slaves 3 ' in why, why

@@ -193,3 +193,40 @@ def test_the_bridges_adapter_table_unicycle_and_holonomic():
     assert holo.tracking_error(x + [0.03, 0.04]) == pytest.approx(0.05)
     assert math.isnan(HolonomicAdapter(PointMass(2.0), robot).tracking_error(np.zeros(2)))
     assert not hasattr(uni, 'tracking_error')  # a unicycle's state is measured, not a model
+
+
+def test_the_bridges_fast_stop_per_plant_and_only_with_a_watchdog(tmp_path):
+    """--stale-frames: emulated 5 (the emulator's independent 2 % dropouts), robots 3, set by
+    the option; the e-stop is raised only where a watchdog runs to resume it."""
+    def bridge(*argv):
+        params = launch_plan(_config(tmp_path, *argv))['robot_bridge'].parameters
+        return params['stale_frames'], params['raise_estop']
+    assert bridge('--plant', 'emulated') == (5, True)
+    assert bridge('--plant', 'emulated', '--stale-frames', '3') == (3, True)
+    assert bridge('--plant', 'emulated', '--no-safety') == (5, False)
+    parser = build_parser()
+    for bad, why in ((['--stale-frames', '-1'], 'must be in'),
+                     (['--stale-frames', '15'], 'must be in')):
+        args = parser.parse_args([str(UNICYCLES), '--out', str(tmp_path), '--plant',
+                                  'emulated', *bad])
+        with pytest.raises(Exception, match=why):
+            RunConfig.from_args(args)
+    args = parser.parse_args([str(DEFAULT), '--out', str(tmp_path), '--stale-frames', '3'])
+    with pytest.raises(Exception, match='only with --plant emulated or robots'):
+        RunConfig.from_args(args)
+
+
+def test_bodies_are_judged_together_only_within_one_motion_capture_source():
+    """A body of another driver, or with another declared latency, arrives on another
+    schedule: comparing its frames with the others' would lose it on every frame."""
+    from robot_bridge.bridge import ProcessFrames
+    from swarm_teleop_core.robots import Robot
+
+    def robot(k, topic, latency=0.02):
+        return Robot(k, f'b{k}', topic, 'pose', f'b{k}/cmd_vel', 'twist', 'unicycle', 0.2,
+                     2.0, 0, mocap_latency=latency)
+    assert ProcessFrames.source_of(robot(1, '/vrpn_mocap/b1/pose')) == ('vrpn_mocap', 0.02)
+    assert ProcessFrames.source_of(robot(2, 'vrpn_mocap/b2/pose')) == ('vrpn_mocap', 0.02)
+    assert ProcessFrames.source_of(robot(3, '/natnet/b3/pose'))[0] == 'natnet'
+    assert ProcessFrames.source_of(robot(4, '/vrpn_mocap/b4/pose', 0.05)) != \
+        ProcessFrames.source_of(robot(1, '/vrpn_mocap/b1/pose'))

@@ -167,19 +167,32 @@ ADAPTERS = {'unicycle': UnicycleAdapter, 'point_mass': HolonomicAdapter}
 class ProcessFrames:
     """The motion-capture frames of every bridge of one process, judged together: a body
     that missed the frames its neighbours got is lost (``FrameWatch``), and its bridge
-    stops its robot on the frame that shows it."""
+    stops its robot on the frame that shows it. Only bodies that come through the same
+    path are compared: one ``FrameWatch`` per motion-capture source (``source_of``)."""
 
     def __init__(self) -> None:
-        self.watch = FrameWatch()
+        self.watches: dict[tuple[str, float], FrameWatch] = {}
+        self.source: dict[int, tuple[str, float]] = {}
         self.bridges: dict[int, 'RobotBridge'] = {}
 
+    @staticmethod
+    def source_of(robot: Robot) -> tuple[str, float]:
+        """The driver (the pose topic without its body and last name: ``vrpn_mocap`` of
+        ``/vrpn_mocap/robot_1/pose``) and the declared latency: bodies of another driver,
+        or delayed differently, are not frames of the same system."""
+        parts = robot.pose_topic.strip('/').split('/')
+        return '/'.join(parts[:-2]) if len(parts) > 2 else '', float(robot.mocap_latency)
+
     def add(self, bridge: 'RobotBridge', frames: int) -> None:
-        self.watch.add(bridge.slave_id, frames)
+        key = self.source_of(bridge.robot)
+        self.watches.setdefault(key, FrameWatch()).add(bridge.slave_id, frames)
+        self.source[bridge.slave_id] = key
         self.bridges[bridge.slave_id] = bridge
 
     def frame(self, slave_id: int, stamp_ns: int) -> None:
-        for lost in self.watch.frame(slave_id, stamp_ns / 1e9):
-            self.bridges[lost].frames_lost(self.watch.missed(lost))
+        watch = self.watches[self.source[slave_id]]
+        for lost in watch.frame(slave_id, stamp_ns / 1e9):
+            self.bridges[lost].frames_lost(watch.missed(lost))
 
 
 class RobotBridge(Node):
@@ -209,8 +222,9 @@ class RobotBridge(Node):
             'robot of this process got: then it is stopped and the swarm\'s e-stop raised '
             '(0: off; Odometry poses: off)')
         self.raise_estop = declare(
-            self, 'raise_estop', True, f'Raise the swarm\'s e-stop on {topics.SAFETY_TRIP} '
-            'when this robot\'s frames are lost (the runner clears it without a watchdog)')
+            self, 'raise_estop', False, f'Raise the swarm\'s e-stop on {topics.SAFETY_TRIP} '
+            'when this robot\'s frames are lost (only with a safety watchdog running, which '
+            'alone resumes: the runner sets it then); false: only this robot stops')
         self.model = s.slave_models[k - 1]
         self.adapter = ADAPTERS[self.robot.model](self.model, self.robot)
         self.port = slave_port(s, k)
@@ -318,12 +332,13 @@ class RobotBridge(Node):
             self.trip_pub.publish(self.trip)
 
     def _repeat_trip(self) -> None:
-        """The trip again every period while the robot is lost and the watchdog has not
-        reported a stop: the topic is volatile, and a watchdog that matched this bridge
-        late (discovery, start-up) must not leave the others stopped and itself running."""
+        """The trip again every period until the watchdog reports a stop, even once the
+        robot's frames are back: the topic is volatile, and a watchdog that matched this
+        bridge late (discovery, start-up) must not leave the others stopped by the trip
+        and itself running (nothing would resume them)."""
         if self.trip is None:
             return
-        if not self.lost or self.safety.watchdog_stopped:
+        if self.safety.watchdog_stopped:
             self.trip = None
         else:
             self.trip_pub.publish(self.trip)
@@ -408,6 +423,8 @@ class RobotBridge(Node):
         every bridge stamps the same grid, so the slaves match neighbours' relays and the
         record aligns as in sim. It goes on during an e-stop (the watchdog's resume needs
         fresh poses)."""
+        if self.lost:  # no state from a pose before the loss: a resume wants a new one
+            return
         step = self.clock.now_ns() // self.period_ns * self.period_ns
         if self.filter.stamp is not None and self.filter.stamp > self.pose_used and \
                 step > self.published_stamp:

@@ -64,7 +64,7 @@ class EstopListener:
                                         throttle_duration_sec=5.0)
 
     def _on_trip(self, msg: DiagnosticStatus) -> None:
-        if msg.level < DiagnosticStatus.ERROR:
+        if msg.level != DiagnosticStatus.ERROR:
             return
         if self.waiting:
             self.estop_heard = True

@@ -23,6 +23,7 @@ in ``safety/status``.
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 
@@ -224,12 +225,13 @@ class SafetyWatchdog(Node):
     def _on_trip(self, msg: DiagnosticStatus) -> None:
         """A stop a node raised on what it saw first (a robot bridge: its robot's frames
         lost), latched as this watchdog's own; the wall time of the trip is the sender's."""
-        if msg.level < DiagnosticStatus.ERROR:
+        if msg.level != DiagnosticStatus.ERROR:
             return
         values = {kv.key: kv.value for kv in msg.values}
         rule = values.get('rule', '')
         slaves = tuple(int(w) for w in values.get('slaves', '').replace(',', ' ').split()
-                       if w.isdigit() and 1 <= int(w) <= self.scenario.n_slaves)
+                       if re.fullmatch(r'[0-9]{1,6}', w) and
+                       1 <= int(w) <= self.scenario.n_slaves)
         wall, last_state = (_number(values.get(key)) for key in ('wall', 'last_state'))
         # on the stamp time base a resume waits for a state newer than the last before the
         # loss; on the wall clock (receipt times) for any state after the report
@@ -353,7 +355,7 @@ class SafetyWatchdog(Node):
 
 def _number(text: str | None) -> float:
     try:
-        return float(text) if text is not None else math.nan
+        return float(text) if text is not None and len(text) < 64 else math.nan
     except ValueError:
         return math.nan
 

@@ -175,10 +175,7 @@ class SafetyMonitor:
             # the others' counted from the first pose, after the start-up allowance
             self.pose_seen[np.isnan(self.pose_seen)] = self.startup_end
         if finite:
-            # within the start-up allowance no pose is stale by its age: every stream is
-            # still being matched (discovery), and on robots the bridges' own frame rule
-            # (FrameWatch) judges the frames from the first on
-            self.pose_seen[i] = max(t, self.startup_end)
+            self.pose_seen[i] = t
             self.pose_came[i] = True
             if i in self.awaiting and t > self.awaiting[i]:
                 del self.awaiting[i]
@@ -226,7 +223,12 @@ class SafetyMonitor:
                               f'{_names(ids(bad))}', now))
         old = stale(self.pose_seen, now, lim.pose_timeout)
         if not strict:
-            overdue = self.pose_seen + lim.pose_timeout
+            # within the start-up allowance no pose is stale by its age (every stream is
+            # still being matched; on robots the bridges' frame rule, FrameWatch, judges
+            # from the first frame); a resume (strict) judges the real age
+            seen = np.maximum(self.pose_seen, self.startup_end)
+            old = stale(seen, now, lim.pose_timeout)
+            overdue = seen + lim.pose_timeout
             old = old[frames_missed(overdue, self.recent)[old] >= lim.pose_frames]
         elif self.started:  # a resume needs a pose of every slave, a new one of the lost
             old = np.union1d(old, np.flatnonzero(~self.pose_came))
@@ -341,8 +343,11 @@ class FrameWatch:
     body's last one (its newest is not counted: the lost body's frame of that instant may
     still be on its way, on its own topic). Stamps are the motion-capture driver's (one
     clock for every body: vrpn_mocap and natnet_ros2 stamp at receipt), so a stall of the
-    reading process, which delays every body's frames alike, is no loss; frames stamped
-    alike count one by one. A body that sends a frame again is back. With one body there is
+    reading process, which delays every body's frames alike, is no loss (frames stamped
+    alike count one by one here; the robot bridge passes one frame per stamp). Every body
+    must come through the same path: a body whose frames arrive ``frames[i]`` frames later
+    than another's would be lost on every frame (the bridge groups bodies by driver and
+    declared latency). A body that sends a frame again is back. With one body there is
     nothing to compare with: nothing is ever lost (the watchdog's
     ``pose_stale`` rule still judges it). Non-finite frames are not frames: the caller does
     not pass them.
@@ -364,7 +369,8 @@ class FrameWatch:
 
     def add(self, body: int, frames: int) -> None:
         """Watch ``body``, which may miss ``frames`` frames (0: never lost)."""
-        if not (isinstance(frames, int) and 0 <= frames <= MAX_STALE_FRAMES):
+        if isinstance(frames, bool) or not (isinstance(frames, int) and
+                                            0 <= frames <= MAX_STALE_FRAMES):
             raise SwarmTeleopError(f'stale_frames: must be an integer in [0, '
                                    f'{MAX_STALE_FRAMES}], got {frames!r}')
         if body in self.index:
