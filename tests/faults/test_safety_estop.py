@@ -432,3 +432,37 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
         feed()
     answer = resume((0, 1))
     assert answer.success, answer.message
+
+
+def test_a_start_signal_before_any_state_counts_the_run_from_the_first_state(
+        system, tmp_path):
+    """Robot plants (``duration_from_start``): the start signal may come before the
+    watchdog has any state, so before it knows the time on the stamps' clock. The run's end
+    is then counted from the first state (here at t = 5 s), not from t = 0, where the
+    watchdog took the run for over, judged nothing and, silent until its inputs came,
+    held every waiting bridge for good."""
+    from std_msgs.msg import Empty
+    scenario = write_scenario(tmp_path, TWO_SLAVES)
+    probe = system.probe
+    start = probe.node.create_publisher(Empty, topics.WORLD_START, LATCHED_QOS)
+    start.publish(Empty())
+    system.start('safety_watchdog', 'swarm_safety', 'safety_watchdog',
+                 scenario_file=str(scenario), pose_timeout=0.05, command_timeout=0.25,
+                 plant_timeout=60.0, duration=1.0, duration_from_start=True,
+                 silent_until_inputs=True)
+    status: list[SafetyStatus] = []
+    probe.node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, status.append,
+                                   LATCHED_QOS)
+    probe.spin_until(lambda: start.get_subscription_count() >= 1, 60,
+                     'the watchdog to match the start signal', system.group)
+    plant = Plant(system)
+    plant.k = 250  # the plant's clock at 5 s
+    plant.run_until(lambda: status, 'the status once every input came')
+    assert not status[-1].stopped, status[-1].reason
+    import re
+
+    def ends() -> list[str]:
+        return re.findall(r'the run ends at t = ([0-9.]+) s',
+                          system.group.tail('safety_watchdog', 20))
+    probe.spin_until(ends, 30, "the watchdog's end of the run in its log", system.group)
+    assert float(ends()[0]) >= 6.0 - 1e-9, ends()  # the first state (>= 5 s) + 1 s

@@ -102,6 +102,7 @@ class SafetyWatchdog(Node):
             "then), not from t = 0: a plant's run clock counts from the nodes' start (the "
             'runner sets it on robots); until the signal the run has not ended')
         self.start_time: float | None = None if self.duration_from_start else 0.0
+        self.start_pending = False  # the start signal came before any state
         self.check_period = declare(self, 'check_period', 0.01,
                                     'Wall seconds between rule checks')
         self.status_period = declare(self, 'status_period', 1.0,
@@ -186,6 +187,8 @@ class SafetyWatchdog(Node):
                 x, v, t_ns = np.array([math.nan]), np.array([math.nan]), wire.read_stamp(data)
             self.monitor.pose(i, self._time(t_ns), np.concatenate([x, v]))
             self.monitor.plant_alive(time.monotonic())
+            if self.start_pending:
+                self._start_at(self.now)
         return on_state
 
     def _command(self, i: int):
@@ -249,10 +252,16 @@ class SafetyWatchdog(Node):
         return time.monotonic() if self.time_base == 'wall' else self.now
 
     def _on_start(self, _msg: Empty) -> None:
-        if self.start_time is None:
-            self.start_time = self.now
-            self.get_logger().info(f'start signal: the run ends at t = '
-                                   f'{self.start_time + self.end_time:.3f} s')
+        if self.start_time is None and not self.start_pending:
+            if self.monitor.started:
+                self._start_at(self.now)
+            else:  # no state yet, so no time on the stamps' clock: the first one gives it
+                self.start_pending = True
+
+    def _start_at(self, t: float) -> None:
+        self.start_time, self.start_pending = t, False
+        self.get_logger().info(f'start signal: the run ends at t = '
+                               f'{self.start_time + self.end_time:.3f} s')
 
     def _finished(self) -> bool:
         """The plant reached its end (its last step's states are in): ``duration`` after
