@@ -23,7 +23,9 @@ RECORDER = 'experiment (recorder)'  # the runner itself: records, and is no star
 # stale 3 frames of the others later, so up to 5 missed periods pass; first poses 2 s after
 # the first; commands 1 s; docs/safety.md). On robots the bridges hold still until the
 # watchdog reports, and it reports once every pose and a link table came.
-PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 0.5, 'plant_timeout': 5.0},
+# sim: 2 s of commands: a lockstep world waits for them, so only a reader that misses
+# them trips the rule (a three-host run's watchdog once missed every slave's for 0.5 s)
+PLANT_SAFETY = {'sim': {'time_base': 'stamp', 'command_timeout': 2.0, 'plant_timeout': 5.0},
                 'emulated': {'time_base': 'stamp', 'pose_timeout': 0.06, 'pose_startup': 2.0,
                              'command_timeout': 1.0, 'plant_timeout': 1.0,
                              'silent_until_inputs': True},

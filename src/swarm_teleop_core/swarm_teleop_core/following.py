@@ -92,7 +92,7 @@ def link_length_for_force(force: np.ndarray, P: float, Q: float, r: float) -> np
     root_r = math.sqrt(R)
     # bracket: a(d) d >= 2 P d / R (so d <= w R / 2P) and a(d) d <= 2 P R^1.5 / (R - d^2)^2
     hi = np.minimum(w * R / (2.0 * P), root_r)
-    with np.errstate(divide='ignore'):
+    with np.errstate(divide='ignore', over='ignore'):  # a tiny force: far = -inf, lo = 0
         far = R - np.sqrt(2.0 * P * R * root_r / np.where(w > 0, w, np.inf))
     lo = np.minimum(np.sqrt(np.maximum(far, 0.0)), hi)
     d = 0.5 * (lo + hi)
@@ -102,7 +102,9 @@ def link_length_for_force(force: np.ndarray, P: float, Q: float, r: float) -> np
         lo, hi = np.where(g < 0, d, lo), np.where(g < 0, hi, d)
         step = d - g / (2.0 * P * R + 4.0 * w * d * gap)
         d_new = np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
-        if np.all(np.abs(d_new - d) <= 1e-12 * root_r):
+        # relative to d: a tiny force has a tiny root, which an absolute test (1e-12 sqrt R)
+        # left 0.2 % off at 1e-9 N (hypothesis found it)
+        if np.all(np.abs(d_new - d) <= 1e-13 * np.abs(d_new)):
             return d_new
         d = d_new
     return d
