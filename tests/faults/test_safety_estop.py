@@ -179,6 +179,17 @@ def test_the_bridge_sends_zero_force_on_estop_and_a_hostile_false_clears_nothing
     hostile_false_for_20_steps(zero_from)
 
 
+def _mocap_pose(t_ns: int, position):
+    """A motion-capture frame of a body at ``position``, heading 0, stamped ``t_ns``."""
+    from geometry_msgs.msg import PoseStamped
+    msg = PoseStamped()
+    msg.header.stamp = stamp(t_ns)
+    msg.header.frame_id = 'world'
+    msg.pose.position.x, msg.pose.position.y = position
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
 def _forces_of(probe) -> dict[int, np.ndarray]:
     forces: dict[int, np.ndarray] = {}
     probe.node.create_subscription(
@@ -294,12 +305,7 @@ def test_a_holonomic_robot_off_its_reference_stops_the_swarm_on_tracking(system,
     def feed() -> bool:
         t = time.time_ns()
         for i in (0, 1):
-            msg = PoseStamped()
-            msg.header.stamp = stamp(t)
-            msg.header.frame_id = 'world'
-            msg.pose.position.x, msg.pose.position.y = where[i]['position']
-            msg.pose.orientation.w = 1.0
-            poses[i].publish(msg)
+            poses[i].publish(_mocap_pose(t, where[i]['position']))
             forces[i].publish(wrench(t, topics.slave_name(i + 1), [0.5, 0.0] if i == 0
                                      else [0.0, 0.0]))
         table = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[0.5], rate=[0.0],
@@ -364,12 +370,7 @@ def test_a_robot_that_misses_three_frames_is_stopped_by_its_bridge_and_stops_the
         t = base + frame['k'] * 10_000_000
         frame['k'] += 1
         for i in bodies:
-            msg = PoseStamped()
-            msg.header.stamp = stamp(t)
-            msg.header.frame_id = 'world'
-            msg.pose.position.x, msg.pose.position.y = where[i]['position']
-            msg.pose.orientation.w = 1.0
-            poses[i].publish(msg)
+            poses[i].publish(_mocap_pose(t, where[i]['position']))
         for i in (0, 1):
             forces[i].publish(wrench(t, topics.slave_name(i + 1), [0.2 - 0.2 * i, 0.0]))
         table = TreeLinks(radius=1.0, slave_i=[1], slave_j=[2], length=[0.5], rate=[0.0],
