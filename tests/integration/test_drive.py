@@ -293,7 +293,9 @@ def test_a_keyboard_session_in_a_terminal_ends_with_q(tmp_path):
 
 def test_a_session_with_a_duration_ends_by_itself(tmp_path):
     out = tmp_path / 'timed'
-    session = Session(out, 'wrench', '--no-plots', '--duration', '3')
+    # 5 s: the probe counts its 1.5 s of driving from the first force it sees, which on a
+    # loaded machine came 1.6 s into a 3 s run (CI): the run ended first
+    session = Session(out, 'wrench', '--no-plots', '--duration', '5')
     wrench = session.probe.publisher(topics.MASTER_WRENCH_INPUT, WrenchStamped)
     push = WrenchStamped()
     push.wrench.force.x = 50.0  # a haptic device asking too much: bounded at f_bar
@@ -306,7 +308,7 @@ def test_a_session_with_a_duration_ends_by_itself(tmp_path):
         session.log.close()
     assert code == 0, session.output()[-3000:]
     metrics = json.loads((out / 'metrics.json').read_text())
-    assert metrics['sim_time'] == pytest.approx(3.0) and metrics['complete']
+    assert metrics['sim_time'] == pytest.approx(5.0) and metrics['complete']
     assert metrics['end_reason'] == 'finished'
     scenario, _design, data = load_recorded_run(out / 'run.mcap')
     f = np.linalg.norm(data.series()['f'], axis=1)
