@@ -30,8 +30,8 @@ from .harness import child_pid, DEFAULT_SCENARIO, fresh_domain_id, Probe
 SECOND = 1_000_000_000
 
 
-def _processes_mentioning(text: str) -> list[str]:
-    """Command lines of running processes that mention ``text`` (the session's folder)."""
+def processes() -> list[tuple[int, str, str]]:
+    """(pid, command line, state) of every running process (from /proc)."""
     found = []
     for entry in Path('/proc').iterdir():
         if not entry.name.isdigit():
@@ -39,11 +39,15 @@ def _processes_mentioning(text: str) -> list[str]:
         try:
             cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
             state = (entry / 'stat').read_text().rsplit(')', 1)[1].split()[0]
-        except OSError:
+        except (OSError, IndexError):
             continue
-        if text in cmdline and state != 'Z':
-            found.append(cmdline)
+        found.append((int(entry.name), cmdline, state))
     return found
+
+
+def _processes_mentioning(text: str) -> list[str]:
+    """Command lines of running processes that mention ``text`` (the session's folder)."""
+    return [cmdline for _pid, cmdline, state in processes() if text in cmdline and state != 'Z']
 
 
 def _wait_until_gone(text: str, timeout: float = 30.0) -> None:

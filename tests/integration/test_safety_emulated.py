@@ -25,7 +25,7 @@ from swarm_ros_common import LATCHED_QOS
 from swarm_teleop_core import topics
 from swarm_teleop_interfaces.msg import SafetyStatus
 
-from .test_drive import SECOND, Session
+from .test_drive import processes, SECOND, Session
 from .test_robots import GROUND_TRUTH, UNICYCLES
 
 INJECT = 'emulator/inject_faults'
@@ -111,6 +111,17 @@ class Driven:
         start = time.time_ns() - self.epoch + SECOND // 2  # not behind the probe's lag
         self.inject_pub.publish(String(data=f'{robot}:{kind}:{start / SECOND!r}:{duration}'))
         return start, start + int(duration * SECOND)
+
+    def fault(self, robot: int, kind: str, duration: float) -> tuple[SafetyStatus, int, int]:
+        """Inject a fault of ``robot``; the first e-stop after it, which must be pose_stale
+        naming the robot and come no earlier than the fault; the fault's window [ns]."""
+        before = self.trips()
+        start, end = self.inject(robot, kind, duration)
+        first = self.stopped()
+        assert (first.rule, first.trips) == ('pose_stale', before + 1), first
+        assert robot in first.slaves, first
+        assert first.stopped_at * SECOND >= start, 'stopped before the fault'
+        return first, start, end
 
     def stopped(self) -> SafetyStatus:
         self.spin_until(lambda: self.status and self.status[-1].stopped, 'the e-stop')
@@ -211,23 +222,14 @@ def test_a_dropout_stops_every_robot_naming_it_and_a_resume_needs_its_pose_again
     try:
         run.started()
         run.settle()
-        before = run.trips()
-        start, end = run.inject(2, 'dropout', 1.0)
-        first = run.stopped()
-        assert (first.rule, first.trips) == ('pose_stale', before + 1), first
-        assert 2 in first.slaves, first
-        assert first.stopped_at * SECOND >= start, 'stopped before the fault'
+        first, start, end = run.fault(2, 'dropout', 1.0)
         run.hostile.publish(Bool(data=False))  # a second publisher: clears nothing
         run.spin_until(lambda: run.run_clock() >= end + SECOND, 'robot 2 back in view')
         assert run.status[-1].stopped and run.status[-1].resumes == len(run.early)
         resumed_a = run.resume_after_dropout(2)
         run.spin_until(lambda: not run.status[-1].stopped, 'the resume in the status')
         run.settle()  # the swarm moves again
-        before = run.trips()
-        start, end = run.inject(3, 'dropout', 8.0)
-        second = run.stopped()
-        assert (second.rule, second.trips) == ('pose_stale', before + 1), second
-        assert 3 in second.slaves, second
+        second, start, end = run.fault(3, 'dropout', 8.0)
         answer, _, answered = run.call(topics.SAFETY_RESUME)
         assert answered < end, 'the refused resume came after the dropout: cannot tell'
         assert not answer.success and 3 in _stale_named(answer.message), answer
@@ -260,12 +262,7 @@ def test_a_nan_pose_stops_every_robot_naming_it(tmp_path):
     try:
         run.started()
         run.settle()
-        before = run.trips()
-        start, end = run.inject(3, 'nan', 1.0)
-        first = run.stopped()
-        assert (first.rule, first.trips) == ('pose_stale', before + 1), first
-        assert 3 in first.slaves, first
-        assert first.stopped_at * SECOND >= start
+        first, start, end = run.fault(3, 'nan', 1.0)
         run.after(2.0)
         assert run.status[-1].stopped  # latched: no resume asked
         stop = int(first.stopped_at * SECOND)
@@ -312,13 +309,9 @@ def _child(parent: int, word: str) -> int:
     """The pid of the run's process (a descendant of ``parent``) whose command line has
     ``word``."""
     found = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
+    for pid, cmdline, _state in processes():
+        ancestor = pid
         try:
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-            pid = int(entry.name)
-            ancestor = pid
             while ancestor > 1 and ancestor != parent:
                 stat = (Path('/proc') / str(ancestor) / 'stat').read_text()
                 ancestor = int(stat.rsplit(')', 1)[1].split()[1])

@@ -288,3 +288,13 @@ def test_no_pose_is_stale_by_its_age_within_the_start_up_allowance():
             break
     assert len(trips) == 1 and trips[0][1:] == ('pose_stale', (3,)), trips
     assert 0.7 + 0.05 < trips[0][0] < 1.0, trips  # in the second pause, after 0.5 s
+
+
+def test_a_resume_before_any_pose_names_every_reason_at_once():
+    """A short margin trips at the first link table, maybe before any pose came: the refusal
+    says both (the emulated margin case saw only "no pose has come yet" once)."""
+    m = SafetyMonitor(3, EDGES, radius=1.0, limits=LIMITS)
+    m.links(np.array([0.01, 0.5]), 0.0)
+    assert m.check(0.0).rule == 'margin'
+    done, why = m.resume(0.0)
+    assert not done and why.startswith('refused: no pose has come yet; tree links 1-2'), why

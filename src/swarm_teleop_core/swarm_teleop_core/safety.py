@@ -308,11 +308,10 @@ class SafetyMonitor:
         slave's process that ended stays a reason until it commands again (``command``)."""
         if self.trip is None:
             return True, 'not stopped'
-        if not self.started:
-            return False, 'refused: no pose has come yet'
         found = self.problems(now, wall, strict=True)
-        if found:
-            return False, 'refused: ' + '; '.join(t.reason for t in found)
+        reasons = ([] if self.started else ['no pose has come yet']) + [t.reason for t in found]
+        if reasons:  # every reason at once (a short margin is one even before any pose)
+            return False, 'refused: ' + '; '.join(reasons)
         cleared, self.trip = self.trip, None
         return True, f'resumed (was: {cleared.reason})'
 
