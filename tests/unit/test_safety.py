@@ -178,7 +178,22 @@ def test_a_tolerated_death_is_no_reason_to_stop_but_other_silences_are():
 def test_a_silent_plant_is_counted_on_the_wall_clock():
     m = healthy()
     assert m.check(0.0, wall=0.4) is None
-    assert m.check(0.0, wall=0.6).rule == 'plant_silent'
+    assert m.check(0.0, wall=0.55) is None  # silent 0.55 s, heard up to 0.4 s
+    assert m.check(0.0, wall=0.6).rule == 'plant_silent'  # heard 0.55 s of silence
+
+
+def test_the_checkers_own_stall_is_not_the_plants_silence():
+    """The previous check heard the plant 0.1 s ago; the checker then stalls 1 s: its timer
+    runs before the queued states, and only a plant still silent after them trips."""
+    m = healthy()
+    assert m.check(0.0, wall=0.1) is None
+    assert m.check(0.0, wall=1.1) is None  # 1.1 s since the plant, 0.1 s of them heard
+    m.plant_alive(1.101)  # a queued state, taken after the timer
+    assert m.check(0.0, wall=1.11) is None
+    silent = healthy()
+    assert silent.check(0.0, wall=0.1) is None
+    assert silent.check(0.0, wall=1.1) is None
+    assert silent.check(0.0, wall=1.11).rule == 'plant_silent'  # nothing was queued
 
 
 def test_tracking_error_above_its_allowance_stops_the_swarm():

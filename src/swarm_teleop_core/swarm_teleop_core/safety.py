@@ -14,7 +14,9 @@ those into a reason to stop, and nothing but an explicit resume clears a stop:
 - a slave's commands stop (no force for ``command_timeout`` seconds) or its process ends;
 - a robot's tracking error exceeds its allowance (``tracking_error`` [m], holonomic
   reference models: the design's e_max);
-- the plant (world or robot bridges) goes silent for ``plant_timeout`` wall seconds.
+- the plant (world or robot bridges) goes silent for ``plant_timeout`` wall seconds, counted
+  up to the previous check: what came while the checker itself stalled is still queued
+  behind its timer, so its own stall is never the plant's silence.
 
 Times are in seconds. The control rules (poses, commands) run on the time base the caller
 chooses: sim time for a simulated plant (so a loaded machine that slows a lockstep world does
@@ -159,6 +161,7 @@ class SafetyMonitor:
         self.started = False  # a pose has come: from now on every slave's pose must come
         self.startup_end = np.inf  # the first pose's time plus pose_startup
         self.plant_seen = np.nan  # wall time of the plant's last message
+        self.checked_wall = -np.inf  # wall time of the previous check
         self.trip: Trip | None = None
         self.history: list[Trip] = []
         # slaves reported lost (report): 0-based -> the stamp their next state must pass
@@ -236,8 +239,12 @@ class SafetyMonitor:
         if old.size:
             found.append(Trip('pose_stale', ids(old), f'no fresh pose of slaves '
                               f'{_names(ids(old))} for more than {lim.pose_timeout:g} s', now))
+        # silent only as far as the previous check heard: a checker that stalled runs its
+        # timer before the states queued meanwhile (rclpy takes ready timers first); one CI
+        # run's first stop was plant_silent where the runner's report of a killed network
+        # was due within milliseconds, as such a stall of the watchdog would make it
         if wall is not None and np.isfinite(self.plant_seen) and \
-                wall - self.plant_seen > lim.plant_timeout:
+                min(wall, self.checked_wall) - self.plant_seen > lim.plant_timeout:
             found.append(Trip('plant_silent', (), f'no state from the plant for more than '
                               f'{lim.plant_timeout:g} s', now))
         silent = stale(self.command_seen, now, lim.command_timeout)
@@ -277,6 +284,8 @@ class SafetyMonitor:
         if self.trip is not None:
             return None
         found = self.problems(now, wall)
+        if wall is not None:
+            self.checked_wall = max(self.checked_wall, wall)
         if not found:
             return None
         self.trip = found[0]
