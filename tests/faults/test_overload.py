@@ -48,6 +48,7 @@ def test_lockstep_holds_progress_with_48_slaves_and_counts_missed_steps(tmp_path
     world = (tmp_path / 'lockstep' / 'logs' / 'world_sim.log').read_text()
     stepped_without = set(re.findall(r'step (\d+) \(t = [^)]*\): no input from', world))
     assert m['missed_steps'] == len(stepped_without)
+    assert m['held_ticks'] is None  # a lockstep world waits by design: nothing to hold
     assert m['connectivity_preserved']
     # lockstep trades wall time for exactness: the control rate is what the machine manages
     assert 0 < m['control_rate_median_hz'] and 0 < m['real_time_factor']
@@ -76,5 +77,8 @@ def test_realtime_with_48_slaves_slows_down_instead_of_losing_links(tmp_path: Pa
         len(changes)  # the bag may miss none, the log says each
     for change in changes:
         assert 0 < change['to'] <= 1.0 and change['action'] in ('slow', 'recover')
+    # the ticks held for a force later than covered: the world's last word, in the bag too
+    held = re.findall(r'(\d+) ticks held for a force later than covered\)', world)
+    assert held and m['held_ticks'] == int(held[-1]) >= 0, world[-2000:]
     if m['worst_lateness_periods'] > 1:  # beyond the design: it must have slowed down
         assert changes and changes[0]['action'] == 'slow'

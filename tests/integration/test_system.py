@@ -131,6 +131,7 @@ def test_realtime_mode_keeps_links_and_reports_latency(tmp_path) -> None:
     assert latency['run_p99_ms'] == m['latency_p99_ms']
     assert latency['exceeded'] == (m['latency_p99_ms'] > latency['covered_ms'])
     assert m['worst_lateness_periods'] >= 0 and m['late_steps'] >= 0
+    assert isinstance(m['held_ticks'], int) and m['held_ticks'] >= 0
     scenario = load_scenario(DEFAULT_SCENARIO)
     offline = simulate(scenario, swarm_controller('tree_connectivity', design, scenario.tree,
                                                   scenario.positions),

@@ -176,3 +176,24 @@ def test_the_bag_reader_gives_each_bag_its_own_types(bags):
     assert old[topics.WORLD_STATUS] == 'diagnostic_msgs/msg/DiagnosticArray'
     assert new[topics.WORLD_LINKS] == codec.LINKS_TYPE
     assert new[topics.controller_state(2)] == codec.CONTROLLER_STATE_TYPE
+
+
+def test_the_worlds_held_ticks_come_from_its_diagnostics_and_only_from_its_own():
+    """A realtime world's ``held_ticks`` travels as a /diagnostics key beside its status
+    fields (a recorded WorldStatus keeps its layout); another node's entry of that name, or
+    a world that never said, leaves it None."""
+    from swarm_bringup.rundata import RunData
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    values = {name: 0.0 for name in codec.WORLD_STATUS_FIELDS}
+    status = codec.encode_world_status(values, 0)
+    said = codec.world_diagnostics(status, {'held_ticks': 7})
+    assert [kv.value for kv in said.status[0].values if kv.key == 'held_ticks'] == ['7']
+    assert codec.decode_world_status(said)['held_ticks'] == 7.0
+    other = DiagnosticArray(status=[DiagnosticStatus(
+        name='safety_watchdog', values=[KeyValue(key='held_ticks', value='3')])])
+    data = RunData(scenario)
+    data.add('/diagnostics', codec.world_diagnostics(status), 0)
+    data.add('/diagnostics', other, 0)
+    assert data.held_ticks is None
+    data.add('/diagnostics', said, 0)
+    assert data.held_ticks == 7

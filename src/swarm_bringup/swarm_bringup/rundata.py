@@ -43,6 +43,9 @@ class RunData:
     monitor_every: int = 1  # controller states are published every this many computed steps
     # realtime: the world's real-time factor changes (on_overload slow), as its status said
     pace_changes: list[dict[str, Any]] = field(default_factory=list)
+    # realtime world: ticks it held its step for a force later than the design covers
+    # (None: the world did not say: lockstep, a robot plant, or a bag of an earlier version)
+    held_ticks: int | None = None
     # when the recorder got slave i's state and its force for step t: (i, t) -> wall ns
     state_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
     force_arrival: dict[tuple[int, int], int] = field(default_factory=dict)
@@ -112,6 +115,12 @@ class RunData:
             self.newest_links = msg
         elif topic == topics.SAFETY_STATUS:
             self._note_safety(msg)
+        elif topic == topics.DIAGNOSTICS:  # the world's counters beyond its status fields
+            for entry in msg.status:
+                if entry.name == 'world_sim':
+                    for pair in entry.values:
+                        if pair.key == 'held_ticks':
+                            self.held_ticks = int(float(pair.value))
         elif topic == topics.WORLD_STATUS:
             status = codec.decode_world_status(msg)
             factor = status.get('real_time_factor', float('nan'))
@@ -330,6 +339,7 @@ def _metrics(data: RunData, design: Design) -> dict[str, Any]:
         'relays_dropped': int(data.last_status.get('relays_dropped', 0)),
         'late_steps': int(data.last_status.get('late_steps', 0)),
         'worst_lateness_periods': int(data.last_status.get('worst_lateness', 0)),
+        'held_ticks': data.held_ticks,
         'real_time_factor_changes': data.pace_changes,
         'sim_time': float(series['t'][-1]),
         'neighbour_reports': data.run_neighbour_reports(),

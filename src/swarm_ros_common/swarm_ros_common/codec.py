@@ -130,13 +130,18 @@ def encode_world_status(values: dict[str, float], stamp_ns: int,
     return msg
 
 
-def world_diagnostics(status: WorldStatus) -> DiagnosticArray:
+def world_diagnostics(status: WorldStatus, extra: dict[str, Any] | None = None
+                      ) -> DiagnosticArray:
     """The world's status as the ROS diagnostics convention has it (``/diagnostics``): one
-    DiagnosticStatus ``world_sim``, the fields as key / value (numbers with repr precision)."""
+    DiagnosticStatus ``world_sim``, the fields as key / value (numbers with repr precision),
+    then ``extra``'s (counters the status message does not carry, such as ``held_ticks``:
+    a key / value list grows without changing a recorded message's layout)."""
     entry = DiagnosticStatus(name='world_sim', hardware_id='swarm', message=status.message,
                              level=bytes([status.level]))
     entry.values = [KeyValue(key=name, value=repr(getattr(status, name)))
                     for name in WORLD_STATUS_FIELDS]
+    entry.values += [KeyValue(key=key, value=repr(value))
+                     for key, value in (extra or {}).items()]
     msg = DiagnosticArray(status=[entry])
     msg.header = status.header
     return msg

@@ -133,6 +133,9 @@ DEFINITIONS = {
     'late_steps': 'count (realtime): steps at whose end some live slave\'s newest force was '
                   'not the one for that step',
     'worst_lateness_periods': 'periods (realtime): the most late a force was when applied',
+    'held_ticks': 'count (realtime, on_overload slow): ticks the world held its step rather '
+                  'than apply a force later than the design covers (null: not a realtime '
+                  'world)',
     'real_time_factor_changes': 'realtime, on_overload slow: each change of the world\'s '
                                 'real-time factor (sim time, step, from, to, slow/recover)',
     'processes': 'per process: cpu_s (user + system CPU seconds while it ran), rss_mib and '

@@ -100,10 +100,11 @@ class NetworkOutputs:
 
     def publish_status(self, t_ns: int, counters: dict[str, Any]) -> None:
         """``/world/status`` (the fields of ``codec.encode_world_status``) and the same as
-        ``/diagnostics`` for ROS tools."""
+        ``/diagnostics`` for ROS tools, with the counters the status has no field for."""
         status = codec.encode_world_status(counters, t_ns, topics.WORLD_FRAME)
         self.status_pub.publish(status)
-        self.diagnostics_pub.publish(codec.world_diagnostics(status))
+        extra = {k: v for k, v in counters.items() if k not in codec.WORLD_STATUS_FIELDS}
+        self.diagnostics_pub.publish(codec.world_diagnostics(status, extra))
 
     def publishers(self) -> list[Any]:
         """Every publisher of the unit (for an exit that waits for acknowledgements)."""

@@ -278,8 +278,11 @@ class WorldSim(Node):
         self.step_started = time.monotonic()
         self.step_wall_time = time.monotonic() - started
         if self.finished:
+            held = getattr(self.clock, 'held', None)
             self.get_logger().info(f'finished at t = {self.t_ns / 1e9:.3f} s '
-                                   f'({self.barrier.missed_steps} missed steps)')
+                                   f'({self.barrier.missed_steps} missed steps'
+                                   + ('' if held is None else f', {held} ticks held for a '
+                                      'force later than covered') + ')')
             if self.config.exit_at_end:  # linger so the last step reaches every subscriber
                 self.create_timer(self.config.linger, self._exit, clock=STEADY)
 
@@ -373,7 +376,8 @@ class WorldSim(Node):
             'real_time_factor': pacer.factor if pacer else float('nan'),
             'late_steps': pacer.late_steps if pacer else 0,
             'worst_lateness': pacer.worst_lateness if pacer else 0,
-            'smallest_margin': self.smallest_margin})
+            'smallest_margin': self.smallest_margin,
+            **({'held_ticks': self.clock.held} if pacer else {})})
 
 
 def main(args: list[str] | None = None) -> int:
