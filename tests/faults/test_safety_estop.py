@@ -10,6 +10,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -233,6 +234,30 @@ def test_a_bridge_started_after_a_stop_obeys_it_from_its_first_force(system, tmp
     assert not any(f.any() for f in forces.values()), 'a force while stopped'
     assert plant.call(topics.SAFETY_RESUME).success
     plant.run_until(lambda: forces[max(forces)][0] == 1.0, 'the operator force back')
+
+
+def test_a_node_that_matches_after_a_resume_is_replayed_no_stale_stop(system, tmp_path):
+    """The e-stop topic keeps its latest value only: a reader that matches after a stop and
+    its resume (with room for a history of 10) is replayed ``false`` alone, never the stop's
+    ``true``, which an EstopListener would obey after the resumed status, for good (a bridge
+    started after a stop was held so in CI); the status keeps its history."""
+    plant, estop, status = _start(system, tmp_path)
+    assert plant.call(topics.SAFETY_STOP).success
+    plant.run_until(lambda: estop[-1].data and status[-1].stopped, 'the e-stop')
+    assert plant.call(topics.SAFETY_RESUME).success
+    plant.run_until(lambda: not estop[-1].data and status[-1].resumes == 1, 'the resume')
+    history = QoSProfile(depth=10, reliability=LATCHED_QOS.reliability,
+                         durability=LATCHED_QOS.durability)
+    late_estop: list[Bool] = []
+    late_status: list[SafetyStatus] = []
+    node = system.probe.node
+    node.create_subscription(Bool, topics.SAFETY_ESTOP, late_estop.append, history)
+    node.create_subscription(SafetyStatus, topics.SAFETY_STATUS, late_status.append, history)
+    plant.run_until(lambda: late_estop and any(s.stopped for s in late_status) and
+                    late_status[-1].resumes == 1, 'the replayed history')
+    for _ in range(25):  # whatever else the replay brings
+        plant.step()
+    assert [m.data for m in late_estop] == [False]
 
 
 def test_a_watchdog_silent_until_its_inputs_came_holds_a_waiting_bridge(system, tmp_path):

@@ -22,9 +22,10 @@ def test_calibrate_measures_the_layout_then_designs_for_it(tmp_path) -> None:
     measured = calibration['latency']['run_p99_ms']
     assert measured is not None and measured > 0
     latency = m['latency']
-    assert latency['source'] == 'measured' and latency['measured_runs'] >= 1
-    # the largest p99 of this layout's recent runs, the calibration's among them
-    assert latency['design_p99_ms'] >= measured
+    # the (upper) median p99 of this layout's recent runs in this test's own cache: the
+    # calibration's alone (to rounding: the cache keeps seconds, metrics milliseconds)
+    assert latency['source'] == 'measured' and latency['measured_runs'] == 1
+    assert latency['design_p99_ms'] == pytest.approx(measured, rel=1e-12)
     assert latency['covered_ms'] == pytest.approx(1.25 * latency['design_p99_ms'] + 2.0)
     assert m['design_compute_delay_steps'] == 0  # the simulator: the pacer keeps forces in time
     assert latency['run_p99_ms'] == m['latency_p99_ms'] and latency['run_median_ms'] > 0

@@ -202,9 +202,11 @@ def _check_stopped_between(out, stops: list[tuple[int, int]], moved: bool = True
         assert not moved or f[before].max() > 0.4, 'the master did not push before the e-stop'
         window = (t >= stop) & (t < resume)
         zero = np.flatnonzero(window & (f == 0))
-        # none at all: the master sent nothing (a dead network stops its /clock)
-        assert not window.any() or zero.size and not f[window & (t >= t[zero[0]])].any(), \
-            'force left on'
+        if zero.size:
+            assert not f[window & (t >= t[zero[0]])].any(), 'force left on'
+        else:  # the master sent nothing more (a dead network stops its /clock) but the one
+            # force on its way before the stop reached it, if that
+            assert window.sum() <= 1, ('force left on', forces[window][:5])
 
 
 def _metrics(out) -> dict:

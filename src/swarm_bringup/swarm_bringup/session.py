@@ -354,11 +354,13 @@ def _starting(config: RunConfig, recorder: Recorder, live: RunData, supervisor: 
 
 
 def _stop_on_death(supervisor: Supervisor, publisher: Any, executor: Any, recorder: Recorder,
-                   live: RunData, wait: float = 3.0, hold: float = 0.5) -> None:
+                   live: RunData, wait: float = 3.0, hold: float = 1.5) -> None:
     """A run process died and the run ends: first tell the watchdog which (it raises the
     e-stop), wait for its stop in the status (at most ``wait`` wall seconds) and record
     ``hold`` seconds of the bridges' stop commands, so that the robots are stopped by the
-    swarm, not by their own command time-outs, and the record shows it."""
+    swarm, not by their own command time-outs, and the record shows it. More than a second:
+    a Fast DDS writer to a killed process's shared-memory port may block for its port
+    health check (1 s by default), and the robot bridges' process with it."""
     names = [e['node'] for e in supervisor.events if e['event'] == 'node_died']
     slaves = sorted({i for name in names for i in supervisor.slaves_of.get(name, ())})
     if slaves and supervisor.on_slave_death is not None:

@@ -47,10 +47,13 @@ TIME_BASES = ('stamp', 'wall')
 # rules another node may report on safety/trip (anything else is latched as 'reported')
 REPORTED_RULES = ('pose_stale', 'pose_non_finite', 'tracking')
 LOSS_RULES = ('pose_stale', 'pose_non_finite')  # a resume waits for a new state of each
-# The e-stop and the status as latched topics, but with a history of 10 on the writer's side:
-# with 1, a stop and its resume a moment later left a slow reader (the recorder on a loaded
-# machine) only the resumed status, and the stop's rule and reason were missing from
-# metrics.json. Compatible with every depth-1 latched reader (depth is not matched).
+# The status as a latched topic, but with a history of 10 on the writer's side: with 1, a
+# stop and its resume a moment later left a slow reader (the recorder on a loaded machine)
+# only the resumed status, and the stop's rule and reason were missing from metrics.json.
+# Compatible with every depth-1 latched reader (depth is not matched). The e-stop itself
+# keeps its latest value only (LATCHED_QOS): a node that matched after a stop and its resume
+# was replayed the stale `true` after the resumed status (a CI run) and stopped for good, as
+# a `true` must stop and only a newer resume clears it.
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=LATCHED_QOS.reliability, durability=LATCHED_QOS.durability)
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
@@ -127,7 +130,7 @@ class SafetyWatchdog(Node):
         self.resumes = 0
         self.smallest_margin = math.nan
 
-        self.estop_pub = self.create_publisher(Bool, topics.SAFETY_ESTOP, EVENT_QOS)
+        self.estop_pub = self.create_publisher(Bool, topics.SAFETY_ESTOP, LATCHED_QOS)
         self.status_pub = self.create_publisher(SafetyStatus, topics.SAFETY_STATUS, EVENT_QOS)
         self.scale_pub = self.create_publisher(Float64, topics.SAFETY_OPERATOR_SCALE,
                                                LATCHED_QOS)
