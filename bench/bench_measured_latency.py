@@ -15,13 +15,20 @@ Offline, the emulated unicycles (``config/scenarios/unicycles.yaml``): the desig
 speed at the input delay of before (2 whole periods), at today's fractional delay of the
 emulated path (3.5 periods: motion capture 20 ms, a frame and a bridge period of sampling,
 the command at the next bridge tick) and at that delay rounded up to whole periods (4).
+Per run also the ticks the world held rather than apply a force later than covered
+(``held_ticks``) and the smallest margin r - longest tree link.
+
 Run: source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py
+[--sizes 6,24] [--measured-runs K] [--no-offline] [--name NAME] (K runs designed for the
+measured figure after the first, each in turn; --no-offline leaves the unicycles table out).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 from pathlib import Path
+import sys
 import tempfile
 import time
 
@@ -32,12 +39,14 @@ DURATION = '8'
 DOMAIN = os.environ.get('ROS_DOMAIN_ID', '40')  # this session's domain, not one from the pid
 
 
-def through_the_system(directory: Path) -> list[dict]:
+def through_the_system(directory: Path, sizes: list[int], measured_runs: int) -> list[dict]:
     rows = []
-    scenarios = {6: ROOT / 'config' / 'scenarios' / 'default.yaml',
-                 24: write_random_scenario(directory, 24, 0)}
+    scenarios = {n: ROOT / 'config' / 'scenarios' / 'default.yaml' if n == 6 else
+                 write_random_scenario(directory, n, 0) for n in sizes}
     for n, scenario in scenarios.items():
-        for attempt in ('first run (nothing measured)', 'second run (measured by the first)'):
+        attempts = ['first run (nothing measured)'] + [
+            f'run {k + 2} (measured by the runs before)' for k in range(measured_runs)]
+        for attempt in attempts:
             with experiment(scenario, '--mode', 'realtime', '--duration', DURATION,
                             '--domain-id', DOMAIN) as (m, _):
                 latency = m['latency']
@@ -53,7 +62,9 @@ def through_the_system(directory: Path) -> list[dict]:
                     'links_kept': m['connectivity_preserved'],
                     'expected_rtf': latency['expected_real_time_factor'],
                     'late_steps': m['late_steps'], 'rtf_changes':
-                        len(m.get('real_time_factor_changes') or [])})
+                        len(m.get('real_time_factor_changes') or []),
+                    'held_ticks': m.get('held_ticks'),
+                    'smallest_margin': m.get('min_margin')})
             print(rows[-1], flush=True)
     return rows
 
@@ -92,12 +103,13 @@ def tables(rows: list[dict]) -> str:
     plant = [r for r in rows if 'n' not in r]
     return (markdown(['N', 'run', 'figure', 'its p99 [ms]', 'covered [ms]', 'compute delay',
                       'design follow [m/s]', 'run p99 [ms]', 'run median [ms]', 'exceeded',
-                      'run follow [m/s]', 'links kept', 'expected RTF', 'late steps',
-                      'RTF changes'],
+                      'run follow [m/s]', 'links kept', 'smallest margin [m]',
+                      'expected RTF', 'late steps', 'RTF changes', 'held ticks'],
                      [[r['n'], r['run'], r['source'], r['design_p99_ms'], r['covered_ms'],
                        r['compute_delay'], r['design_follow_speed'], r['run_p99_ms'],
                        r['run_median_ms'], r['exceeded'], r['follow_speed'], r['links_kept'],
-                       r['expected_rtf'], r['late_steps'], r['rtf_changes']] for r in system])
+                       r.get('smallest_margin', '-'), r['expected_rtf'], r['late_steps'],
+                       r['rtf_changes'], r.get('held_ticks', '-')] for r in system])
             + '\n\n' +
             markdown(['scenario', 'input delay designed for', 'feasible',
                       'follow speed [m/s]', 'design [s]'],
@@ -108,13 +120,30 @@ def tables(rows: list[dict]) -> str:
 
 
 def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--sizes', default='6,24', help='N of the runs (comma separated)')
+    parser.add_argument('--measured-runs', type=int, default=1,
+                        help='runs designed for the measured figure, after the first')
+    parser.add_argument('--no-offline', action='store_true',
+                        help='leave out the offline unicycles designs')
+    parser.add_argument('--name', default='measured_latency',
+                        help='results file name in bench/results (default: %(default)s)')
+    args = parser.parse_args()
+    try:
+        sizes = [int(w) for w in args.sizes.split(',')]
+    except ValueError:
+        parser.error(f'--sizes {args.sizes!r}: not a comma-separated list of integers')
+    if args.measured_runs < 0 or any(n < 2 for n in sizes):
+        parser.error('--measured-runs must be >= 0 and every size >= 2')
     with tempfile.TemporaryDirectory() as tmp:
         os.environ['XDG_CACHE_HOME'] = str(Path(tmp) / 'cache')  # a fresh latency cache
-        system = through_the_system(Path(tmp))
+        system = through_the_system(Path(tmp), sizes, args.measured_runs)
         measured = [r['run_p99_ms'] for r in system if r['n'] == 6 and r['run_p99_ms']]
-        rows = system + offline(max(measured) if measured else None)
-    save('measured_latency', rows, tables(rows),
-         'source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py')
+        rows = system + ([] if args.no_offline else
+                         offline(max(measured) if measured else None))
+    save(args.name, rows, tables(rows),
+         'source install/setup.bash && .venv/bin/python bench/bench_measured_latency.py '
+         + ' '.join(sys.argv[1:]))
     return 0
 
 
