@@ -64,7 +64,8 @@ def through_the_system(directory: Path, sizes: list[int], measured_runs: int) ->
                     'late_steps': m['late_steps'], 'rtf_changes':
                         len(m.get('real_time_factor_changes') or []),
                     'held_ticks': m.get('held_ticks'),
-                    'smallest_margin': m.get('min_margin')})
+                    'smallest_margin': m.get('min_margin'),
+                    'load_1min': round(os.getloadavg()[0], 1)})
             print(rows[-1], flush=True)
     return rows
 
@@ -98,25 +99,31 @@ def offline(measured_p99_ms: float | None) -> list[dict]:
     return rows
 
 
+def _offline_table(plant: list[dict]) -> str:
+    return markdown(['scenario', 'input delay designed for', 'feasible', 'follow speed [m/s]',
+                     'design [s]'],
+                    [[r['scenario'], r['input_delay'], r['feasible'], r['follow_speed'],
+                      r['design_seconds']] for r in plant])
+
+
 def tables(rows: list[dict]) -> str:
     system = [r for r in rows if 'n' in r]
     plant = [r for r in rows if 'n' not in r]
     return (markdown(['N', 'run', 'figure', 'its p99 [ms]', 'covered [ms]', 'compute delay',
                       'design follow [m/s]', 'run p99 [ms]', 'run median [ms]', 'exceeded',
                       'run follow [m/s]', 'links kept', 'smallest margin [m]',
-                      'expected RTF', 'late steps', 'RTF changes', 'held ticks'],
+                      'expected RTF', 'late steps', 'RTF changes', 'held ticks',
+                      'load (1 min)'],
                      [[r['n'], r['run'], r['source'], r['design_p99_ms'], r['covered_ms'],
                        r['compute_delay'], r['design_follow_speed'], r['run_p99_ms'],
                        r['run_median_ms'], r['exceeded'], r['follow_speed'], r['links_kept'],
                        r.get('smallest_margin', '-'), r['expected_rtf'], r['late_steps'],
-                       r['rtf_changes'], r.get('held_ticks', '-')] for r in system])
-            + '\n\n' +
-            markdown(['scenario', 'input delay designed for', 'feasible',
-                      'follow speed [m/s]', 'design [s]'],
-                     [[r['scenario'], r['input_delay'], r['feasible'], r['follow_speed'],
-                       r['design_seconds']] for r in plant])
-            + '\n\nOne run on 2 cores shared with other sessions (loaded): the latencies and '
-            'design times are this machine\'s under that load.')
+                       r['rtf_changes'], r.get('held_ticks', '-'), r.get('load_1min', '-')]
+                      for r in system])
+            + ('\n\n' + _offline_table(plant) if plant else '')
+            + '\n\nOne run on this 2-core machine: the latencies and design times are its own '
+            'under the load shown (the 1-minute load average at the end of each run; the runs '
+            'before this column was added: loaded, shared with other sessions).')
 
 
 def main() -> int:
